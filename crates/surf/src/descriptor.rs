@@ -1,0 +1,169 @@
+//! The SURF descriptor (Bay et al. 2008, section 4.2).
+//!
+//! A square window of side `20s`, centred on the point and rotated to its orientation, is
+//! sampled on a regular 20 x 20 grid of step `s` (sample `k` at `(k - 9.5) s` along each of the
+//! window's axes). At each sample the axis-aligned Haar wavelets of side `2s` give `(dx, dy)`,
+//! which are rotated into the window's frame, `du = dx cos t + dy sin t`,
+//! `dv = -dx sin t + dy cos t`, and weighted by a Gaussian of `sigma = 3.3s` centred on the
+//! point. The window is split into 4 x 4 sub-regions of 5 x 5 samples; each contributes
+//! `(sum du, sum dv, sum |du|, sum |dv|)` (64 values), or in the extended descriptor
+//! `sum du` and `sum |du|` split by the sign of `dv`, and `sum dv`, `sum |dv|` split by the sign
+//! of `du` (128 values). The vector is normalised to unit length, which makes it invariant to
+//! contrast; the Haar responses make it invariant to a brightness offset.
+//!
+//! Layout: sub-region `(r, c)` (row `r` along `v`, column `c` along `u`) occupies entries
+//! `(4r + c) * 4 ..` (or `* 8` extended), in the order given above.
+
+use crate::haar::{haar_xy, wavelet_size};
+use crate::integral::IntegralImage;
+
+/// Samples per side of the descriptor window.
+pub const DESC_SAMPLES: usize = 20;
+/// Sub-regions per side.
+pub const DESC_REGIONS: usize = 4;
+/// Gaussian weight of the samples, in units of `s`.
+pub const DESC_SIGMA: f32 = 3.3;
+/// Side of the Haar wavelets, in units of `s`.
+pub const DESC_WAVELET: f32 = 2.0;
+
+/// Writes the descriptor of the point `(x, y)` with scale `s` and orientation `theta`
+/// (radians, see [`crate::orientation::orientation`]) into `out` (64 or 128 values). Samples
+/// whose wavelet does not fit inside the image contribute nothing. An all-zero window (a
+/// constant patch) gives the zero vector.
+pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mut [f32]) {
+    let extended = match out.len() {
+        64 => false,
+        128 => true,
+        n => panic!("descriptor length must be 64 or 128, got {n}"),
+    };
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let size = wavelet_size(DESC_WAVELET, s);
+    let (sin_t, cos_t) = theta.sin_cos();
+    let inv_two_sigma2 = 1.0 / (2.0 * (DESC_SIGMA * DESC_SIGMA));
+    let per = DESC_SAMPLES / DESC_REGIONS;
+    for kv in 0..DESC_SAMPLES {
+        let v = kv as f32 - 9.5;
+        for ku in 0..DESC_SAMPLES {
+            let u = ku as f32 - 9.5;
+            // Window axes in the image: u along (cos t, sin t), v along (-sin t, cos t).
+            let px = x + s * (u * cos_t - v * sin_t);
+            let py = y + s * (u * sin_t + v * cos_t);
+            let Some((dx, dy)) = haar_xy(
+                ii,
+                (px + 0.5).round() as i64,
+                (py + 0.5).round() as i64,
+                size,
+            ) else {
+                continue;
+            };
+            let w = (-(u * u + v * v) * inv_two_sigma2).exp();
+            let du = w * (dx * cos_t + dy * sin_t);
+            let dv = w * (-dx * sin_t + dy * cos_t);
+            let region = (kv / per) * DESC_REGIONS + ku / per;
+            if extended {
+                let o = &mut out[region * 8..region * 8 + 8];
+                if dv < 0.0 {
+                    o[0] += du;
+                    o[1] += du.abs();
+                } else {
+                    o[2] += du;
+                    o[3] += du.abs();
+                }
+                if du < 0.0 {
+                    o[4] += dv;
+                    o[5] += dv.abs();
+                } else {
+                    o[6] += dv;
+                    o[7] += dv.abs();
+                }
+            } else {
+                let o = &mut out[region * 4..region * 4 + 4];
+                o[0] += du;
+                o[1] += dv;
+                o[2] += du.abs();
+                o[3] += dv.abs();
+            }
+        }
+    }
+    let norm = out
+        .iter()
+        .map(|v| (*v as f64) * (*v as f64))
+        .sum::<f64>()
+        .sqrt();
+    if norm > 0.0 {
+        let inv = (1.0 / norm) as f32;
+        out.iter_mut().for_each(|v| *v *= inv);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn textured(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                (128.0
+                    + 60.0 * (x * 0.31).sin() * (y * 0.17 + 1.0).cos()
+                    + 40.0 * ((x + 2.0 * y) * 0.11).sin()) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn unit_length_and_contrast_invariance() {
+        let (w, h) = (80usize, 80usize);
+        let a = textured(w, h);
+        // Affine intensity change 0.5 * I + 30: the descriptor must not change.
+        let b: Vec<u8> = a
+            .iter()
+            .map(|&p| (p as f32 * 0.5 + 30.0).round() as u8)
+            .collect();
+        let ia = IntegralImage::new(w, h, &a).unwrap();
+        let ib = IntegralImage::new(w, h, &b).unwrap();
+        for &ext in &[false, true] {
+            let n = if ext { 128 } else { 64 };
+            let (mut da, mut db) = (vec![0.0; n], vec![0.0; n]);
+            describe(&ia, 40.0, 40.0, 1.6, 0.7, &mut da);
+            describe(&ib, 40.0, 40.0, 1.6, 0.7, &mut db);
+            let norm: f32 = da.iter().map(|v| v * v).sum::<f32>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-5);
+            let dist: f32 = da
+                .iter()
+                .zip(&db)
+                .map(|(p, q)| (p - q) * (p - q))
+                .sum::<f32>()
+                .sqrt();
+            assert!(
+                dist < 0.05,
+                "contrast change moved the descriptor by {dist}"
+            );
+        }
+        let flat = IntegralImage::new(w, h, &vec![77u8; w * h]).unwrap();
+        let mut d = vec![1.0; 64];
+        describe(&flat, 40.0, 40.0, 2.0, 0.0, &mut d);
+        assert!(d.iter().all(|&v| v == 0.0));
+    }
+
+    /// A vertical step edge seen upright puts all energy in `du`; turned by 90 degrees in the
+    /// descriptor frame, the same edge puts it in `dv`.
+    #[test]
+    fn edge_energy_follows_the_frame() {
+        let (w, h) = (80usize, 80usize);
+        let px: Vec<u8> = (0..w * h)
+            .map(|i| if i % w < 40 { 50 } else { 200 })
+            .collect();
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        let mut d = vec![0.0; 64];
+        describe(&ii, 40.0, 40.0, 2.0, 0.0, &mut d);
+        let su: f32 = (0..16).map(|r| d[r * 4]).sum();
+        let sv: f32 = (0..16).map(|r| d[r * 4 + 1].abs()).sum();
+        assert!(su > 0.5 && sv < 1e-6, "du {su} dv {sv}");
+        describe(&ii, 40.0, 40.0, 2.0, std::f32::consts::FRAC_PI_2, &mut d);
+        let su: f32 = (0..16).map(|r| d[r * 4].abs()).sum();
+        let sv: f32 = (0..16).map(|r| d[r * 4 + 1]).sum();
+        // The image +x axis is the frame's -v axis: du vanishes, dv is negative.
+        assert!(su < 1e-5 && sv < -0.5, "du {su} dv {sv}");
+    }
+}

@@ -1,0 +1,349 @@
+//! Box-filter approximations of the Hessian's second derivatives and the determinant response
+//! layers of the Fast-Hessian detector (Bay et al. 2008, sections 3.2-3.3).
+//!
+//! For filter size `L` (odd, a multiple of 3) the lobe length is `l = L / 3`. Centred on pixel
+//! `(x, y)`, with `h = (L - 1) / 2`:
+//!
+//! * `Dxx`: three lobes side by side, each `l` wide and `2l - 1` tall, weights +1, -2, +1:
+//!   columns `x-h ..= x+h`, rows `y-(l-1) ..= y+(l-1)`. `Dyy` is its transpose.
+//! * `Dxy`: four `l x l` squares around the centre with a one-pixel gap on the centre row and
+//!   column, weights +1 (top-left, bottom-right) and -1 (top-right, bottom-left).
+//!
+//! Each raw sum is divided by the area of one Dxx lobe, `l * (2l - 1)` ("area normalisation";
+//! for a quadratic intensity `a x^2 / 2` this gives exactly `a * l^2`, i.e. a scale-normalised
+//! derivative) and by the intensity scale of the pixel type; the response is
+//! `det = Dxx Dyy - (0.9 Dxy)^2` (eq. 4) and the sign of the Laplacian is that of `Dxx + Dyy`.
+//! See [`crate::SurfParams::threshold`] for how this scale relates to OpenCV's.
+
+use rayon::prelude::*;
+
+use crate::integral::IntegralImage;
+
+/// Bay et al.'s relative weight of the Dxy response (eq. 4), `w = 0.9`.
+pub const DXY_WEIGHT: f32 = 0.9;
+
+/// Filter size `L` of layer `layer` in octave `octave` (both 0-based):
+/// `3 * (2^(octave+1) * (layer+1) + 1)`, i.e. 9, 15, 21, 27 / 15, 27, 39, 51 / ...
+pub fn filter_size(octave: usize, layer: usize) -> usize {
+    3 * ((2usize << octave) * (layer + 1) + 1)
+}
+
+/// Offsets into the integral table, relative to the entry at the filter's centre pixel
+/// `(x, y)` (index `y * stride + x`), for the corners of every box of one filter size.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct HessianFilter {
+    /// Half size `(L - 1) / 2`: the filter covers `x-half ..= x+half`.
+    pub half: usize,
+    /// `[a, b, c, d]` column offsets and `[r0, r1]` row offsets for Dxx (whole = [a, d),
+    /// middle lobe = [b, c), rows [r0, r1)).
+    dxx: [isize; 6],
+    /// The same for Dyy with rows and columns exchanged, pre-multiplied by the stride.
+    dyy: [isize; 6],
+    /// The 4x4 grid of corners of the Dxy squares: column offsets and row offsets.
+    dxy_cols: [isize; 4],
+    dxy_rows: [isize; 4],
+    /// `1 / (l (2l - 1))` times the intensity scale.
+    norm: f32,
+}
+
+impl HessianFilter {
+    pub fn new(size: usize, stride: usize, intensity_scale: f32) -> Self {
+        debug_assert!(size % 3 == 0 && size % 2 == 1 && size >= 9);
+        let l = (size / 3) as isize;
+        let h = ((size - 1) / 2) as isize;
+        let s = stride as isize;
+        let m = (l - 1) / 2; // half of the (odd) middle lobe
+        let cols = [-h, -m, m + 1, h + 1];
+        let rows = [-(l - 1), l];
+        HessianFilter {
+            half: h as usize,
+            dxx: [cols[0], cols[1], cols[2], cols[3], rows[0] * s, rows[1] * s],
+            dyy: [
+                cols[0] * s,
+                cols[1] * s,
+                cols[2] * s,
+                cols[3] * s,
+                rows[0],
+                rows[1],
+            ],
+            dxy_cols: [-l, 0, 1, l + 1],
+            dxy_rows: [-l * s, 0, s, (l + 1) * s],
+            norm: intensity_scale / (l * (2 * l - 1)) as f32,
+        }
+    }
+
+    /// `(Dxx, Dyy, Dxy)` normalised, for the filter centred on the table entry `centre`
+    /// (`y * stride + x`). The caller guarantees that the filter lies inside the image, i.e.
+    /// `half <= x < width - half` and likewise for `y`.
+    #[inline(always)]
+    pub fn responses(&self, t: &[u32], centre: usize) -> (f32, f32, f32) {
+        let c = centre as isize;
+        let at = |o: isize| t[(c + o) as usize];
+        // Whole-minus-three-middle form of the 1, -2, 1 lobes: two boxes instead of three.
+        let [a, b, cc, d, r0, r1] = self.dxx;
+        let v = |col: isize| at(r1 + col).wrapping_sub(at(r0 + col));
+        let whole = v(d).wrapping_sub(v(a));
+        let mid = v(cc).wrapping_sub(v(b));
+        let dxx = whole.wrapping_sub(mid.wrapping_mul(3)) as i32;
+
+        let [a, b, cc, d, c0, c1] = self.dyy;
+        let hz = |row: isize| at(row + c1).wrapping_sub(at(row + c0));
+        let whole = hz(d).wrapping_sub(hz(a));
+        let mid = hz(cc).wrapping_sub(hz(b));
+        let dyy = whole.wrapping_sub(mid.wrapping_mul(3)) as i32;
+
+        let [x0, x1, x2, x3] = self.dxy_cols;
+        let [y0, y1, y2, y3] = self.dxy_rows;
+        let bx = |xa: isize, xb: isize, ya: isize, yb: isize| {
+            at(yb + xb)
+                .wrapping_sub(at(ya + xb))
+                .wrapping_sub(at(yb + xa))
+                .wrapping_add(at(ya + xa))
+        };
+        let tl = bx(x0, x1, y0, y1);
+        let tr = bx(x2, x3, y0, y1);
+        let bl = bx(x0, x1, y2, y3);
+        let br = bx(x2, x3, y2, y3);
+        let dxy = tl.wrapping_add(br).wrapping_sub(tr).wrapping_sub(bl) as i32;
+
+        (
+            dxx as f32 * self.norm,
+            dyy as f32 * self.norm,
+            dxy as f32 * self.norm,
+        )
+    }
+}
+
+/// The determinant responses of one filter size on the sampling grid of its octave.
+///
+/// Sample `(i, j)` is the filter centred on pixel `(j * step, i * step)`. Samples whose filter
+/// does not fit inside the image hold 0 and lie outside [`Self::valid_cols`] /
+/// [`Self::valid_rows`].
+#[derive(Clone, Debug)]
+pub struct ResponseLayer {
+    /// Filter size `L`.
+    pub size: usize,
+    /// Sampling step in pixels.
+    pub step: usize,
+    /// Grid width and height: `(width - 1) / step + 1` by `(height - 1) / step + 1`.
+    pub cols: usize,
+    pub rows: usize,
+    /// Inclusive range of grid columns whose filter fits (empty if `start > end`).
+    pub valid_cols: (usize, usize),
+    /// Inclusive range of grid rows whose filter fits.
+    pub valid_rows: (usize, usize),
+    /// `rows * cols` determinants, row-major.
+    pub det: Vec<f32>,
+}
+
+/// Grid dimensions of an octave sampled every `step` pixels.
+pub fn grid_dims(width: usize, height: usize, step: usize) -> (usize, usize) {
+    ((width - 1) / step + 1, (height - 1) / step + 1)
+}
+
+/// Inclusive range of grid indices `k` with `half <= k * step <= extent - 1 - half`.
+fn valid_range(extent: usize, half: usize, step: usize) -> (usize, usize) {
+    let start = half.div_ceil(step);
+    if extent < 2 * half + 1 {
+        return (1, 0);
+    }
+    let end = (extent - 1 - half) / step;
+    (start, end)
+}
+
+impl ResponseLayer {
+    /// Computes the layer for filter size `size` every `step` pixels. Rows of the grid are
+    /// computed in parallel; every value depends only on the integral image, so the result is
+    /// the same at any thread count.
+    pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
+        let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
+        let filter = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
+        let valid_cols = valid_range(ii.width(), filter.half, step);
+        let valid_rows = valid_range(ii.height(), filter.half, step);
+        let mut det = vec![0f32; rows * cols];
+        if valid_cols.0 <= valid_cols.1 && valid_rows.0 <= valid_rows.1 {
+            let t = ii.data();
+            let stride = ii.stride();
+            let w2 = DXY_WEIGHT * DXY_WEIGHT;
+            det.par_chunks_mut(cols)
+                .enumerate()
+                .skip(valid_rows.0)
+                .take(valid_rows.1 + 1 - valid_rows.0)
+                .for_each(|(i, row)| {
+                    let y = i * step;
+                    for (j, out) in row
+                        .iter_mut()
+                        .enumerate()
+                        .take(valid_cols.1 + 1)
+                        .skip(valid_cols.0)
+                    {
+                        let (dxx, dyy, dxy) = filter.responses(t, y * stride + j * step);
+                        *out = dxx * dyy - w2 * dxy * dxy;
+                    }
+                });
+        }
+        ResponseLayer {
+            size,
+            step,
+            cols,
+            rows,
+            valid_cols,
+            valid_rows,
+            det,
+        }
+    }
+
+    /// Determinant at grid position `(i, j)` (row, column).
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> f32 {
+        self.det[i * self.cols + j]
+    }
+}
+
+/// `(Dxx, Dyy, Dxy)` of filter size `size` centred on pixel `(x, y)`, or `None` when the filter
+/// does not fit inside the image.
+pub fn hessian_at(ii: &IntegralImage, size: usize, x: usize, y: usize) -> Option<(f32, f32, f32)> {
+    let half = (size - 1) / 2;
+    if x < half || y < half || x + half >= ii.width() || y + half >= ii.height() {
+        return None;
+    }
+    let f = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
+    Some(f.responses(ii.data(), y * ii.stride() + x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rng_image(w: usize, h: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed | 1;
+        (0..w * h)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 24) as u8
+            })
+            .collect()
+    }
+
+    /// The box filters written out pixel by pixel, straight from the geometry in the module
+    /// documentation, without the integral image.
+    fn direct(px: &[u8], w: usize, size: usize, x: i64, y: i64) -> (f64, f64, f64) {
+        let l = (size / 3) as i64;
+        let h = ((size - 1) / 2) as i64;
+        let p = |xx: i64, yy: i64| px[(yy as usize) * w + xx as usize] as f64;
+        let (mut dxx, mut dyy, mut dxy) = (0.0, 0.0, 0.0);
+        for dy in -(l - 1)..=(l - 1) {
+            for dx in -h..=h {
+                let wgt = if dx.abs() <= (l - 1) / 2 { -2.0 } else { 1.0 };
+                dxx += wgt * p(x + dx, y + dy);
+                dyy += wgt * p(x + dy, y + dx);
+            }
+        }
+        for dy in 1..=l {
+            for dx in 1..=l {
+                dxy +=
+                    p(x - dx, y - dy) + p(x + dx, y + dy) - p(x + dx, y - dy) - p(x - dx, y + dy);
+            }
+        }
+        let n = (l * (2 * l - 1)) as f64;
+        (dxx / n, dyy / n, dxy / n)
+    }
+
+    #[test]
+    fn filter_sizes_follow_bay_et_al() {
+        let sizes: Vec<Vec<usize>> = (0..4)
+            .map(|o| (0..4).map(|l| filter_size(o, l)).collect())
+            .collect();
+        assert_eq!(sizes[0], vec![9, 15, 21, 27]);
+        assert_eq!(sizes[1], vec![15, 27, 39, 51]);
+        assert_eq!(sizes[2], vec![27, 51, 75, 99]);
+        assert_eq!(sizes[3], vec![51, 99, 147, 195]);
+    }
+
+    #[test]
+    fn box_filters_match_direct_sums_on_random_images() {
+        let (w, h) = (61, 53);
+        for seed in 1..4 {
+            let px = rng_image(w, h, seed);
+            let ii = IntegralImage::new(w, h, &px).unwrap();
+            for &size in &[9usize, 15, 21, 27, 39, 51] {
+                let half = (size - 1) / 2;
+                for y in half..h - half {
+                    for x in (half..w - half).step_by(3) {
+                        let (a, b, c) = hessian_at(&ii, size, x, y).unwrap();
+                        let (da, db, dc) = direct(&px, w, size, x as i64, y as i64);
+                        // f32 conversion of exact integer sums: relative error ~1e-7.
+                        let tol = 1e-4 * (1.0 + da.abs().max(db.abs()).max(dc.abs()));
+                        assert!((a as f64 - da).abs() < tol, "Dxx size {size} at {x},{y}");
+                        assert!((b as f64 - db).abs() < tol, "Dyy size {size} at {x},{y}");
+                        assert!((c as f64 - dc).abs() < tol, "Dxy size {size} at {x},{y}");
+                    }
+                }
+                assert!(hessian_at(&ii, size, half - 1, half).is_none());
+                assert!(hessian_at(&ii, size, w - half, half).is_none());
+            }
+        }
+    }
+
+    /// On quadratic intensities the normalised filters give the analytic values: for
+    /// `f = 100 + x^2` (`a = 2`), Dxx = `a l^2` exactly at `l = 3` and Dyy = Dxy = 0; for
+    /// `f = 128 + x y` (`b = 1`), Dxy = `b l (l+1)^2 / (2l - 1)` = 9.6 and Dxx = Dyy = 0.
+    #[test]
+    fn responses_on_quadratic_surfaces() {
+        let (w, h, c) = (21usize, 21usize, 10i64);
+        let image = |f: &dyn Fn(i64, i64) -> i64| -> Vec<u8> {
+            (0..w * h)
+                .map(|i| f((i % w) as i64 - c, (i / w) as i64 - c) as u8)
+                .collect()
+        };
+        let px = image(&|x, _| 100 + x * x);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        let (dxx, dyy, dxy) = hessian_at(&ii, 9, 10, 10).unwrap();
+        assert_eq!((dxx, dyy, dxy), (18.0, 0.0, 0.0));
+        let (dyy2, dxx2, _) = {
+            let px = image(&|_, y| 100 + y * y);
+            let ii = IntegralImage::new(w, h, &px).unwrap();
+            hessian_at(&ii, 9, 10, 10).unwrap()
+        };
+        assert_eq!((dxx2, dyy2), (18.0, 0.0));
+        let px = image(&|x, y| 128 + x * y);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        let (dxx, dyy, dxy) = hessian_at(&ii, 9, 10, 10).unwrap();
+        assert_eq!((dxx, dyy), (0.0, 0.0));
+        assert!((dxy - 9.6).abs() < 1e-5, "{dxy}");
+    }
+
+    #[test]
+    fn layer_grid_and_validity() {
+        let (w, h) = (40usize, 31usize);
+        let px = rng_image(w, h, 7);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        let layer = ResponseLayer::compute(&ii, 15, 2);
+        assert_eq!((layer.cols, layer.rows), (20, 16));
+        // half = 7: columns with 7 <= 2j <= 32 -> j in 4..=16; rows 7 <= 2i <= 23 -> 4..=11.
+        assert_eq!(layer.valid_cols, (4, 16));
+        assert_eq!(layer.valid_rows, (4, 11));
+        for i in 0..layer.rows {
+            for j in 0..layer.cols {
+                let inside = (4..=16).contains(&j) && (4..=11).contains(&i);
+                match hessian_at(&ii, 15, j * 2, i * 2) {
+                    Some((a, b, c)) => {
+                        assert!(inside);
+                        let d = a * b - 0.81 * c * c;
+                        assert!((layer.at(i, j) - d).abs() <= 1e-3 * (1.0 + d.abs()));
+                    }
+                    None => {
+                        assert!(!inside);
+                        assert_eq!(layer.at(i, j), 0.0);
+                    }
+                }
+            }
+        }
+        let tiny = IntegralImage::new(10, 10, &[3u8; 100]).unwrap();
+        let layer = ResponseLayer::compute(&tiny, 15, 1);
+        assert!(layer.det.iter().all(|&d| d == 0.0));
+        assert!(layer.valid_cols.0 > layer.valid_cols.1);
+    }
+}

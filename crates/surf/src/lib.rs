@@ -1,0 +1,246 @@
+//! SURF: Speeded-Up Robust Features (H. Bay, A. Ess, T. Tuytelaars, L. Van Gool, "SURF:
+//! Speeded Up Robust Features", CVIU 110(3), 2008).
+//!
+//! The stages, each in its own module, with data flowing one way:
+//!
+//! ```text
+//! pixels --IntegralImage::new--> IntegralImage            (integral)
+//!        --detect-->             Vec<Keypoint>            (hessian: response layers,
+//!                                                          extrema: 3x3x3 maxima + interpolation)
+//!        --describe-->           Features                 (orientation, descriptor)
+//! ```
+//!
+//! [`detect_and_describe`] runs them all. Coordinates follow OpenCV: the centre of pixel
+//! column `i`, row `j` is `(i, j)`; angles are radians.
+//!
+//! ```
+//! let (w, h) = (64usize, 64usize);
+//! let pixels: Vec<u8> = (0..w * h)
+//!     .map(|i| {
+//!         let (x, y) = ((i % w) as i64 - 32, (i / w) as i64 - 32);
+//!         if x * x + y * y < 36 { 255 } else { 0 }
+//!     })
+//!     .collect();
+//! let f = surf::detect_and_describe(w, h, &pixels, &surf::SurfParams::default(), None).unwrap();
+//! assert!(!f.keypoints.is_empty());
+//! assert_eq!(f.descriptors.len(), f.keypoints.len() * 64);
+//! ```
+
+pub mod descriptor;
+pub mod extrema;
+pub mod haar;
+pub mod hessian;
+pub mod integral;
+pub mod orientation;
+pub mod params;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use integral::{IntegralImage, Intensity, Rect};
+pub use params::SurfParams;
+
+use hessian::{filter_size, hessian_at, ResponseLayer};
+
+/// The smallest filter's size; no image smaller than this in either side can be analysed.
+pub const MIN_IMAGE_SIDE: usize = 9;
+
+/// Errors of the SURF stage. Messages name the offending value.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SurfError {
+    #[error("the image is empty ({width}x{height})")]
+    EmptyImage { width: usize, height: usize },
+    #[error("the image is {width}x{height}, smaller than the smallest SURF filter ({MIN_IMAGE_SIDE}x{MIN_IMAGE_SIDE})")]
+    ImageTooSmall { width: usize, height: usize },
+    #[error("the image is too large ({width}x{height})")]
+    TooLarge { width: usize, height: usize },
+    #[error("pixel buffer holds {actual} values, expected {expected}")]
+    BufferSize { expected: usize, actual: usize },
+    #[error("mask is {mask_width}x{mask_height}, the image {width}x{height}")]
+    MaskSize {
+        mask_width: usize,
+        mask_height: usize,
+        width: usize,
+        height: usize,
+    },
+    #[error("invalid SURF parameter {name}: {reason}")]
+    Parameter { name: String, reason: String },
+}
+
+/// An interest point.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Keypoint {
+    /// Sub-pixel position (pixel centres at integers, x right, y down).
+    pub x: f32,
+    pub y: f32,
+    /// SURF scale `s = 1.2 L / 9` in pixels for the interpolated filter size `L` (the
+    /// standard deviation of the Gaussian the box filters approximate; OpenCV's
+    /// `KeyPoint::size` is `L = 7.5 s`).
+    pub scale: f32,
+    /// Dominant orientation in radians in `[0, 2 pi)`, from +x towards +y; 0 for upright.
+    pub orientation: f32,
+    /// Interpolated Hessian determinant at the maximum (see [`SurfParams::threshold`]).
+    pub response: f32,
+    /// Sign of the Laplacian `Dxx + Dyy`: -1 for a bright blob on a dark background, +1 for a
+    /// dark blob on a bright one. Points of opposite sign never match.
+    pub laplacian_sign: i8,
+}
+
+/// Keypoints and their descriptors, one contiguous row of `descriptor_len` values each.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Features {
+    pub keypoints: Vec<Keypoint>,
+    pub descriptor_len: usize,
+    /// `keypoints.len() * descriptor_len` values, row-major.
+    pub descriptors: Vec<f32>,
+}
+
+impl Features {
+    /// Number of features.
+    pub fn len(&self) -> usize {
+        self.keypoints.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.keypoints.is_empty()
+    }
+
+    /// The descriptor of feature `i`.
+    pub fn descriptor(&self, i: usize) -> &[f32] {
+        &self.descriptors[i * self.descriptor_len..(i + 1) * self.descriptor_len]
+    }
+}
+
+/// A keep-mask: points whose nearest pixel is 0 in the mask are dropped.
+#[derive(Clone, Copy, Debug)]
+pub struct Mask<'a> {
+    pub width: usize,
+    pub height: usize,
+    pub data: &'a [u8],
+}
+
+/// The Fast-Hessian detector (Bay et al. 2008, section 3): the determinant response layers of
+/// every octave, their 3x3x3 maxima above the threshold, interpolated, with the Laplacian
+/// sign; then the optional mask, a total order (strongest first, ties by position and scale,
+/// so the result never depends on the thread count) and the optional cap.
+/// Orientations are 0 until [`describe`] assigns them.
+pub fn detect(
+    ii: &IntegralImage,
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+) -> Result<Vec<Keypoint>, SurfError> {
+    params.validate_for(ii.max_value())?;
+    let (w, h) = (ii.width(), ii.height());
+    if w < MIN_IMAGE_SIDE || h < MIN_IMAGE_SIDE {
+        return Err(SurfError::ImageTooSmall {
+            width: w,
+            height: h,
+        });
+    }
+    if let Some(m) = mask {
+        if m.width != w || m.height != h || m.data.len() != w * h {
+            return Err(SurfError::MaskSize {
+                mask_width: m.width,
+                mask_height: m.height,
+                width: w,
+                height: h,
+            });
+        }
+    }
+    let mut found = Vec::new();
+    for o in 0..params.octaves {
+        if filter_size(o, 2) > w.min(h) {
+            break; // not even the first middle layer's neighbourhood fits
+        }
+        let step = params.initial_step << o;
+        // A sliding window of three layers keeps peak memory at three response grids.
+        let mut win: Vec<ResponseLayer> = Vec::with_capacity(3);
+        for l in 0..params.layers {
+            win.push(ResponseLayer::compute(ii, filter_size(o, l), step));
+            if win.len() == 3 {
+                found.extend(extrema::find_maxima(
+                    &win[0],
+                    &win[1],
+                    &win[2],
+                    params.threshold,
+                    params.max_interpolation_offset,
+                ));
+                win.remove(0);
+            }
+        }
+    }
+    let mut kps: Vec<Keypoint> = found
+        .into_iter()
+        .filter_map(|e| {
+            let (dxx, dyy, _) = hessian_at(ii, e.sample_size, e.sample_x, e.sample_y)?;
+            Some(Keypoint {
+                x: e.x,
+                y: e.y,
+                scale: 1.2 * e.size / 9.0,
+                orientation: 0.0,
+                response: e.response,
+                laplacian_sign: if dxx + dyy < 0.0 { -1 } else { 1 },
+            })
+        })
+        .filter(|k| match mask {
+            None => true,
+            Some(m) => {
+                let x = (k.x.round().max(0.0) as usize).min(w - 1);
+                let y = (k.y.round().max(0.0) as usize).min(h - 1);
+                m.data[y * w + x] != 0
+            }
+        })
+        .collect();
+    kps.sort_by(|a, b| {
+        b.response
+            .total_cmp(&a.response)
+            .then(a.y.total_cmp(&b.y))
+            .then(a.x.total_cmp(&b.x))
+            .then(a.scale.total_cmp(&b.scale))
+    });
+    if let Some(n) = params.max_keypoints {
+        kps.truncate(n);
+    }
+    Ok(kps)
+}
+
+/// Assigns each keypoint its orientation (unless [`SurfParams::upright`]) and computes its
+/// descriptor (64 or 128 values per [`SurfParams::extended`]). Keypoints are processed in
+/// parallel; each result depends only on its own keypoint, so the output is the same at any
+/// thread count.
+pub fn describe(ii: &IntegralImage, mut keypoints: Vec<Keypoint>, params: &SurfParams) -> Features {
+    let len = params.descriptor_len();
+    let mut descriptors = vec![0f32; keypoints.len() * len];
+    descriptors
+        .par_chunks_mut(len.max(1))
+        .zip(keypoints.par_iter_mut())
+        .with_min_len(8)
+        .for_each(|(d, k)| {
+            k.orientation = if params.upright {
+                0.0
+            } else {
+                orientation::orientation(ii, k.x, k.y, k.scale)
+            };
+            descriptor::describe(ii, k.x, k.y, k.scale, k.orientation, d);
+        });
+    Features {
+        keypoints,
+        descriptor_len: len,
+        descriptors,
+    }
+}
+
+/// Integral image, detection and description of a `width x height` row-major grey image in
+/// one call.
+pub fn detect_and_describe<P: Intensity>(
+    width: usize,
+    height: usize,
+    pixels: &[P],
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+) -> Result<Features, SurfError> {
+    let ii = IntegralImage::new(width, height, pixels)?;
+    let kps = detect(&ii, params, mask)?;
+    Ok(describe(&ii, kps, params))
+}

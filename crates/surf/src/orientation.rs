@@ -1,0 +1,194 @@
+//! Dominant orientation of an interest point (Bay et al. 2008, section 4.1).
+//!
+//! Haar wavelet responses of side `4s` are taken at sample step `s` at every point of the
+//! integer lattice within radius `6s` of the interest point, weighted by a Gaussian of
+//! `sigma = 2s` centred on it. Each response is a point `(dx, dy)` in a plane; a window of
+//! angular width pi/3 slides around the origin, and the orientation is the direction of the
+//! longest sum of the responses inside the window. The window is swept *exactly*: the best
+//! window always starts at some response's angle, so sorting the angles and sweeping with two
+//! pointers covers every window position (OpenCV steps the window by 5 degrees instead).
+
+use std::f32::consts::PI;
+
+use crate::haar::{haar_xy, wavelet_size};
+use crate::integral::IntegralImage;
+
+/// Radius of the sampling disc, in units of the scale `s`.
+pub const ORI_RADIUS: i32 = 6;
+/// Gaussian weight of the samples, in units of `s` (Bay et al.: 2s; OpenCV uses 2.5s).
+pub const ORI_SIGMA: f32 = 2.0;
+/// Angular width of the sliding window.
+pub const ORI_WINDOW: f32 = PI / 3.0;
+/// Side of the Haar wavelets, in units of `s`.
+pub const ORI_WAVELET: f32 = 4.0;
+
+/// The lattice offsets `(i, j)` with `i^2 + j^2 <= 36` and their Gaussian weights.
+fn lattice() -> &'static [(i32, i32, f32)] {
+    use std::sync::OnceLock;
+    static L: OnceLock<Vec<(i32, i32, f32)>> = OnceLock::new();
+    L.get_or_init(|| {
+        let mut v = Vec::new();
+        for j in -ORI_RADIUS..=ORI_RADIUS {
+            for i in -ORI_RADIUS..=ORI_RADIUS {
+                let r2 = i * i + j * j;
+                if r2 <= ORI_RADIUS * ORI_RADIUS {
+                    let w = (-(r2 as f32) / (2.0 * ORI_SIGMA * ORI_SIGMA)).exp();
+                    v.push((i, j, w));
+                }
+            }
+        }
+        v
+    })
+}
+
+/// The orientation, in radians in `[0, 2 pi)`, of the point at `(x, y)` with scale `s`:
+/// the angle of the dominant gradient direction measured from the image's +x axis towards
+/// its +y axis (clockwise on screen, since y points down). 0 when no sample fits inside the
+/// image or all responses vanish.
+///
+/// OpenCV's `KeyPoint::angle` for SURF is `(360 - degrees(orientation)) mod 360`.
+pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
+    let size = wavelet_size(ORI_WAVELET, s);
+    let mut samples: Vec<(f32, f32, f32)> = Vec::with_capacity(113);
+    for &(i, j, w) in lattice() {
+        let px = (x + i as f32 * s + 0.5).round() as i64;
+        let py = (y + j as f32 * s + 0.5).round() as i64;
+        if let Some((dx, dy)) = haar_xy(ii, px, py, size) {
+            let (dx, dy) = (dx * w, dy * w);
+            if dx != 0.0 || dy != 0.0 {
+                samples.push((dy.atan2(dx), dx, dy));
+            }
+        }
+    }
+    dominant_direction(&mut samples)
+}
+
+/// The direction of the largest vector sum over all windows of width [`ORI_WINDOW`];
+/// `samples` are `(angle, dx, dy)` and get sorted by angle.
+pub fn dominant_direction(samples: &mut [(f32, f32, f32)]) -> f32 {
+    let n = samples.len();
+    if n == 0 {
+        return 0.0;
+    }
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Window [angle(k), angle(k) + pi/3), indices taken cyclically with +2pi past the end.
+    let ang = |k: usize| {
+        if k < n {
+            samples[k].0
+        } else {
+            samples[k - n].0 + 2.0 * PI
+        }
+    };
+    let (mut sx, mut sy) = (0.0f64, 0.0f64);
+    let mut end = 0usize; // exclusive, in 0..start+n
+    let (mut best, mut bx, mut by) = (-1.0f64, 0.0f64, 0.0f64);
+    for start in 0..n {
+        if end < start {
+            end = start;
+            sx = 0.0;
+            sy = 0.0;
+        }
+        while end < start + n && ang(end) < ang(start) + ORI_WINDOW {
+            let s = &samples[end % n];
+            sx += s.1 as f64;
+            sy += s.2 as f64;
+            end += 1;
+        }
+        let m = sx * sx + sy * sy;
+        if m > best {
+            best = m;
+            bx = sx;
+            by = sy;
+        }
+        let s = &samples[start];
+        sx -= s.1 as f64;
+        sy -= s.2 as f64;
+    }
+    let a = by.atan2(bx) as f32;
+    if a < 0.0 {
+        a + 2.0 * PI
+    } else {
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The exact sweep agrees with a brute-force search over finely stepped windows.
+    #[test]
+    fn sweep_matches_brute_force() {
+        let mut state = 12345u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 33) as f64 / (1u64 << 31) as f64) as f32
+        };
+        for _ in 0..50 {
+            let mut s: Vec<(f32, f32, f32)> = (0..40)
+                .map(|_| {
+                    let a = rnd() * 2.0 * PI - PI;
+                    let m = rnd();
+                    (a, m * a.cos(), m * a.sin())
+                })
+                .collect();
+            let fast = dominant_direction(&mut s.clone());
+            let mut best = (-1.0f64, 0.0f32);
+            for k in 0..s.len() {
+                let a0 = s[k].0;
+                let (mut x, mut y) = (0.0f64, 0.0f64);
+                for t in &s {
+                    let mut d = t.0 - a0;
+                    if d < 0.0 {
+                        d += 2.0 * PI;
+                    }
+                    if d < ORI_WINDOW {
+                        x += t.1 as f64;
+                        y += t.2 as f64;
+                    }
+                }
+                if x * x + y * y > best.0 {
+                    let mut a = y.atan2(x) as f32;
+                    if a < 0.0 {
+                        a += 2.0 * PI;
+                    }
+                    best = (x * x + y * y, a);
+                }
+            }
+            let d = (fast - best.1).abs();
+            assert!(
+                d < 1e-4 || (d - 2.0 * PI).abs() < 1e-4,
+                "{fast} vs {}",
+                best.1
+            );
+            s.clear();
+        }
+    }
+
+    /// On a linear ramp the orientation is the gradient's direction.
+    #[test]
+    fn ramp_orientation() {
+        let (w, h) = (64usize, 64usize);
+        for &(gx, gy) in &[(1.0f32, 0.0f32), (0.0, 1.0), (-1.0, 0.5), (0.7, -0.7)] {
+            let px: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let x = (i % w) as f32 - 32.0;
+                    let y = (i / w) as f32 - 32.0;
+                    (128.0 + 1.5 * (gx * x + gy * y)).round().clamp(0.0, 255.0) as u8
+                })
+                .collect();
+            let ii = IntegralImage::new(w, h, &px).unwrap();
+            let o = orientation(&ii, 32.0, 32.0, 2.0);
+            let mut want = gy.atan2(gx);
+            if want < 0.0 {
+                want += 2.0 * PI;
+            }
+            let d = (o - want).abs().min(2.0 * PI - (o - want).abs());
+            assert!(d < 0.05, "gradient ({gx},{gy}): got {o}, want {want}");
+        }
+        let flat = IntegralImage::new(w, h, &vec![9u8; w * h]).unwrap();
+        assert_eq!(orientation(&flat, 32.0, 32.0, 2.0), 0.0);
+    }
+}
