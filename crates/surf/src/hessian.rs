@@ -48,7 +48,7 @@ pub(crate) struct HessianFilter {
 
 impl HessianFilter {
     pub fn new(size: usize, stride: usize, intensity_scale: f32) -> Self {
-        debug_assert!(size % 3 == 0 && size % 2 == 1 && size >= 9);
+        debug_assert!(size.is_multiple_of(3) && !size.is_multiple_of(2) && size >= 9);
         let l = (size / 3) as isize;
         let h = ((size - 1) / 2) as isize;
         let s = stride as isize;

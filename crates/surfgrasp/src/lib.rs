@@ -1,1 +1,25 @@
-pub fn placeholder() {}
+//! surfgrasp: find a known, textured object with a stereo camera and hand its position to a
+//! robot arm (after N. H. Remeli et al., "SURF Based 3D Object Recognition for Robot Hand
+//! Grasping", Pertanika J. Sci. & Technol. 25 (S), 2017).
+//!
+//! The pipeline, one module per stage, data flowing one way:
+//!
+//! ```text
+//! image file --image_io--> GrayImage --features (the `surf` crate)--> surf::Features
+//! ```
+//!
+//! Later stages (matching, homography, triangulation, robot frame) build on these types. No
+//! module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
+
+pub mod dataset;
+pub mod draw;
+pub mod error;
+pub mod eval;
+pub mod features;
+pub mod image_io;
+pub mod npy;
+pub mod synth;
+
+pub use error::Error;
+pub use image_io::GrayImage;
+pub use surf;

@@ -1,1 +1,55 @@
-fn main() {}
+//! The `surfgrasp` command line: parse arguments, call the library, print JSON or text, and map
+//! errors to a message on stderr and a non-zero exit code. No pipeline logic lives here.
+
+mod args;
+mod bench;
+mod detect;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "surfgrasp",
+    version,
+    about = "Find a known textured object with a stereo camera and hand its position to a robot arm"
+)]
+struct Cli {
+    /// Worker threads (default: all cores). Results are identical at any count.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// SURF keypoints and descriptors of one image (the built-in sample when IMAGE is omitted).
+    Detect(detect::DetectArgs),
+    /// Time detect+describe: medians over repeated runs after a warm-up, as JSON.
+    Bench(bench::BenchArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            eprintln!("error: --threads must be at least 1");
+            std::process::exit(2);
+        }
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            eprintln!("error: cannot start {n} threads: {e}");
+            std::process::exit(1);
+        }
+    }
+    let result = match cli.command {
+        Command::Detect(a) => detect::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

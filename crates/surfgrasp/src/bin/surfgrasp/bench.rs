@@ -1,0 +1,84 @@
+//! `surfgrasp bench`: detect+describe timings, medians over repeated runs after a warm-up.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use serde_json::json;
+use surf::SurfParams;
+use surfgrasp::{features, image_io, synth, GrayImage};
+
+use crate::args::SurfArgs;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Images to time (repeatable). Omitted: the built-in sample texture at 640x480 and 1280x720.
+    #[arg(long)]
+    pub image: Vec<PathBuf>,
+    /// Timed runs per image (after 2 untimed warm-up runs)
+    #[arg(long, default_value_t = 15)]
+    pub runs: usize,
+    #[command(flatten)]
+    pub surf: SurfArgs,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn run(a: BenchArgs) -> Result<()> {
+    // The peers' comparison settings: OpenCV SURF, threshold 400, 4 octaves, nOctaveLayers 2.
+    let params = a.surf.params_from(SurfParams {
+        threshold: 400.0,
+        ..SurfParams::default()
+    });
+    let mut images: Vec<(String, GrayImage)> = Vec::new();
+    if a.image.is_empty() {
+        for (w, h) in [(640, 480), (1280, 720)] {
+            images.push((
+                format!("<built-in sample {w}x{h}>"),
+                GrayImage::from_u8(
+                    w,
+                    h,
+                    synth::texture::texture_u8(w, h, crate::detect::SAMPLE_SEED),
+                )?,
+            ));
+        }
+    } else {
+        for p in &a.image {
+            images.push((p.display().to_string(), image_io::load_gray(p)?));
+        }
+    }
+    let runs = a.runs.max(1);
+    let mut results = Vec::new();
+    for (name, img) in &images {
+        let mut total = Vec::new();
+        let (mut integral, mut detect, mut describe) = (Vec::new(), Vec::new(), Vec::new());
+        let mut keypoints = 0;
+        for i in 0..runs + 2 {
+            let (f, t) = features::extract(img, &params, None)?;
+            keypoints = f.len();
+            if i >= 2 {
+                total.push(t.total);
+                integral.push(t.integral);
+                detect.push(t.detect);
+                describe.push(t.describe);
+            }
+        }
+        let min = total.iter().cloned().fold(f64::INFINITY, f64::min);
+        results.push(json!({
+            "image": name, "width": img.width(), "height": img.height(),
+            "threads": rayon::current_num_threads(), "runs": runs, "keypoints": keypoints,
+            "median_ms": median(&mut total), "min_ms": min,
+            "median_stage_ms": {"integral": median(&mut integral), "detect": median(&mut detect), "describe": median(&mut describe)},
+        }));
+    }
+    println!("{}", json!({"params": params, "results": results}));
+    Ok(())
+}

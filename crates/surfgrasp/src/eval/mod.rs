@@ -1,0 +1,4 @@
+//! Evaluation against ground truth that ships with public datasets.
+
+pub mod homography_file;
+pub mod repeatability;

@@ -1,0 +1,279 @@
+//! Decoding image files into grey images, with errors that name the file.
+//!
+//! Decoding is the `image` crate's; this module only picks the grey representation: 8-bit
+//! and 16-bit images keep their depth, colour is converted to luma with the Rec. 601 weights
+//! `Y = 0.299 R + 0.587 G + 0.114 B` (what OpenCV's `cvtColor(..., COLOR_RGB2GRAY)` and
+//! Pillow's `convert("L")` use, so features compare with those tools' on the same file), alpha
+//! is ignored, and float images are mapped to 16 bits.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use image::{DynamicImage, ImageReader};
+
+use crate::error::{Error, Result};
+
+/// A grey image of 8 or 16 bits per pixel, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GrayImage {
+    U8 {
+        width: usize,
+        height: usize,
+        pixels: Vec<u8>,
+    },
+    U16 {
+        width: usize,
+        height: usize,
+        pixels: Vec<u16>,
+    },
+}
+
+impl GrayImage {
+    /// An 8-bit image; errors when the buffer does not hold `width * height` pixels.
+    pub fn from_u8(width: usize, height: usize, pixels: Vec<u8>) -> Result<Self> {
+        if pixels.len() != width * height {
+            return Err(Error::Invalid(format!(
+                "a {width}x{height} image needs {} pixels, got {}",
+                width * height,
+                pixels.len()
+            )));
+        }
+        Ok(GrayImage::U8 {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    pub fn width(&self) -> usize {
+        match self {
+            GrayImage::U8 { width, .. } | GrayImage::U16 { width, .. } => *width,
+        }
+    }
+
+    pub fn height(&self) -> usize {
+        match self {
+            GrayImage::U8 { height, .. } | GrayImage::U16 { height, .. } => *height,
+        }
+    }
+
+    /// Bits per pixel: 8 or 16.
+    pub fn bit_depth(&self) -> u8 {
+        match self {
+            GrayImage::U8 { .. } => 8,
+            GrayImage::U16 { .. } => 16,
+        }
+    }
+
+    /// The integral image (the first stage of SURF).
+    pub fn integral(&self) -> Result<surf::IntegralImage, surf::SurfError> {
+        match self {
+            GrayImage::U8 {
+                width,
+                height,
+                pixels,
+            } => surf::IntegralImage::new(*width, *height, pixels),
+            GrayImage::U16 {
+                width,
+                height,
+                pixels,
+            } => surf::IntegralImage::new(*width, *height, pixels),
+        }
+    }
+
+    /// An 8-bit copy (16-bit values are scaled by 255/65535 and rounded), for drawing.
+    pub fn to_u8(&self) -> Vec<u8> {
+        match self {
+            GrayImage::U8 { pixels, .. } => pixels.clone(),
+            GrayImage::U16 { pixels, .. } => pixels
+                .iter()
+                .map(|&v| ((v as u32 * 255 + 32767) / 65535) as u8)
+                .collect(),
+        }
+    }
+
+    /// Converts a decoded image (see the module documentation for the rules).
+    pub fn from_dynamic(img: DynamicImage) -> Self {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let luma8 = |r: u8, g: u8, b: u8| {
+            ((299 * r as u32 + 587 * g as u32 + 114 * b as u32 + 500) / 1000) as u8
+        };
+        let luma16 = |r: u16, g: u16, b: u16| {
+            ((299 * r as u64 + 587 * g as u64 + 114 * b as u64 + 500) / 1000) as u16
+        };
+        match img {
+            DynamicImage::ImageLuma8(b) => GrayImage::U8 {
+                width: w,
+                height: h,
+                pixels: b.into_raw(),
+            },
+            DynamicImage::ImageLumaA8(b) => GrayImage::U8 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| p.0[0]).collect(),
+            },
+            DynamicImage::ImageLuma16(b) => GrayImage::U16 {
+                width: w,
+                height: h,
+                pixels: b.into_raw(),
+            },
+            DynamicImage::ImageLumaA16(b) => GrayImage::U16 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| p.0[0]).collect(),
+            },
+            DynamicImage::ImageRgb8(b) => GrayImage::U8 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| luma8(p.0[0], p.0[1], p.0[2])).collect(),
+            },
+            DynamicImage::ImageRgba8(b) => GrayImage::U8 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| luma8(p.0[0], p.0[1], p.0[2])).collect(),
+            },
+            DynamicImage::ImageRgb16(b) => GrayImage::U16 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| luma16(p.0[0], p.0[1], p.0[2])).collect(),
+            },
+            DynamicImage::ImageRgba16(b) => GrayImage::U16 {
+                width: w,
+                height: h,
+                pixels: b.pixels().map(|p| luma16(p.0[0], p.0[1], p.0[2])).collect(),
+            },
+            other => {
+                let b = other.to_rgb16();
+                GrayImage::U16 {
+                    width: w,
+                    height: h,
+                    pixels: b.pixels().map(|p| luma16(p.0[0], p.0[1], p.0[2])).collect(),
+                }
+            }
+        }
+    }
+}
+
+/// Reads and decodes an image file. The format is taken from the content, not the name, so a
+/// text file called `.png` is reported as "not a recognised image format". Empty files,
+/// truncated data and zero-sized images are errors naming the file.
+pub fn load_gray(path: &Path) -> Result<GrayImage> {
+    let bytes = std::fs::read(path).map_err(|err| Error::Io {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    decode_gray(&bytes, path)
+}
+
+/// Decodes an image held in memory; `path` is used in error messages only.
+pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
+    let fail = |reason: String| Error::Image {
+        path: path.to_path_buf(),
+        reason,
+    };
+    if bytes.is_empty() {
+        return Err(fail("the file is empty".into()));
+    }
+    let reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| fail(format!("cannot read: {e}")))?;
+    if reader.format().is_none() {
+        return Err(fail(
+            "not a recognised image format (PNG, JPEG, PNM, BMP or TIFF)".into(),
+        ));
+    }
+    if reader.format() == Some(image::ImageFormat::Jpeg) && !jpeg_has_end_marker(bytes) {
+        // JPEG decoders fill a truncated scan with grey and succeed; a robot must not act on
+        // half an image.
+        return Err(fail(
+            "cannot decode the image: truncated JPEG (no end-of-image marker)".into(),
+        ));
+    }
+    let img = reader
+        .decode()
+        .map_err(|e| fail(format!("cannot decode the image: {e}")))?;
+    if img.width() == 0 || img.height() == 0 {
+        return Err(fail(format!(
+            "the image is empty ({}x{})",
+            img.width(),
+            img.height()
+        )));
+    }
+    Ok(GrayImage::from_dynamic(img))
+}
+
+/// Whether a JPEG stream ends with its end-of-image marker `FF D9` (allowing up to 64 bytes of
+/// trailing padding). Entropy-coded data never contains `FF D9` (every `FF` there is followed by
+/// `00` or a restart marker), so a truncated scan cannot fake it.
+fn jpeg_has_end_marker(bytes: &[u8]) -> bool {
+    let tail = &bytes[bytes.len().saturating_sub(66)..];
+    tail.windows(2).any(|w| w == [0xFF, 0xD9])
+}
+
+/// Saves an 8-bit grey image as PNG.
+pub fn save_gray_png(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
+    let buf = image::GrayImage::from_raw(width as u32, height as u32, pixels.to_vec()).ok_or_else(
+        || {
+            Error::Invalid(format!(
+                "{}: buffer size does not match {width}x{height}",
+                path.display()
+            ))
+        },
+    )?;
+    buf.save(path).map_err(|e| Error::Image {
+        path: path.to_path_buf(),
+        reason: format!("cannot write: {e}"),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn png_bytes(img: DynamicImage) -> Vec<u8> {
+        let mut out = Vec::new();
+        img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
+            .unwrap();
+        out
+    }
+
+    #[test]
+    fn depth_and_luma() {
+        let p = Path::new("x.png");
+        let rgb = image::RgbImage::from_fn(3, 2, |x, _| {
+            image::Rgb([
+                if x == 0 { 255 } else { 0 },
+                if x == 1 { 255 } else { 0 },
+                if x == 2 { 255 } else { 0 },
+            ])
+        });
+        let g = decode_gray(&png_bytes(DynamicImage::ImageRgb8(rgb)), p).unwrap();
+        match g {
+            GrayImage::U8 {
+                width: 3,
+                height: 2,
+                ref pixels,
+            } => assert_eq!(&pixels[..3], &[76, 150, 29]),
+            other => panic!("{other:?}"),
+        }
+        let g16 = image::ImageBuffer::<image::Luma<u16>, _>::from_fn(4, 4, |x, y| {
+            image::Luma([(x * 1000 + y) as u16])
+        });
+        let g = decode_gray(&png_bytes(DynamicImage::ImageLuma16(g16)), p).unwrap();
+        assert_eq!(g.bit_depth(), 16);
+        if let GrayImage::U16 { pixels, .. } = &g {
+            assert_eq!(pixels[5], 1001);
+        }
+    }
+
+    #[test]
+    fn bad_files_name_the_problem() {
+        let p = Path::new("scene.png");
+        let msg = |b: &[u8]| decode_gray(b, p).unwrap_err().to_string();
+        assert!(msg(b"").contains("empty"));
+        assert!(msg(b"hello, I am text").contains("not a recognised image format"));
+        let good = png_bytes(DynamicImage::ImageLuma8(image::GrayImage::new(50, 40)));
+        let m = msg(&good[..good.len() / 2]);
+        assert!(m.starts_with("scene.png:") && m.contains("decode"), "{m}");
+    }
+}

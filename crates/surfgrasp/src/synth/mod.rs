@@ -1,0 +1,5 @@
+//! Synthetic images with known content: the built-in sample, and (later) rendered stereo
+//! scenes with exact ground truth.
+
+pub mod rng;
+pub mod texture;
