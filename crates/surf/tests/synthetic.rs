@@ -141,3 +141,60 @@ fn constant_and_tiny_images() {
             .is_empty()
     );
 }
+
+/// The mask keeps exactly the unmasked detections that fall on non-zero mask pixels, and the
+/// cap keeps the strongest of them.
+#[test]
+fn mask_and_cap() {
+    let (w, h) = (200usize, 160usize);
+    let mut img = vec![0u16; w * h];
+    for (k, &(cx, cy)) in [(40.0, 40.0), (150.0, 50.0), (60.0, 120.0), (140.0, 110.0)]
+        .iter()
+        .enumerate()
+    {
+        for (i, p) in img.iter_mut().enumerate() {
+            let (x, y) = ((i % w) as f64 - cx, (i / w) as f64 - cy);
+            *p += ((10000.0 + 5000.0 * k as f64) * (-(x * x + y * y) / 32.0).exp()) as u16;
+        }
+    }
+    let p = SurfParams {
+        threshold: 5.0,
+        ..SurfParams::default()
+    };
+    let all = detect_and_describe(w, h, &img, &p, None).unwrap();
+    let mask: Vec<u8> = (0..w * h)
+        .map(|i| if i % w >= 100 { 255 } else { 0 })
+        .collect();
+    let m = surf::Mask {
+        width: w,
+        height: h,
+        data: &mask,
+    };
+    let masked = detect_and_describe(w, h, &img, &p, Some(m)).unwrap();
+    let expected: Vec<_> = all
+        .keypoints
+        .iter()
+        .filter(|k| k.x.round() >= 100.0)
+        .cloned()
+        .collect();
+    assert!(!expected.is_empty() && expected.len() < all.len());
+    assert_eq!(masked.keypoints, expected);
+    let capped = detect_and_describe(
+        w,
+        h,
+        &img,
+        &SurfParams {
+            max_keypoints: Some(2),
+            ..p.clone()
+        },
+        None,
+    )
+    .unwrap();
+    assert_eq!(capped.keypoints, all.keypoints[..2].to_vec());
+    let bad = surf::Mask {
+        width: w - 1,
+        height: h,
+        data: &mask[..(w - 1) * h],
+    };
+    assert!(detect_and_describe(w, h, &img, &p, Some(bad)).is_err());
+}
