@@ -39,3 +39,64 @@ pub fn draw_keypoints(img: &mut RgbImage, keypoints: &[Keypoint]) {
         draw_line_segment_mut(img, (k.x, k.y), (k.x + r * co, k.y + r * s), c);
     }
 }
+
+/// The paper's Figure 4: target (left) and scene (right) side by side, inlier matches as green
+/// lines, other matches as faint red lines, and the mapped outline in the scene in yellow.
+pub fn draw_match(
+    target: (usize, usize, &[u8]),
+    scene: (usize, usize, &[u8]),
+    pairs: &[([f64; 2], [f64; 2], bool)],
+    outline: Option<&[[f64; 2]; 4]>,
+) -> RgbImage {
+    let (tw, th, tp) = target;
+    let (sw, sh, sp) = scene;
+    let (w, h) = (tw + sw, th.max(sh));
+    let mut img = RgbImage::from_pixel(w as u32, h as u32, Rgb([0, 0, 0]));
+    for y in 0..th {
+        for x in 0..tw {
+            let v = tp[y * tw + x];
+            img.put_pixel(x as u32, y as u32, Rgb([v, v, v]));
+        }
+    }
+    for y in 0..sh {
+        for x in 0..sw {
+            let v = sp[y * sw + x];
+            img.put_pixel((tw + x) as u32, y as u32, Rgb([v, v, v]));
+        }
+    }
+    let off = tw as f32;
+    // Outliers first (faint, blended), inliers on top.
+    for &(a, b, inlier) in pairs.iter().filter(|p| !p.2) {
+        let _ = inlier;
+        let (x0, y0, x1, y1) = (a[0] as f32, a[1] as f32, b[0] as f32 + off, b[1] as f32);
+        imageproc::drawing::draw_antialiased_line_segment_mut(
+            &mut img,
+            (x0 as i32, y0 as i32),
+            (x1 as i32, y1 as i32),
+            Rgb([255, 60, 60]),
+            |line, base, _| imageproc::pixelops::interpolate(line, base, 0.35),
+        );
+    }
+    for &(a, b, _) in pairs.iter().filter(|p| p.2) {
+        draw_line_segment_mut(
+            &mut img,
+            (a[0] as f32, a[1] as f32),
+            (b[0] as f32 + off, b[1] as f32),
+            Rgb([60, 255, 60]),
+        );
+    }
+    if let Some(c) = outline {
+        for i in 0..4 {
+            let (p, q) = (c[i], c[(i + 1) % 4]);
+            for d in [-1.0f32, 0.0, 1.0] {
+                draw_line_segment_mut(
+                    &mut img,
+                    (p[0] as f32 + off + d, p[1] as f32),
+                    (q[0] as f32 + off + d, q[1] as f32),
+                    Rgb([255, 230, 0]),
+                );
+            }
+        }
+    }
+    img
+}

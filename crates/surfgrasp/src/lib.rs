@@ -6,17 +6,24 @@
 //!
 //! ```text
 //! image file --image_io--> GrayImage --features (the `surf` crate)--> surf::Features
+//! target image --model--> TargetModel (built once, saved, loaded)
+//! (TargetModel, scene Features) --matching--> Vec<Match>
+//!   --homography (RANSAC + refinement) + detection checks--> Detection
 //! ```
 //!
 //! Later stages (matching, homography, triangulation, robot frame) build on these types. No
 //! module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
 
 pub mod dataset;
+pub mod detection;
 pub mod draw;
 pub mod error;
 pub mod eval;
 pub mod features;
+pub mod homography;
 pub mod image_io;
+pub mod matching;
+pub mod model;
 pub mod npy;
 pub mod synth;
 

@@ -235,3 +235,141 @@ fn same_json_at_one_and_two_threads() {
     let two = strip(run(&["--threads", "2", "detect", "--json"]));
     assert_eq!(one, two);
 }
+
+fn box_pair() -> Option<(String, String)> {
+    let dir = surfgrasp::dataset::require("opencv-box")?;
+    Some((
+        dir.join("box.png").display().to_string(),
+        dir.join("box_in_scene.png").display().to_string(),
+    ))
+}
+
+#[test]
+fn match_json_contract_and_saved_model() {
+    let Some((target, scene)) = box_pair() else {
+        return;
+    };
+    let out = run(&["match", &target, &scene, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], true);
+    assert!(v["reason"].is_null());
+    for k in ["width", "height", "keypoints"] {
+        assert!(v["target"][k].as_u64().unwrap() > 0 && v["scene"][k].as_u64().unwrap() > 0);
+    }
+    assert!(
+        v["inliers"].as_u64().unwrap() >= 12
+            && v["matches"].as_u64().unwrap() >= v["inliers"].as_u64().unwrap()
+    );
+    assert!(v["inlier_rms_px"].as_f64().unwrap() < 3.0);
+    assert_eq!(v["homography"].as_array().unwrap().len(), 3);
+    assert_eq!(v["corners"].as_array().unwrap().len(), 4);
+    assert_eq!(v["center"].as_array().unwrap().len(), 2);
+    assert_eq!(v["corner_mean"].as_array().unwrap().len(), 2);
+    for t in ["features", "match", "ransac", "total"] {
+        assert!(v["timing_ms"][t].as_f64().unwrap() >= 0.0);
+    }
+    // A saved model gives the same recognition as the image it was built from.
+    let model = tmp("box.model");
+    let b = run(&[
+        "model",
+        "build",
+        &target,
+        "-o",
+        model.to_str().unwrap(),
+        "--target-size",
+        "0.20x0.14",
+    ]);
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let m = run(&[
+        "match",
+        model.to_str().unwrap(),
+        &scene,
+        "--json",
+        "--overlay",
+        tmp("m.png").to_str().unwrap(),
+    ]);
+    let w: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    for k in [
+        "found",
+        "matches",
+        "inliers",
+        "homography",
+        "corners",
+        "center",
+        "corner_mean",
+    ] {
+        assert_eq!(v[k], w[k], "{k}");
+    }
+    assert!(image::open(tmp("m.png")).is_ok());
+}
+
+#[test]
+fn match_bad_inputs() {
+    let Some((target, scene)) = box_pair() else {
+        return;
+    };
+    let blank = tmp("blank.png");
+    std::fs::write(&blank, png(120, 90, |_, _| 128)).unwrap();
+    assert_clean_failure(
+        &run(&["match", blank.to_str().unwrap(), &scene]),
+        "blank.png",
+        "target has no features",
+    );
+
+    let model = tmp("corrupt.model");
+    let b = run(&["model", "build", &target, "-o", model.to_str().unwrap()]);
+    assert!(b.status.success());
+    let bytes = std::fs::read(&model).unwrap();
+    std::fs::write(&model, &bytes[..bytes.len() / 3]).unwrap();
+    assert_clean_failure(
+        &run(&["match", model.to_str().unwrap(), &scene]),
+        "corrupt.model",
+        "corrupt model",
+    );
+    std::fs::write(&model, b"surfgrasp-model 1\n{\"width\": 3}").unwrap();
+    assert_clean_failure(
+        &run(&["match", model.to_str().unwrap(), &scene]),
+        "corrupt.model",
+        "corrupt model",
+    );
+
+    let text = tmp("scene.png");
+    std::fs::write(&text, b"not an image").unwrap();
+    assert_clean_failure(
+        &run(&["match", &target, text.to_str().unwrap()]),
+        "scene.png",
+        "not a recognised image",
+    );
+    assert_clean_failure(
+        &run(&[
+            "model",
+            "build",
+            &target,
+            "-o",
+            model.to_str().unwrap(),
+            "--target-size",
+            "0.2x-1",
+        ]),
+        "target-size",
+        "expected",
+    );
+
+    // A scene without the target: a clean "not found" with a reason, exit 0.
+    let flat = tmp("flat_scene.png");
+    std::fs::write(
+        &flat,
+        png(320, 240, |x, y| ((x / 7 + y / 5) % 2 * 90 + 60) as u8),
+    )
+    .unwrap();
+    let out = run(&["match", &target, flat.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], false);
+    assert!(v["reason"].as_str().unwrap().len() > 5);
+    assert!(v["homography"].is_null() && v["center"].is_null());
+}

@@ -1,4 +1,5 @@
 //! Evaluation against ground truth that ships with public datasets.
 
 pub mod homography_file;
+pub mod mapping_error;
 pub mod repeatability;

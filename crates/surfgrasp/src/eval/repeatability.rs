@@ -19,7 +19,7 @@
 
 use serde::Serialize;
 
-use super::homography_file::{apply, invert, jacobian, H3};
+use crate::homography::Homography;
 
 /// A detected region: centre and SURF scale.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,9 +94,9 @@ impl Ellipse {
     }
 
     /// The image of the disc of radius `r` at `(x, y)` under the homography's local affinity.
-    fn mapped_disc(h: &H3, x: f64, y: f64, r: f64) -> Option<Self> {
-        let (cx, cy) = apply(h, x, y)?;
-        let a = jacobian(h, x, y);
+    fn mapped_disc(h: &Homography, x: f64, y: f64, r: f64) -> Option<Self> {
+        let [cx, cy] = h.apply([x, y])?;
+        let a = h.jacobian([x, y]);
         let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
         if det.abs() < 1e-12 {
             return None;
@@ -161,11 +161,11 @@ fn overlap_error(a: &Ellipse, b: &Ellipse, step: f64) -> f64 {
 pub fn repeatability(
     r1: &[Region],
     r2: &[Region],
-    h: &H3,
+    h: &Homography,
     size1: (usize, usize),
     size2: (usize, usize),
 ) -> Repeatability {
-    let hinv = invert(h).expect("ground-truth homography is invertible");
+    let hinv = h.inverse().expect("ground-truth homography is invertible");
     let (w1, h1) = (size1.0 as f64, size1.1 as f64);
     let (w2, h2) = (size2.0 as f64, size2.1 as f64);
     // img1 regions, mapped into imgN, kept when inside both images.
@@ -250,7 +250,7 @@ mod tests {
     /// Regions mapped exactly by the homography repeat 100 %; shuffled scales do not.
     #[test]
     fn exact_correspondences_repeat() {
-        let h = [[0.9, 0.1, 20.0], [-0.1, 0.95, 10.0], [1e-5, 2e-5, 1.0]];
+        let h = Homography::from_rows([[0.9, 0.1, 20.0], [-0.1, 0.95, 10.0], [1e-5, 2e-5, 1.0]]);
         let r1: Vec<Region> = (0..100)
             .map(|i| Region {
                 x: 100.0 + (i % 10) as f64 * 30.0,
@@ -261,9 +261,8 @@ mod tests {
         let r2: Vec<Region> = r1
             .iter()
             .map(|r| {
-                let (x, y) = apply(&h, r.x, r.y).unwrap();
-                let j = jacobian(&h, r.x, r.y);
-                let s = (j[0][0] * j[1][1] - j[0][1] * j[1][0]).sqrt();
+                let [x, y] = h.apply([r.x, r.y]).unwrap();
+                let s = h.jacobian_det([r.x, r.y]).sqrt();
                 Region {
                     x,
                     y,

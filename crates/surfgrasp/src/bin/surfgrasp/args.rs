@@ -3,6 +3,9 @@
 
 use clap::Args;
 use surf::SurfParams;
+use surfgrasp::detection::DetectParams;
+use surfgrasp::homography::RansacParams;
+use surfgrasp::matching::MatchParams;
 
 /// SURF settings; each maps onto a field of [`SurfParams`] (see its documentation).
 #[derive(Args, Clone, Debug)]
@@ -47,5 +50,57 @@ impl SurfArgs {
 
     pub fn params(&self) -> SurfParams {
         self.params_from(SurfParams::default())
+    }
+}
+
+/// Recognition settings; each maps onto a field of [`DetectParams`] (see its documentation).
+#[derive(Args, Clone, Debug)]
+pub struct DetectArgs {
+    /// Lowe's ratio test threshold [default: 0.8]
+    #[arg(long)]
+    pub ratio: Option<f32>,
+    /// Keep only mutual nearest neighbours
+    #[arg(long)]
+    pub cross_check: bool,
+    /// Compare descriptors of opposite Laplacian sign too
+    #[arg(long)]
+    pub no_laplacian_gate: bool,
+    /// RANSAC inlier threshold in pixels [default: 3]
+    #[arg(long)]
+    pub ransac_threshold: Option<f64>,
+    /// RANSAC confidence [default: 0.999]
+    #[arg(long)]
+    pub confidence: Option<f64>,
+    /// RANSAC iteration cap [default: 5000]
+    #[arg(long)]
+    pub max_iterations: Option<usize>,
+    /// RANSAC seed [default: 0]
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Fewest inliers for "found" [default: 12]
+    #[arg(long)]
+    pub min_inliers: Option<usize>,
+}
+
+impl DetectArgs {
+    pub fn params(&self) -> DetectParams {
+        let d = DetectParams::default();
+        let (m, r) = (MatchParams::default(), RansacParams::default());
+        DetectParams {
+            matching: MatchParams {
+                ratio: self.ratio.unwrap_or(m.ratio),
+                cross_check: self.cross_check,
+                laplacian_gate: !self.no_laplacian_gate,
+            },
+            ransac: RansacParams {
+                threshold_px: self.ransac_threshold.unwrap_or(r.threshold_px),
+                confidence: self.confidence.unwrap_or(r.confidence),
+                max_iterations: self.max_iterations.unwrap_or(r.max_iterations),
+                seed: self.seed.unwrap_or(r.seed),
+                ..r
+            },
+            min_inliers: self.min_inliers.unwrap_or(d.min_inliers),
+            ..d
+        }
     }
 }

@@ -4,6 +4,8 @@
 mod args;
 mod bench;
 mod detect;
+mod match_cmd;
+mod model_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -25,6 +27,11 @@ struct Cli {
 enum Command {
     /// SURF keypoints and descriptors of one image (the built-in sample when IMAGE is omitted).
     Detect(detect::DetectArgs),
+    /// Recognise a target in a scene image: matches, homography, outline and centre.
+    Match(match_cmd::MatchArgs),
+    /// Target models: build once, reuse for every scene.
+    #[command(subcommand)]
+    Model(model_cmd::ModelCommand),
     /// Time detect+describe: medians over repeated runs after a warm-up, as JSON.
     Bench(bench::BenchArgs),
 }
@@ -46,6 +53,8 @@ fn main() {
     }
     let result = match cli.command {
         Command::Detect(a) => detect::run(a),
+        Command::Match(a) => match_cmd::run(a),
+        Command::Model(c) => model_cmd::run(c),
         Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {

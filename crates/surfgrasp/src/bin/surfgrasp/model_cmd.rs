@@ -1,0 +1,66 @@
+//! `surfgrasp model build TARGET -o target.model`.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use surfgrasp::model::TargetModel;
+
+use crate::args::SurfArgs;
+
+#[derive(Subcommand)]
+pub enum ModelCommand {
+    /// Build a target model from an image and save it
+    Build(BuildArgs),
+}
+
+#[derive(Args)]
+pub struct BuildArgs {
+    /// Target image
+    pub target: PathBuf,
+    /// Output model file
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Physical size of the target face, WIDTHxHEIGHT in metres (for pose estimation)
+    #[arg(long, value_name = "WxH")]
+    pub target_size: Option<String>,
+    #[command(flatten)]
+    pub surf: SurfArgs,
+}
+
+/// Parses `WIDTHxHEIGHT` (metres, both positive and finite).
+pub fn parse_size(s: &str) -> Result<[f64; 2]> {
+    let bad =
+        || anyhow::anyhow!("--target-size {s:?}: expected WIDTHxHEIGHT in metres, e.g. 0.20x0.15");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (f64, f64) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) {
+        return Err(bad());
+    }
+    Ok([w, h])
+}
+
+pub fn run(c: ModelCommand) -> Result<()> {
+    match c {
+        ModelCommand::Build(a) => {
+            let img = surfgrasp::image_io::load_gray(&a.target)?;
+            let mut m =
+                TargetModel::build(&img, &a.surf.params(), &a.target.display().to_string())?;
+            if let Some(s) = &a.target_size {
+                m.target_size_m = Some(parse_size(s)?);
+            }
+            m.save(&a.output)?;
+            println!(
+                "{}: {} features of a {}x{} target",
+                a.output.display(),
+                m.features.len(),
+                m.width,
+                m.height
+            );
+            Ok(())
+        }
+    }
+}

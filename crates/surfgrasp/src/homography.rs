@@ -1,0 +1,565 @@
+//! Plane-to-plane homographies: the normalised DLT (Hartley and Zisserman, "Multiple View
+//! Geometry", 2nd ed., algorithm 4.2), RANSAC with an adaptive number of iterations
+//! (algorithm 4.5) and Levenberg-Marquardt refinement of the reprojection error in the second
+//! image (section 4.2.5).
+//!
+//! A homography `H` maps a target point `p = (x, y)` to `H(p) = (h1 p / h3 p)` in
+//! homogeneous coordinates, `p~ = (x, y, 1)`.
+
+use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
+use serde::Serialize;
+
+use crate::synth::rng::Rng;
+
+/// A 2-D point in pixels.
+pub type Point = [f64; 2];
+
+/// A homography (see [`Homography::new`] for its normalisation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Homography(pub Matrix3<f64>);
+
+impl Homography {
+    /// Wraps a matrix, scaled so that `h33 = 1` when possible (else unit Frobenius norm), which
+    /// makes equal homographies compare equal.
+    pub fn new(m: Matrix3<f64>) -> Self {
+        let s = if m[(2, 2)].abs() > 1e-12 {
+            m[(2, 2)]
+        } else {
+            m.norm()
+        };
+        Homography(m / s)
+    }
+
+    /// From a row-major array.
+    pub fn from_rows(r: [[f64; 3]; 3]) -> Self {
+        Homography::new(Matrix3::new(
+            r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+        ))
+    }
+
+    /// Row-major entries.
+    pub fn rows(&self) -> [[f64; 3]; 3] {
+        let m = &self.0;
+        [
+            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+        ]
+    }
+
+    /// The third homogeneous coordinate of `H p~`: positive for points in front of the line at
+    /// infinity (with `h33 > 0` orientation), zero on it.
+    pub fn w(&self, p: Point) -> f64 {
+        let m = &self.0;
+        m[(2, 0)] * p[0] + m[(2, 1)] * p[1] + m[(2, 2)]
+    }
+
+    /// `H(p)`, or `None` on the line at infinity.
+    pub fn apply(&self, p: Point) -> Option<Point> {
+        let v = self.0 * Vector3::new(p[0], p[1], 1.0);
+        if v.z.abs() < 1e-12 {
+            return None;
+        }
+        Some([v.x / v.z, v.y / v.z])
+    }
+
+    /// The inverse mapping.
+    pub fn inverse(&self) -> Option<Homography> {
+        self.0.try_inverse().map(Homography::new)
+    }
+
+    /// The 2x2 Jacobian of the mapping at `p` (its local affine approximation).
+    pub fn jacobian(&self, p: Point) -> [[f64; 2]; 2] {
+        let m = &self.0;
+        let w = self.w(p);
+        let u = m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)];
+        let v = m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)];
+        let w2 = w * w;
+        [
+            [
+                (m[(0, 0)] * w - u * m[(2, 0)]) / w2,
+                (m[(0, 1)] * w - u * m[(2, 1)]) / w2,
+            ],
+            [
+                (m[(1, 0)] * w - v * m[(2, 0)]) / w2,
+                (m[(1, 1)] * w - v * m[(2, 1)]) / w2,
+            ],
+        ]
+    }
+
+    /// Determinant of the Jacobian at `p` (the local area scale; negative where the mapping
+    /// mirrors).
+    pub fn jacobian_det(&self, p: Point) -> f64 {
+        let j = self.jacobian(p);
+        j[0][0] * j[1][1] - j[0][1] * j[1][0]
+    }
+}
+
+/// Similarity that moves the centroid to the origin and the mean distance to sqrt(2).
+fn normaliser(pts: &[Point]) -> Matrix3<f64> {
+    let n = pts.len() as f64;
+    let (cx, cy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p[0], a.1 + p[1]));
+    let (cx, cy) = (cx / n, cy / n);
+    let mean = pts
+        .iter()
+        .map(|p| (p[0] - cx).hypot(p[1] - cy))
+        .sum::<f64>()
+        / n;
+    let s = if mean > 1e-12 {
+        std::f64::consts::SQRT_2 / mean
+    } else {
+        1.0
+    };
+    Matrix3::new(s, 0.0, -s * cx, 0.0, s, -s * cy, 0.0, 0.0, 1.0)
+}
+
+fn transform(t: &Matrix3<f64>, p: Point) -> Point {
+    [t[(0, 0)] * p[0] + t[(0, 2)], t[(1, 1)] * p[1] + t[(1, 2)]]
+}
+
+/// The normalised DLT from `n >= 4` correspondences `src[i] -> dst[i]`: the right singular
+/// vector of the smallest singular value of the stacked constraint matrix, in coordinates
+/// normalised by [`normaliser`], then de-normalised. `None` for fewer than 4 points or a
+/// degenerate configuration.
+pub fn dlt(src: &[Point], dst: &[Point]) -> Option<Homography> {
+    let n = src.len();
+    if n < 4 || dst.len() != n {
+        return None;
+    }
+    let (ts, td) = (normaliser(src), normaliser(dst));
+    let rows = (2 * n).max(9); // zero rows pad the minimal case so that V is complete
+    let mut a = DMatrix::<f64>::zeros(rows, 9);
+    for i in 0..n {
+        let [x, y] = transform(&ts, src[i]);
+        let [u, v] = transform(&td, dst[i]);
+        let r = 2 * i;
+        a.row_mut(r)
+            .copy_from_slice(&[-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u]);
+        a.row_mut(r + 1)
+            .copy_from_slice(&[0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
+    }
+    let svd = a.svd(false, true);
+    let vt = svd.v_t?;
+    let (k, _) = svd
+        .singular_values
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::INFINITY),
+            |b, (i, &s)| if s < b.1 { (i, s) } else { b },
+        );
+    let h = vt.row(k);
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+    let m = td.try_inverse()? * hn * ts;
+    m.iter().all(|v| v.is_finite()).then(|| Homography::new(m))
+}
+
+/// The exact homography through 4 correspondences, solving the 8x8 system with `h33 = 1` in
+/// normalised coordinates (fast path for RANSAC's minimal samples).
+pub fn from_four(src: &[Point; 4], dst: &[Point; 4]) -> Option<Homography> {
+    let (ts, td) = (normaliser(src), normaliser(dst));
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SVector::<f64, 8>::zeros();
+    for i in 0..4 {
+        let [x, y] = transform(&ts, src[i]);
+        let [u, v] = transform(&td, dst[i]);
+        let r = 2 * i;
+        let row0 = [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y];
+        let row1 = [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y];
+        for c in 0..8 {
+            a[(r, c)] = row0[c];
+            a[(r + 1, c)] = row1[c];
+        }
+        b[r] = u;
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    let m = td.try_inverse()? * hn * ts;
+    m.iter().all(|v| v.is_finite()).then(|| Homography::new(m))
+}
+
+/// Settings of the robust estimation; every default documented.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct RansacParams {
+    /// Inlier threshold on the reprojection error in the scene, pixels (default **3.0**, as
+    /// OpenCV's `findHomography`).
+    pub threshold_px: f64,
+    /// Probability that at least one sample is outlier-free when the loop stops (default
+    /// **0.999**); sets the adaptive iteration count `log(1 - conf) / log(1 - w^4)` for the
+    /// best inlier ratio `w` seen so far.
+    pub confidence: f64,
+    /// Upper bound on the iterations (default **5000**).
+    pub max_iterations: usize,
+    /// Seed of the sampling, so results are reproducible (default **0**).
+    pub seed: u64,
+    /// Points closer than this (pixels, in either image) make a sample degenerate (default
+    /// **1.0**); so do three nearly collinear points (triangle area below `threshold_px^2`).
+    pub min_separation_px: f64,
+}
+
+impl Default for RansacParams {
+    fn default() -> Self {
+        RansacParams {
+            threshold_px: 3.0,
+            confidence: 0.999,
+            max_iterations: 5000,
+            seed: 0,
+            min_separation_px: 1.0,
+        }
+    }
+}
+
+/// Result of [`ransac`]: the refined homography and its inliers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RansacResult {
+    pub homography: Homography,
+    /// Indices (into the correspondence list) of the final inliers, ascending.
+    pub inliers: Vec<usize>,
+    /// RMS reprojection error over the inliers, pixels.
+    pub rms_px: f64,
+    /// Iterations run.
+    pub iterations: usize,
+}
+
+fn tri_area(a: Point, b: Point, c: Point) -> f64 {
+    0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+}
+
+/// Whether 4 points are a degenerate sample: two within `min_sep`, or three nearly collinear.
+fn degenerate(p: &[Point; 4], min_sep: f64, min_area: f64) -> bool {
+    for i in 0..4 {
+        for j in i + 1..4 {
+            if (p[i][0] - p[j][0]).hypot(p[i][1] - p[j][1]) < min_sep {
+                return true;
+            }
+        }
+    }
+    let tri = [(0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)];
+    tri.iter()
+        .any(|&(a, b, c)| tri_area(p[a], p[b], p[c]).abs() < min_area)
+}
+
+/// Squared reprojection error `|dst - H(src)|^2` (infinite at the line at infinity).
+pub fn error2(h: &Homography, src: Point, dst: Point) -> f64 {
+    match h.apply(src) {
+        Some(q) if h.w(src) > 0.0 => (q[0] - dst[0]).powi(2) + (q[1] - dst[1]).powi(2),
+        _ => f64::INFINITY,
+    }
+}
+
+fn inliers_of(h: &Homography, src: &[Point], dst: &[Point], thr2: f64) -> Vec<usize> {
+    (0..src.len())
+        .filter(|&i| error2(h, src[i], dst[i]) < thr2)
+        .collect()
+}
+
+/// RANSAC over minimal 4-point samples, then refinement on all inliers (normalised DLT, then
+/// [`refine`], with the inlier set re-collected and refined once more). Samples that are
+/// degenerate, or whose homography mirrors or sends a sample point behind the line at infinity
+/// (impossible for a plane seen by a camera), are skipped. `None` with fewer than 4
+/// correspondences or when no sample gives a homography.
+///
+/// `sigma`, when given, is each correspondence's expected localisation error in the second
+/// image (for SURF points it grows with the scale); the refinement then weighs residuals by
+/// `1 / sigma^2`, the maximum-likelihood estimate under Gaussian errors. The inlier test stays
+/// in pixels.
+pub fn ransac(
+    src: &[Point],
+    dst: &[Point],
+    sigma: Option<&[f64]>,
+    params: &RansacParams,
+) -> Option<RansacResult> {
+    let n = src.len();
+    if n < 4
+        || dst.len() != n
+        || sigma.is_some_and(|s| s.len() != n || s.iter().any(|&v| v.is_nan() || v <= 0.0))
+    {
+        return None;
+    }
+    let thr2 = params.threshold_px * params.threshold_px;
+    let min_area = thr2;
+    let mut rng = Rng::new(params.seed);
+    let mut best: Option<(Homography, usize)> = None;
+    let mut limit = params.max_iterations;
+    let mut it = 0;
+    while it < limit {
+        it += 1;
+        let mut idx = [0usize; 4];
+        let mut k = 0;
+        while k < 4 {
+            let c = rng.below(n);
+            if !idx[..k].contains(&c) {
+                idx[k] = c;
+                k += 1;
+            }
+        }
+        let s = idx.map(|i| src[i]);
+        let d = idx.map(|i| dst[i]);
+        if degenerate(&s, params.min_separation_px, min_area)
+            || degenerate(&d, params.min_separation_px, min_area)
+        {
+            continue;
+        }
+        let Some(h) = from_four(&s, &d) else { continue };
+        if s.iter().any(|&p| h.w(p) <= 0.0 || h.jacobian_det(p) <= 0.0) {
+            continue;
+        }
+        let count = (0..n)
+            .filter(|&i| error2(&h, src[i], dst[i]) < thr2)
+            .count();
+        if best.is_none_or(|(_, c)| count > c) {
+            best = Some((h, count));
+            let w = count as f64 / n as f64;
+            let p_good = w.powi(4);
+            if p_good >= 1.0 - 1e-12 {
+                limit = it;
+            } else if p_good > 0.0 {
+                let need = ((1.0 - params.confidence).ln() / (1.0 - p_good).ln()).ceil();
+                if need.is_finite() && need >= 0.0 {
+                    limit = limit.min(need as usize);
+                }
+            }
+        }
+    }
+    let (h0, count) = best?;
+    if count < 4 {
+        return None;
+    }
+    let mut inl = inliers_of(&h0, src, dst, thr2);
+    let mut h = h0;
+    for _ in 0..2 {
+        let s: Vec<Point> = inl.iter().map(|&i| src[i]).collect();
+        let d: Vec<Point> = inl.iter().map(|&i| dst[i]).collect();
+        let wts: Vec<f64> = inl
+            .iter()
+            .map(|&i| sigma.map_or(1.0, |sg| 1.0 / (sg[i] * sg[i])))
+            .collect();
+        let start = dlt(&s, &d).unwrap_or(h);
+        let refined = refine(&start, &s, &d, &wts);
+        let next = inliers_of(&refined, src, dst, thr2);
+        if next.len() < inl.len() {
+            break; // keep the larger consensus
+        }
+        h = refined;
+        inl = next;
+    }
+    let rms = (inl.iter().map(|&i| error2(&h, src[i], dst[i])).sum::<f64>()
+        / inl.len().max(1) as f64)
+        .sqrt();
+    Some(RansacResult {
+        homography: h,
+        inliers: inl,
+        rms_px: rms,
+        iterations: it,
+    })
+}
+
+/// Levenberg-Marquardt minimisation of `sum w_i |dst_i - H(src_i)|^2` over the 8 entries of
+/// `H` with `h33 = 1` (the "gold standard" one-image error when the target points are exact),
+/// with Marquardt's diagonal damping. Returns the start when it cannot improve.
+pub fn refine(start: &Homography, src: &[Point], dst: &[Point], weights: &[f64]) -> Homography {
+    let n = src.len();
+    if n < 4 || weights.len() != n {
+        return *start;
+    }
+    // In Hartley-normalised coordinates the 8 parameters have comparable magnitudes, which LM
+    // needs to converge; the similarity on the scene side scales the cost by a constant, so the
+    // minimiser is the same.
+    let (ts, td) = (normaliser(src), normaliser(dst));
+    let (Some(ts_inv), Some(td_inv)) = (ts.try_inverse(), td.try_inverse()) else {
+        return *start;
+    };
+    let src: Vec<Point> = src.iter().map(|&p| transform(&ts, p)).collect();
+    let dst: Vec<Point> = dst.iter().map(|&p| transform(&td, p)).collect();
+    let m = td * start.0 * ts_inv;
+    if m[(2, 2)].abs() < 1e-12 {
+        return *start;
+    }
+    let m = m / m[(2, 2)];
+    let mut h = SVector::<f64, 8>::from_column_slice(&[
+        m[(0, 0)],
+        m[(0, 1)],
+        m[(0, 2)],
+        m[(1, 0)],
+        m[(1, 1)],
+        m[(1, 2)],
+        m[(2, 0)],
+        m[(2, 1)],
+    ]);
+    let cost = |h: &SVector<f64, 8>| -> f64 {
+        let mut c = 0.0;
+        for i in 0..n {
+            let [x, y] = src[i];
+            let w = h[6] * x + h[7] * y + 1.0;
+            if w <= 0.0 {
+                return f64::INFINITY;
+            }
+            let u = (h[0] * x + h[1] * y + h[2]) / w;
+            let v = (h[3] * x + h[4] * y + h[5]) / w;
+            c += weights[i] * ((u - dst[i][0]).powi(2) + (v - dst[i][1]).powi(2));
+        }
+        c
+    };
+    let mut c = cost(&h);
+    if !c.is_finite() {
+        return *start;
+    }
+    let mut lambda = 1e-3;
+    for _ in 0..100 {
+        let mut jtj = SMatrix::<f64, 8, 8>::zeros();
+        let mut jtr = SVector::<f64, 8>::zeros();
+        for i in 0..n {
+            let [x, y] = src[i];
+            let w = h[6] * x + h[7] * y + 1.0;
+            let u = (h[0] * x + h[1] * y + h[2]) / w;
+            let v = (h[3] * x + h[4] * y + h[5]) / w;
+            let ju = SVector::<f64, 8>::from_column_slice(&[
+                x / w,
+                y / w,
+                1.0 / w,
+                0.0,
+                0.0,
+                0.0,
+                -u * x / w,
+                -u * y / w,
+            ]);
+            let jv = SVector::<f64, 8>::from_column_slice(&[
+                0.0,
+                0.0,
+                0.0,
+                x / w,
+                y / w,
+                1.0 / w,
+                -v * x / w,
+                -v * y / w,
+            ]);
+            let (ru, rv) = (dst[i][0] - u, dst[i][1] - v);
+            let wi = weights[i];
+            jtj += (ju * ju.transpose() + jv * jv.transpose()) * wi;
+            jtr += (ju * ru + jv * rv) * wi;
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut a = jtj;
+            for k in 0..8 {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+            }
+            let Some(step) = a.cholesky().map(|ch| ch.solve(&jtr)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let cand = h + step;
+            let cc = cost(&cand);
+            if cc < c {
+                let rel = (c - cc) / c.max(1e-300);
+                h = cand;
+                c = cc;
+                lambda = (lambda * 0.1).max(1e-12);
+                improved = rel > 1e-12;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    Homography::new(td_inv * hn * ts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth() -> Homography {
+        Homography::from_rows([[0.8, -0.3, 120.0], [0.25, 0.9, 40.0], [2e-4, -3e-4, 1.0]])
+    }
+
+    fn grid() -> Vec<Point> {
+        (0..60)
+            .map(|i| {
+                [
+                    20.0 + (i % 10) as f64 * 31.0 + (i as f64 * 0.37).sin() * 5.0,
+                    15.0 + (i / 10) as f64 * 29.0 + (i as f64 * 0.71).cos() * 5.0,
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn dlt_and_four_point_are_exact_on_noise_free_data() {
+        let h = truth();
+        let src = grid();
+        let dst: Vec<Point> = src.iter().map(|&p| h.apply(p).unwrap()).collect();
+        let e = dlt(&src, &dst).unwrap();
+        let f = from_four(
+            &[src[0], src[9], src[50], src[59]],
+            &[dst[0], dst[9], dst[50], dst[59]],
+        )
+        .unwrap();
+        for p in &src {
+            for est in [&e, &f] {
+                let (a, b) = (est.apply(*p).unwrap(), h.apply(*p).unwrap());
+                assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 1e-8);
+            }
+        }
+        assert!(dlt(&src[..3], &dst[..3]).is_none());
+    }
+
+    /// 40 % outliers and 0.5 px noise: RANSAC finds every inlier and the refined mapping is far
+    /// closer to the truth than the noise; the same seed gives the same result.
+    #[test]
+    fn ransac_with_outliers_and_noise() {
+        let h = truth();
+        let src = grid();
+        let mut rng = Rng::new(3);
+        let mut dst: Vec<Point> = src
+            .iter()
+            .map(|&p| {
+                let q = h.apply(p).unwrap();
+                [q[0] + rng.range(-0.5, 0.5), q[1] + rng.range(-0.5, 0.5)]
+            })
+            .collect();
+        let outliers: Vec<usize> = (0..src.len())
+            .filter(|i| i % 5 == 1 || i % 5 == 3)
+            .collect();
+        for &i in &outliers {
+            dst[i] = [rng.range(0.0, 600.0), rng.range(0.0, 400.0)];
+        }
+        let r = ransac(&src, &dst, None, &RansacParams::default()).unwrap();
+        let expected: Vec<usize> = (0..src.len()).filter(|i| !outliers.contains(i)).collect();
+        assert!(
+            expected.iter().all(|i| r.inliers.contains(i)),
+            "{:?}",
+            r.inliers
+        );
+        assert!(r.inliers.len() <= expected.len() + 1);
+        assert!(r.rms_px < 0.5, "{}", r.rms_px);
+        for p in &src {
+            let (a, b) = (r.homography.apply(*p).unwrap(), h.apply(*p).unwrap());
+            assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 0.3);
+        }
+        assert_eq!(
+            ransac(&src, &dst, None, &RansacParams::default()).unwrap(),
+            r
+        );
+        assert!(r.iterations < 200, "adaptive stop: {}", r.iterations);
+    }
+
+    #[test]
+    fn degenerate_samples_are_recognised() {
+        let line = [[0.0, 0.0], [10.0, 10.0], [20.0, 20.0], [5.0, 40.0]];
+        assert!(degenerate(&line, 1.0, 9.0));
+        let dup = [[0.0, 0.0], [0.3, 0.2], [20.0, 0.0], [5.0, 40.0]];
+        assert!(degenerate(&dup, 1.0, 9.0));
+        let ok = [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0], [0.0, 30.0]];
+        assert!(!degenerate(&ok, 1.0, 9.0));
+        // All correspondences on one line: no homography.
+        let src: Vec<Point> = (0..20).map(|i| [i as f64 * 10.0, i as f64 * 5.0]).collect();
+        let dst = src.clone();
+        assert!(ransac(&src, &dst, None, &RansacParams::default()).is_none());
+    }
+}

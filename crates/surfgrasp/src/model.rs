@@ -1,0 +1,185 @@
+//! The target model: the target image's features, built once and reused for every scene, and
+//! its file format.
+//!
+//! File format, version 1: the line `surfgrasp-model 1`, then one JSON object
+//! `{"width", "height", "params", "keypoints", "descriptor_len", "descriptors", "target_size_m"}`
+//! (descriptors row-major). JSON keeps the file inspectable and exact (floats round-trip);
+//! a 300-feature model is about 0.3 MB and loads in a few milliseconds.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use surf::{Features, SurfParams};
+
+use crate::error::{Error, Result};
+use crate::features;
+use crate::image_io::GrayImage;
+
+/// First line of a model file.
+pub const MAGIC: &str = "surfgrasp-model";
+/// Current format version.
+pub const VERSION: u32 = 1;
+
+/// What is known of the target: its image size, the SURF parameters its features were made
+/// with (scenes must use the same), its features, and optionally its physical size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetModel {
+    pub width: usize,
+    pub height: usize,
+    pub params: SurfParams,
+    #[serde(flatten)]
+    pub features: Features,
+    /// Width and height of the target face in metres, when known.
+    #[serde(default)]
+    pub target_size_m: Option<[f64; 2]>,
+}
+
+impl TargetModel {
+    /// Builds the model of a target image. A target without a single feature is an error:
+    /// nothing could ever be recognised.
+    pub fn build(image: &GrayImage, params: &SurfParams, name: &str) -> Result<Self> {
+        let (f, _) = features::extract(image, params, None).map_err(|e| Error::surf(name, e))?;
+        if f.is_empty() {
+            return Err(Error::Invalid(format!(
+                "{name}: the target has no features (a blank or featureless image?); lower --threshold or use a textured target"
+            )));
+        }
+        Ok(TargetModel {
+            width: image.width(),
+            height: image.height(),
+            params: params.clone(),
+            features: f,
+            target_size_m: None,
+        })
+    }
+
+    /// The model as file contents.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = format!("{MAGIC} {VERSION}\n").into_bytes();
+        out.extend(serde_json::to_vec(self).expect("a model always serialises"));
+        out.push(b'\n');
+        out
+    }
+
+    /// Whether `bytes` start like a model file (used to tell models from images).
+    pub fn is_model(bytes: &[u8]) -> bool {
+        bytes.starts_with(MAGIC.as_bytes())
+    }
+
+    /// Parses and validates model file contents; `path` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self> {
+        let bad =
+            |why: String| Error::Invalid(format!("{}: corrupt model file: {why}", path.display()));
+        let nl = bytes
+            .iter()
+            .position(|&b| b == b'\n')
+            .ok_or_else(|| bad("no header line".into()))?;
+        let header =
+            std::str::from_utf8(&bytes[..nl]).map_err(|_| bad("header is not text".into()))?;
+        let version = header
+            .strip_prefix(MAGIC)
+            .map(str::trim)
+            .ok_or_else(|| bad(format!("header {header:?} is not `{MAGIC} {VERSION}`")))?;
+        if version != VERSION.to_string() {
+            return Err(bad(format!(
+                "format version {version}, this tool reads {VERSION}"
+            )));
+        }
+        let m: TargetModel =
+            serde_json::from_slice(&bytes[nl + 1..]).map_err(|e| bad(e.to_string()))?;
+        let f = &m.features;
+        if m.width == 0 || m.height == 0 {
+            return Err(bad(format!("image size {}x{}", m.width, m.height)));
+        }
+        if f.descriptor_len != m.params.descriptor_len()
+            || f.descriptors.len() != f.keypoints.len() * f.descriptor_len
+        {
+            return Err(bad(format!(
+                "{} keypoints but {} descriptor values of length {}",
+                f.keypoints.len(),
+                f.descriptors.len(),
+                f.descriptor_len
+            )));
+        }
+        if f.keypoints.is_empty() {
+            return Err(bad("the target has no features".into()));
+        }
+        if f.descriptors.iter().any(|v| !v.is_finite())
+            || f.keypoints.iter().any(|k| {
+                !(k.x.is_finite() && k.y.is_finite() && k.scale.is_finite() && k.scale > 0.0)
+            })
+        {
+            return Err(bad("non-finite values".into()));
+        }
+        if let Some([w, h]) = m.target_size_m {
+            if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) {
+                return Err(bad(format!("target_size_m [{w}, {h}] must be positive")));
+            }
+        }
+        m.params.validate_for(255).map_err(|e| bad(e.to_string()))?;
+        Ok(m)
+    }
+
+    /// Saves the model.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_bytes()).map_err(|err| Error::Io {
+            path: path.to_path_buf(),
+            err,
+        })
+    }
+
+    /// Loads a model file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|err| Error::Io {
+            path: path.to_path_buf(),
+            err,
+        })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// A model from a file that is either a saved model or an image (built with `params`).
+    pub fn load_or_build(path: &Path, params: &SurfParams) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|err| Error::Io {
+            path: path.to_path_buf(),
+            err,
+        })?;
+        if Self::is_model(&bytes) {
+            Self::from_bytes(&bytes, path)
+        } else {
+            let img = crate::image_io::decode_gray(&bytes, path)?;
+            Self::build(&img, params, &path.display().to_string())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_corruption() {
+        let (w, h) = (200, 150);
+        let img = GrayImage::from_u8(w, h, crate::synth::texture::texture_u8(w, h, 1)).unwrap();
+        let m = TargetModel::build(&img, &SurfParams::default(), "t.png").unwrap();
+        let bytes = m.to_bytes();
+        let p = Path::new("t.model");
+        assert_eq!(TargetModel::from_bytes(&bytes, p).unwrap(), m);
+        let err = |b: &[u8]| TargetModel::from_bytes(b, p).unwrap_err().to_string();
+        assert!(err(&bytes[..bytes.len() / 2]).contains("corrupt model"));
+        assert!(err(b"surfgrasp-model 7\n{}").contains("version 7"));
+        assert!(err(b"garbage").contains("corrupt model"));
+        let text = String::from_utf8(bytes.clone()).unwrap().replacen(
+            "\"descriptor_len\":64",
+            "\"descriptor_len\":63",
+            1,
+        );
+        assert!(err(text.as_bytes()).contains("descriptor"));
+        let flat = GrayImage::from_u8(w, h, vec![90; w * h]).unwrap();
+        assert!(
+            TargetModel::build(&flat, &SurfParams::default(), "blank.png")
+                .unwrap_err()
+                .to_string()
+                .contains("no features")
+        );
+    }
+}
