@@ -12,7 +12,7 @@ use surfgrasp::synth::warp::{paste, Plane};
 use surfgrasp::{features, GrayImage};
 
 fn setup() -> (TargetModel, surf::Features) {
-    let (tw, th, sw, sh) = (240, 180, 800, 600);
+    let (tw, th, sw, sh) = (320, 240, 800, 600);
     let t = texture_f32(tw, th, 11);
     let b = texture_f32(sw, sh, 12);
     let h = Homography::from_rows([[0.9, -0.2, 250.0], [0.15, 0.85, 180.0], [1e-4, -2e-4, 1.0]]);
