@@ -155,6 +155,12 @@ impl ResponseLayer {
     /// Computes the layer for filter size `size` every `step` pixels. Rows of the grid are
     /// computed in parallel; every value depends only on the integral image, so the result is
     /// the same at any thread count.
+    ///
+    /// Per output row the filters are factored into three difference rows of the integral
+    /// image, each computed once across the full width (see [`row_factors`]); a sample then
+    /// costs 10 contiguous loads instead of 32 scattered ones, and with step 1 the sample loop
+    /// runs over plain slices, which the compiler vectorises. [`hessian_at`] evaluates the same
+    /// filters directly and the tests hold the two to each other.
     pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         let filter = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
@@ -162,25 +168,73 @@ impl ResponseLayer {
         let valid_rows = valid_range(ii.height(), filter.half, step);
         let mut det = vec![0f32; rows * cols];
         if valid_cols.0 <= valid_cols.1 && valid_rows.0 <= valid_rows.1 {
-            let t = ii.data();
-            let stride = ii.stride();
             let w2 = DXY_WEIGHT * DXY_WEIGHT;
+            let norm = filter.norm;
+            let l = size / 3;
+            let h = filter.half;
+            let m = (l - 1) / 2;
+            let width = ii.stride();
             det.par_chunks_mut(cols)
                 .enumerate()
                 .skip(valid_rows.0)
                 .take(valid_rows.1 + 1 - valid_rows.0)
-                .for_each(|(i, row)| {
-                    let y = i * step;
-                    for (j, out) in row
-                        .iter_mut()
-                        .enumerate()
-                        .take(valid_cols.1 + 1)
-                        .skip(valid_cols.0)
-                    {
-                        let (dxx, dyy, dxy) = filter.responses(t, y * stride + j * step);
-                        *out = dxx * dyy - w2 * dxy * dxy;
-                    }
-                });
+                .for_each_init(
+                    || vec![0u32; 3 * width],
+                    |scratch, (i, row)| {
+                        let (v, rest) = scratch.split_at_mut(width);
+                        let (c, d) = rest.split_at_mut(width);
+                        row_factors(ii, size, i * step, v, c, d);
+                        let (j0, j1) = valid_cols;
+                        let sample = |dxx: u32, dyy: u32, dxy: u32| {
+                            let (dxx, dyy, dxy) = (
+                                dxx as i32 as f32 * norm,
+                                dyy as i32 as f32 * norm,
+                                dxy as i32 as f32 * norm,
+                            );
+                            dxx * dyy - w2 * dxy * dxy
+                        };
+                        if step == 1 {
+                            let n = j1 + 1 - j0;
+                            let (vp, vm, vcp, vcm) = (
+                                &v[j0 + h + 1..][..n],
+                                &v[j0 - h..][..n],
+                                &v[j0 + m + 1..][..n],
+                                &v[j0 - m..][..n],
+                            );
+                            let (cp, cm) = (&c[j0 + l..][..n], &c[j0 + 1 - l..][..n]);
+                            let (d0, dl, dr, d1) = (
+                                &d[j0..][..n],
+                                &d[j0 - l..][..n],
+                                &d[j0 + l + 1..][..n],
+                                &d[j0 + 1..][..n],
+                            );
+                            for (k, out) in row[j0..=j1].iter_mut().enumerate() {
+                                let dxx = vp[k]
+                                    .wrapping_sub(vm[k])
+                                    .wrapping_sub(vcp[k].wrapping_sub(vcm[k]).wrapping_mul(3));
+                                let dyy = cp[k].wrapping_sub(cm[k]);
+                                let dxy = d0[k]
+                                    .wrapping_sub(dl[k])
+                                    .wrapping_sub(dr[k])
+                                    .wrapping_add(d1[k]);
+                                *out = sample(dxx, dyy, dxy);
+                            }
+                        } else {
+                            for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
+                                let x = j * step;
+                                let dxx = v[x + h + 1].wrapping_sub(v[x - h]).wrapping_sub(
+                                    v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3),
+                                );
+                                let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
+                                let dxy = d[x]
+                                    .wrapping_sub(d[x - l])
+                                    .wrapping_sub(d[x + l + 1])
+                                    .wrapping_add(d[x + 1]);
+                                *out = sample(dxx, dyy, dxy);
+                            }
+                        }
+                    },
+                );
         }
         ResponseLayer {
             size,
@@ -197,6 +251,50 @@ impl ResponseLayer {
     #[inline]
     pub fn at(&self, i: usize, j: usize) -> f32 {
         self.det[i * self.cols + j]
+    }
+}
+
+/// The three difference rows of the integral table `I` that factor the filters of size `L`
+/// (lobe `l`, half size `h`, middle-lobe half `m = (l-1)/2`) centred on row `y`, over every
+/// table column `x`:
+///
+/// * `v[x] = I(x, y+l) - I(x, y-l+1)`: the column sums over Dxx's rows, so that
+///   `Dxx = (v[x+h+1] - v[x-h]) - 3 (v[x+m+1] - v[x-m])`;
+/// * `c[x] = I(x, y+h+1) - I(x, y-h) - 3 (I(x, y+m+1) - I(x, y-m))`, so that
+///   `Dyy = c[x+l] - c[x-l+1]`;
+/// * `d[x] = (I(x, y) - I(x, y-l)) - (I(x, y+l+1) - I(x, y+1))`, so that
+///   `Dxy = d[x] - d[x-l] - d[x+l+1] + d[x+1]`.
+///
+/// All in wrapping arithmetic, exact for the same reason as the box sums.
+fn row_factors(
+    ii: &IntegralImage,
+    size: usize,
+    y: usize,
+    v: &mut [u32],
+    c: &mut [u32],
+    d: &mut [u32],
+) {
+    let l = size / 3;
+    let h = (size - 1) / 2;
+    let m = (l - 1) / 2;
+    let s = ii.stride();
+    let t = ii.data();
+    let row = |r: usize| &t[r * s..(r + 1) * s];
+    let (a0, a1) = (row(y + 1 - l), row(y + l));
+    for ((o, p), q) in v.iter_mut().zip(a1).zip(a0) {
+        *o = p.wrapping_sub(*q);
+    }
+    let (ra, rb, rc, rd) = (row(y - h), row(y - m), row(y + m + 1), row(y + h + 1));
+    for (x, o) in c.iter_mut().enumerate() {
+        *o = rd[x]
+            .wrapping_sub(ra[x])
+            .wrapping_sub(rc[x].wrapping_sub(rb[x]).wrapping_mul(3));
+    }
+    let (r0, r1, r2, r3) = (row(y - l), row(y), row(y + 1), row(y + l + 1));
+    for (x, o) in d.iter_mut().enumerate() {
+        *o = r1[x]
+            .wrapping_sub(r0[x])
+            .wrapping_sub(r3[x].wrapping_sub(r2[x]));
     }
 }
 
@@ -345,5 +443,52 @@ mod tests {
         let layer = ResponseLayer::compute(&tiny, 15, 1);
         assert!(layer.det.iter().all(|&d| d == 0.0));
         assert!(layer.valid_cols.0 > layer.valid_cols.1);
+    }
+}
+
+#[cfg(test)]
+mod factor_tests {
+    use super::*;
+
+    /// The factored row computation agrees with the direct filter evaluation for every size,
+    /// step and position (including the step-1 slice path).
+    #[test]
+    fn factored_layers_equal_direct_filters() {
+        let (w, h) = (83usize, 67usize);
+        let mut s = 99u64;
+        let px: Vec<u16> = (0..w * h)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 40) as u16
+            })
+            .collect();
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for &(size, step) in &[
+            (9usize, 1usize),
+            (15, 1),
+            (27, 1),
+            (15, 2),
+            (39, 2),
+            (27, 4),
+            (21, 3),
+        ] {
+            let layer = ResponseLayer::compute(&ii, size, step);
+            for i in 0..layer.rows {
+                for j in 0..layer.cols {
+                    match hessian_at(&ii, size, j * step, i * step) {
+                        Some((a, b, c)) => {
+                            let d = a * b - 0.81 * c * c;
+                            assert!(
+                                (layer.at(i, j) - d).abs() <= 1e-3 * (1.0 + d.abs()),
+                                "size {size} step {step} at {i},{j}"
+                            );
+                        }
+                        None => assert_eq!(layer.at(i, j), 0.0),
+                    }
+                }
+            }
+        }
     }
 }
