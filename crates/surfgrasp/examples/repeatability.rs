@@ -6,9 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
+use surfgrasp::dataset;
 use surfgrasp::eval::homography_file::read_homography;
-use surfgrasp::eval::repeatability::{repeatability, Region};
-use surfgrasp::{dataset, features, image_io};
+use surfgrasp::eval::repeatability::{repeatability, surf_regions, Region};
 
 fn csv_regions(path: &Path) -> Vec<Region> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -52,22 +52,8 @@ fn main() {
         }
     );
     for seq in ["graf", "boat", "bikes", "leuven"] {
-        let load =
-            |i: usize| image_io::load_gray(&root.join(seq).join(format!("img{i}.png"))).unwrap();
-        let detect = |i: usize| {
-            let img = load(i);
-            let (f, _) = features::extract(&img, &params, None).unwrap();
-            let r: Vec<Region> = f
-                .keypoints
-                .iter()
-                .map(|k| Region {
-                    x: k.x as f64,
-                    y: k.y as f64,
-                    scale: k.scale as f64,
-                })
-                .collect();
-            (r, (img.width(), img.height()))
-        };
+        let detect =
+            |i: usize| surf_regions(&root.join(seq).join(format!("img{i}.png")), &params).unwrap();
         let (r1, s1) = detect(1);
         for n in [2, 3] {
             let h = read_homography(&root.join(seq).join(format!("H1to{n}p"))).unwrap();

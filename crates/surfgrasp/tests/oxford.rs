@@ -1,9 +1,9 @@
 //! Detector repeatability on the Oxford affine benchmark (real photographs with ground-truth
 //! homographies), computed the standard way (see `surfgrasp::eval::repeatability`).
 
+use surfgrasp::dataset;
 use surfgrasp::eval::homography_file::read_homography;
-use surfgrasp::eval::repeatability::{repeatability, Region};
-use surfgrasp::{dataset, features, image_io};
+use surfgrasp::eval::repeatability::{repeatability, surf_regions};
 
 /// Floors per (sequence, image): OpenCV 5.1's SURF (hessianThreshold 400, 4 octaves, 2 octave
 /// layers), scored by this same code on these images, reached 0.66 / 0.52 (graf 1-2 / 1-3),
@@ -28,20 +28,8 @@ fn repeatability_on_oxford_sequences() {
     };
     let mut failures = Vec::new();
     for (seq, floors) in FLOORS {
-        let detect = |i: usize| {
-            let img = image_io::load_gray(&root.join(seq).join(format!("img{i}.png"))).unwrap();
-            let (f, _) = features::extract(&img, &params, None).unwrap();
-            let r: Vec<Region> = f
-                .keypoints
-                .iter()
-                .map(|k| Region {
-                    x: k.x as f64,
-                    y: k.y as f64,
-                    scale: k.scale as f64,
-                })
-                .collect();
-            (r, (img.width(), img.height()))
-        };
+        let detect =
+            |i: usize| surf_regions(&root.join(seq).join(format!("img{i}.png")), &params).unwrap();
         let (r1, s1) = detect(1);
         for (k, n) in [2usize, 3].into_iter().enumerate() {
             let h = read_homography(&root.join(seq).join(format!("H1to{n}p"))).unwrap();

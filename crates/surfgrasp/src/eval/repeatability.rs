@@ -17,9 +17,13 @@
 //! The same code scores any detector's keypoints, so figures for this crate's SURF and for
 //! OpenCV's (read from the peers' CSV) are directly comparable.
 
+use std::path::Path;
+
 use serde::Serialize;
 
+use crate::error::{Error, Result};
 use crate::homography::Homography;
+use crate::{features, image_io};
 
 /// A detected region: centre and SURF scale.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,6 +31,26 @@ pub struct Region {
     pub x: f64,
     pub y: f64,
     pub scale: f64,
+}
+
+/// This crate's SURF regions of an image file, and the image's size.
+pub fn surf_regions(
+    path: &Path,
+    params: &surf::SurfParams,
+) -> Result<(Vec<Region>, (usize, usize))> {
+    let img = image_io::load_gray(path)?;
+    let (f, _) =
+        features::extract(&img, params, None).map_err(|e| Error::surf(path.display(), e))?;
+    let r = f
+        .keypoints
+        .iter()
+        .map(|k| Region {
+            x: k.x as f64,
+            y: k.y as f64,
+            scale: k.scale as f64,
+        })
+        .collect();
+    Ok((r, (img.width(), img.height())))
 }
 
 /// Radius of a region per unit of SURF scale.
