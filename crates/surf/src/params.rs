@@ -76,9 +76,11 @@ impl SurfParams {
 
     /// Checks the parameters for an image whose largest pixel value is `max_value`.
     ///
-    /// Besides the obvious ranges, the integral image is exact only for boxes whose sum stays
-    /// below 2^32 (see [`crate::integral`]): the largest Dxx region, `L x (2L/3 - 1)`, times
-    /// `max_value` must fit, which bounds the octaves usable with 16-bit input at 5.
+    /// Besides the obvious ranges, the box-filter responses are exact only while their true
+    /// value fits in an `i32` (the integral image wraps modulo 2^32, see [`crate::integral`]):
+    /// the largest Dxx, `2 l (2l - 1) max_value` for the largest lobe `l`, must stay below 2^31.
+    /// With 16-bit input that allows the default 4 octaves of 4 layers (largest filter 195) and
+    /// rejects, for example, 5 octaves of 3 layers (filter 291).
     pub fn validate_for(&self, max_value: u32) -> Result<(), SurfError> {
         let bad = |what: &str, why: String| {
             Err(SurfError::Parameter {
@@ -110,18 +112,46 @@ impl SurfParams {
                 format!("must be in (0, 2], got {}", self.max_interpolation_offset),
             );
         }
+        // Box sums wrap modulo 2^32, so a response is exact when its true value fits in i32:
+        // the largest is Dxx's (or Dyy's) two outer lobes at full intensity, middle lobe dark,
+        // `2 l (2l - 1) max_value` for lobe length `l`; Dxy's `2 l^2 max_value` is smaller.
         let largest = filter_size(self.octaves - 1, self.layers - 1) as u64;
-        let area = largest * (2 * largest / 3 - 1);
-        if area * max_value as u64 >= 1u64 << 32 {
+        let l = largest / 3;
+        if 2 * l * (2 * l - 1) * max_value as u64 >= 1u64 << 31 {
             return bad(
                 "octaves",
                 format!(
                     "{} octaves x {} layers need a {largest}-pixel filter, too large for exact \
-                     box sums of {}-valued pixels",
+                     box-filter responses of {}-valued pixels",
                     self.octaves, self.layers, max_value
                 ),
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exactness_bound_on_filter_size() {
+        let p = SurfParams::default();
+        assert!(p.validate_for(65535).is_ok());
+        assert!(p.validate_for(255).is_ok());
+        let big = SurfParams {
+            octaves: 5,
+            layers: 3,
+            ..SurfParams::default()
+        };
+        assert!(big.validate_for(65535).is_err(), "2*97*193*65535 > 2^31");
+        assert!(big.validate_for(255).is_ok());
+        let huge = SurfParams {
+            octaves: 10,
+            layers: 12,
+            ..SurfParams::default()
+        };
+        assert!(huge.validate_for(255).is_err());
     }
 }
