@@ -137,17 +137,20 @@ impl TargetModel {
         Self::from_bytes(&bytes, path)
     }
 
-    /// A model from a file that is either a saved model or an image (built with `params`).
-    pub fn load_or_build(path: &Path, params: &SurfParams) -> Result<Self> {
+    /// A model from a file that is either a saved model or an image (built with `params`);
+    /// the decoded image comes back too when the file was one, so callers that draw it need
+    /// not read the file again.
+    pub fn load_or_build(path: &Path, params: &SurfParams) -> Result<(Self, Option<GrayImage>)> {
         let bytes = std::fs::read(path).map_err(|err| Error::Io {
             path: path.to_path_buf(),
             err,
         })?;
         if Self::is_model(&bytes) {
-            Self::from_bytes(&bytes, path)
+            Ok((Self::from_bytes(&bytes, path)?, None))
         } else {
             let img = crate::image_io::decode_gray(&bytes, path)?;
-            Self::build(&img, params, &path.display().to_string())
+            let model = Self::build(&img, params, &path.display().to_string())?;
+            Ok((model, Some(img)))
         }
     }
 }

@@ -53,7 +53,7 @@ pub fn detection_json(d: &Detection) -> Value {
 pub fn run(a: MatchArgs) -> Result<()> {
     let t0 = Instant::now();
     let params = a.surf.params();
-    let model = TargetModel::load_or_build(&a.target, &params)?;
+    let (model, target_image) = TargetModel::load_or_build(&a.target, &params)?;
     let target_ms = ms(t0);
     let scene = image_io::load_gray(&a.scene)?;
     let t1 = Instant::now();
@@ -68,7 +68,7 @@ pub fn run(a: MatchArgs) -> Result<()> {
     let det = verify(&model, &sf, matches, &dp);
     let ransac_ms = ms(t3);
     if let Some(out) = &a.overlay {
-        write_overlay(out, &a.target, &model, &scene, &sf, &det)?;
+        write_overlay(out, target_image.as_ref(), &model, &scene, &sf, &det)?;
     }
     if a.json {
         let mut v = detection_json(&det);
@@ -98,17 +98,14 @@ pub fn run(a: MatchArgs) -> Result<()> {
 
 fn write_overlay(
     out: &Path,
-    target: &Path,
+    target: Option<&surfgrasp::GrayImage>,
     model: &TargetModel,
     scene: &surfgrasp::GrayImage,
     sf: &surf::Features,
     det: &Detection,
 ) -> Result<()> {
     // The target's pixels: from the image, or blank when the target was a model file.
-    let tpix = match image_io::load_gray(target) {
-        Ok(img) => img.to_u8(),
-        Err(_) => vec![40u8; model.width * model.height],
-    };
+    let tpix = target.map_or_else(|| vec![40u8; model.width * model.height], |img| img.to_u8());
     let inl: std::collections::HashSet<usize> = det.inliers.iter().cloned().collect();
     let pairs: Vec<_> = det
         .matches
