@@ -14,6 +14,8 @@
 //! Later stages (matching, homography, triangulation, robot frame) build on these types. No
 //! module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
 
+pub mod calib_io;
+pub mod camera;
 pub mod dataset;
 pub mod detection;
 pub mod draw;
@@ -22,10 +24,15 @@ pub mod eval;
 pub mod features;
 pub mod homography;
 pub mod image_io;
+pub mod localisation;
 pub mod matching;
 pub mod model;
 pub mod npy;
+pub mod rig;
+pub mod robot;
+pub mod rotation;
 pub mod synth;
+pub mod triangulation;
 
 pub use error::Error;
 pub use image_io::GrayImage;

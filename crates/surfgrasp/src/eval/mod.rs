@@ -2,4 +2,6 @@
 
 pub mod homography_file;
 pub mod mapping_error;
+pub mod middlebury;
+pub mod pfm;
 pub mod repeatability;

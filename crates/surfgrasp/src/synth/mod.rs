@@ -1,6 +1,7 @@
-//! Synthetic images with known content: the built-in sample, and (later) rendered stereo
-//! scenes with exact ground truth.
+//! Synthetic images with known content: the built-in texture sample, the built-in stereo
+//! sample, and the pieces that render them.
 
 pub mod rng;
+pub mod stereo_sample;
 pub mod texture;
 pub mod warp;

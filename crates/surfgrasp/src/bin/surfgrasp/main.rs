@@ -4,6 +4,7 @@
 mod args;
 mod bench;
 mod detect;
+mod locate;
 mod match_cmd;
 mod model_cmd;
 
@@ -27,6 +28,9 @@ struct Cli {
 enum Command {
     /// SURF keypoints and descriptors of one image (the built-in sample when IMAGE is omitted).
     Detect(detect::DetectArgs),
+    /// The target's 3D position from a stereo pair, in the camera and robot frames (the
+    /// built-in sample when no inputs are given).
+    Locate(Box<locate::LocateArgs>),
     /// Recognise a target in a scene image: matches, homography, outline and centre.
     Match(match_cmd::MatchArgs),
     /// Target models: build once, reuse for every scene.
@@ -53,6 +57,7 @@ fn main() {
     }
     let result = match cli.command {
         Command::Detect(a) => detect::run(a),
+        Command::Locate(a) => locate::run(*a),
         Command::Match(a) => match_cmd::run(a),
         Command::Model(c) => model_cmd::run(c),
         Command::Bench(a) => bench::run(a),

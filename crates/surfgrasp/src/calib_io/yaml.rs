@@ -1,0 +1,180 @@
+//! Typed, error-naming access to a YAML document: every lookup knows its file and key path, so
+//! a missing or bad value is reported as `rig.yaml: left.fx: missing` rather than a default or
+//! a panic. (yaml-rust2 parses; serde would also work but reports non-finite values and
+//! "one of" choices poorly.)
+
+use std::path::Path;
+
+use nalgebra::Matrix3;
+use yaml_rust2::{Yaml, YamlLoader};
+
+use crate::error::{Error, Result};
+
+/// Parses YAML text into its first document. OpenCV's `%YAML:1.0` header line (not valid
+/// YAML: the directive needs a space) and OpenCV 5's `%YAML 1.2` are dropped first.
+pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
+    let body = if text.trim_start().starts_with("%YAML") {
+        text.trim_start()
+            .split_once('\n')
+            .map_or("", |(_, rest)| rest)
+    } else {
+        text
+    };
+    let docs = YamlLoader::load_from_str(body)
+        .map_err(|e| Error::Invalid(format!("{}: not valid YAML: {e}", path.display())))?;
+    match docs.into_iter().next() {
+        Some(y @ Yaml::Hash(_)) => Ok(y),
+        _ => Err(Error::Invalid(format!(
+            "{}: expected a YAML mapping of keys to values",
+            path.display()
+        ))),
+    }
+}
+
+/// A node of a document with its file and key path, for error messages.
+pub struct Node<'a> {
+    pub yaml: &'a Yaml,
+    pub file: &'a str,
+    pub key: String,
+}
+
+impl<'a> Node<'a> {
+    /// The document's root.
+    pub fn root(yaml: &'a Yaml, file: &'a str) -> Self {
+        Node {
+            yaml,
+            file,
+            key: String::new(),
+        }
+    }
+
+    fn yaml(&self) -> &'a Yaml {
+        self.yaml
+    }
+    fn file(&self) -> &'a str {
+        self.file
+    }
+    fn key(&self) -> &str {
+        &self.key
+    }
+
+    pub fn err(&self, what: &str) -> Error {
+        if self.key().is_empty() {
+            Error::Invalid(format!("{}: {what}", self.file()))
+        } else {
+            Error::Invalid(format!("{}: key {}: {what}", self.file(), self.key()))
+        }
+    }
+
+    pub fn path_of(&self, k: &str) -> String {
+        if self.key().is_empty() {
+            k.to_string()
+        } else {
+            format!("{}.{k}", self.key())
+        }
+    }
+
+    /// Whether the mapping has key `k`.
+    pub fn has(&self, k: &str) -> bool {
+        !self.yaml()[k].is_badvalue()
+    }
+
+    /// Child `k`, or `None` when absent.
+    pub fn opt(&self, k: &str) -> Option<Node<'a>> {
+        let y = &self.yaml()[k];
+        (!y.is_badvalue()).then(|| Node {
+            yaml: y,
+            file: self.file(),
+            key: self.path_of(k),
+        })
+    }
+
+    /// Child `k`; an error naming the key when absent.
+    pub fn get(&self, k: &str) -> Result<Node<'a>> {
+        self.opt(k).ok_or_else(|| {
+            Error::Invalid(format!(
+                "{}: key {} is missing",
+                self.file(),
+                self.path_of(k)
+            ))
+        })
+    }
+
+    /// The value as a finite number.
+    pub fn f64(&self) -> Result<f64> {
+        let v = match self.yaml() {
+            Yaml::Real(_) => self.yaml().as_f64(),
+            Yaml::Integer(i) => Some(*i as f64),
+            _ => None,
+        }
+        .ok_or_else(|| self.err("expected a number"))?;
+        if !v.is_finite() {
+            return Err(self.err(&format!("{v} is not a finite number")));
+        }
+        Ok(v)
+    }
+
+    /// The value as a positive integer (image sizes, matrix shapes).
+    pub fn positive_usize(&self) -> Result<usize> {
+        match self.yaml() {
+            Yaml::Integer(i) if *i > 0 => Ok(*i as usize),
+            _ => Err(self.err("expected a positive integer")),
+        }
+    }
+
+    pub fn str(&self) -> Result<&'a str> {
+        self.yaml()
+            .as_str()
+            .ok_or_else(|| self.err("expected a string"))
+    }
+
+    /// The value as a list of finite numbers, of length `n` when given.
+    pub fn f64_list(&self, n: Option<usize>) -> Result<Vec<f64>> {
+        let Yaml::Array(items) = self.yaml() else {
+            return Err(self.err("expected a list of numbers"));
+        };
+        if let Some(n) = n {
+            if items.len() != n {
+                return Err(self.err(&format!("expected {n} numbers, found {}", items.len())));
+            }
+        }
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, y)| {
+                Node {
+                    yaml: y,
+                    file: self.file(),
+                    key: format!("{}[{i}]", self.key()),
+                }
+                .f64()
+            })
+            .collect()
+    }
+
+    /// A 3x3 matrix written as three rows of three, or as nine numbers row-major.
+    pub fn matrix3(&self) -> Result<Matrix3<f64>> {
+        let v: Vec<f64> = match self.yaml() {
+            Yaml::Array(rows)
+                if rows.len() == 3 && rows.iter().all(|r| matches!(r, Yaml::Array(_))) =>
+            {
+                let mut v = Vec::with_capacity(9);
+                for (i, r) in rows.iter().enumerate() {
+                    v.extend(
+                        Node {
+                            yaml: r,
+                            file: self.file(),
+                            key: format!("{}[{i}]", self.key()),
+                        }
+                        .f64_list(Some(3))?,
+                    );
+                }
+                v
+            }
+            _ => self.f64_list(Some(9)).map_err(|_| {
+                self.err("expected a 3x3 matrix: three rows of three numbers, or nine numbers")
+            })?,
+        };
+        Ok(Matrix3::from_row_slice(&v))
+    }
+}

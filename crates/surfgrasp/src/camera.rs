@@ -1,0 +1,264 @@
+//! Stage 3a: one calibrated camera — the pinhole model with OpenCV's Brown–Conrady
+//! ("plumb_bob") lens distortion, and its inverse.
+//!
+//! Conventions (OpenCV's): the optical frame has x right, y down, z forward; the centre of
+//! pixel column i, row j is at (i, j). A point `(X, Y, Z)` with `Z > 0` has normalised ideal
+//! coordinates `x = X/Z, y = Y/Z`; with `r^2 = x^2 + y^2` the distorted coordinates are
+//!
+//! ```text
+//! x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2)
+//! y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y
+//! ```
+//!
+//! and the pixel is `u = fx x_d + s y_d + cx, v = fy y_d + cy` (s, the skew, is 0 for every
+//! modern camera; it is kept because OpenCV's camera matrix has the slot).
+
+use nalgebra::Vector3;
+
+use crate::error::{Error, Result};
+use crate::homography::Point;
+
+/// Distortion coefficients in OpenCV's order `(k1, k2, p1, p2, k3)`.
+pub type Distortion = [f64; 5];
+
+/// A calibrated camera: intrinsics, distortion and the image size they belong to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    /// Focal lengths in pixels.
+    pub fx: f64,
+    pub fy: f64,
+    /// Principal point in pixels.
+    pub cx: f64,
+    pub cy: f64,
+    /// Skew (OpenCV's camera matrix entry (0, 1)); normally 0.
+    pub skew: f64,
+    /// `(k1, k2, p1, p2, k3)`.
+    pub distortion: Distortion,
+    /// Image size in pixels the calibration was made for; `0 x 0` when the file does not
+    /// say (OpenCV's stereo sample omits it), in which case the images' size is adopted.
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Camera {
+    /// A distortion-free camera.
+    pub fn pinhole(fx: f64, fy: f64, cx: f64, cy: f64, width: usize, height: usize) -> Self {
+        Camera {
+            fx,
+            fy,
+            cx,
+            cy,
+            skew: 0.0,
+            distortion: [0.0; 5],
+            width,
+            height,
+        }
+    }
+
+    /// Checks every value: finite, positive focal lengths and image size. `what` names the
+    /// file and camera in the error ("rig.yml: left camera").
+    pub fn validate(&self, what: &str) -> Result<()> {
+        let named = [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("cx", self.cx),
+            ("cy", self.cy),
+            ("skew", self.skew),
+            ("k1", self.distortion[0]),
+            ("k2", self.distortion[1]),
+            ("p1", self.distortion[2]),
+            ("p2", self.distortion[3]),
+            ("k3", self.distortion[4]),
+        ];
+        for (k, v) in named {
+            if !v.is_finite() {
+                return Err(Error::Invalid(format!("{what}: {k} is not finite ({v})")));
+            }
+        }
+        for (k, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if v <= 0.0 {
+                return Err(Error::Invalid(format!(
+                    "{what}: focal length {k} must be positive, got {v}"
+                )));
+            }
+        }
+        if (self.width == 0) != (self.height == 0) {
+            return Err(Error::Invalid(format!(
+                "{what}: image size {}x{} is empty",
+                self.width, self.height
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether all distortion coefficients are zero.
+    pub fn is_distortion_free(&self) -> bool {
+        self.distortion.iter().all(|&k| k == 0.0)
+    }
+
+    /// Applies the lens distortion to normalised ideal coordinates.
+    pub fn distort(&self, p: [f64; 2]) -> [f64; 2] {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let (x, y) = (p[0], p[1]);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        [
+            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+        ]
+    }
+
+    /// Jacobian of [`Camera::distort`] at `p`, row-major.
+    fn distort_jacobian(&self, p: [f64; 2]) -> [[f64; 2]; 2] {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let (x, y) = (p[0], p[1]);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        // d(radial)/d(r^2), and d(r^2)/dx = 2x.
+        let dr = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+        let (drx, dry) = (2.0 * x * dr, 2.0 * y * dr);
+        [
+            [
+                radial + x * drx + 2.0 * p1 * y + 6.0 * p2 * x,
+                x * dry + 2.0 * p1 * x + 2.0 * p2 * y,
+            ],
+            [
+                y * drx + 2.0 * p1 * x + 2.0 * p2 * y,
+                radial + y * dry + 6.0 * p1 * y + 2.0 * p2 * x,
+            ],
+        ]
+    }
+
+    /// Pixel of normalised ideal coordinates (distortion applied).
+    pub fn pixel_of_normalised(&self, p: [f64; 2]) -> Point {
+        let d = self.distort(p);
+        [
+            self.fx * d[0] + self.skew * d[1] + self.cx,
+            self.fy * d[1] + self.cy,
+        ]
+    }
+
+    /// Projects a point in this camera's frame (metres) to a pixel; `None` when it is not in
+    /// front of the camera.
+    pub fn project(&self, p: &Vector3<f64>) -> Option<Point> {
+        (p.z > 0.0).then(|| self.pixel_of_normalised([p.x / p.z, p.y / p.z]))
+    }
+
+    /// Normalised ideal coordinates of a pixel: the inverse of
+    /// [`Camera::pixel_of_normalised`], by Newton's method on the distortion model (OpenCV's
+    /// `undistortPoints` uses a fixed-point iteration that stops at a few 1e-4 px under strong
+    /// distortion; Newton reaches machine precision in a handful of steps). `None` when the
+    /// iteration does not converge, i.e. the pixel lies outside the region where the
+    /// distortion model is invertible.
+    pub fn undistort(&self, px: Point) -> Option<[f64; 2]> {
+        let yd = (px[1] - self.cy) / self.fy;
+        let xd = (px[0] - self.cx - self.skew * yd) / self.fx;
+        if self.is_distortion_free() {
+            return Some([xd, yd]);
+        }
+        let mut p = [xd, yd];
+        for _ in 0..50 {
+            let d = self.distort(p);
+            let (ex, ey) = (d[0] - xd, d[1] - yd);
+            let j = self.distort_jacobian(p);
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            if !det.is_finite() || det.abs() < 1e-12 {
+                return None;
+            }
+            let dx = (j[1][1] * ex - j[0][1] * ey) / det;
+            let dy = (j[0][0] * ey - j[1][0] * ex) / det;
+            p = [p[0] - dx, p[1] - dy];
+            if dx.abs().max(dy.abs()) < 1e-15 * (1.0 + p[0].abs().max(p[1].abs())) {
+                break;
+            }
+        }
+        // Accept only a true inverse: the residual in pixels must be negligible, and the
+        // model must be locally invertible there (positive Jacobian: not past the radius
+        // where strong barrel distortion folds back).
+        let d = self.distort(p);
+        let res = ((d[0] - xd) * self.fx).hypot((d[1] - yd) * self.fy);
+        let j = self.distort_jacobian(p);
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        (res < 1e-6 && det > 0.0 && p[0].is_finite() && p[1].is_finite()).then_some(p)
+    }
+
+    /// Direction of the ray through a pixel in this camera's frame (z = 1).
+    pub fn ray(&self, px: Point) -> Option<Vector3<f64>> {
+        self.undistort(px).map(|p| Vector3::new(p[0], p[1], 1.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn distorted() -> Camera {
+        Camera {
+            distortion: [-0.27, 0.12, 0.0018, -0.0003, -0.02],
+            ..Camera::pinhole(536.0, 533.0, 342.3, 235.6, 640, 480)
+        }
+    }
+
+    #[test]
+    fn undistort_inverts_distort_over_the_image() {
+        let cam = distorted();
+        let mut worst: f64 = 0.0;
+        for j in (0..480).step_by(16) {
+            for i in (0..640).step_by(16) {
+                let px = [i as f64, j as f64];
+                let n = cam.undistort(px).expect("inside the invertible region");
+                let back = cam.pixel_of_normalised(n);
+                worst = worst.max((back[0] - px[0]).hypot(back[1] - px[1]));
+            }
+        }
+        assert!(worst < 1e-9, "worst round trip {worst} px");
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let cam = distorted();
+        let p = [0.31, -0.22];
+        let j = cam.distort_jacobian(p);
+        let h = 1e-7;
+        for c in 0..2 {
+            let (mut a, mut b) = (p, p);
+            a[c] += h;
+            b[c] -= h;
+            let (da, db) = (cam.distort(a), cam.distort(b));
+            for r in 0..2 {
+                let num = (da[r] - db[r]) / (2.0 * h);
+                assert!(
+                    (num - j[r][c]).abs() < 1e-6,
+                    "J[{r}][{c}] {} vs {num}",
+                    j[r][c]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn projection_of_the_optical_axis_is_the_principal_point() {
+        let cam = distorted();
+        let p = cam.project(&Vector3::new(0.0, 0.0, 2.0)).unwrap();
+        assert_eq!(p, [cam.cx, cam.cy]);
+        assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    }
+
+    #[test]
+    fn validation_names_the_bad_value() {
+        let mut cam = distorted();
+        cam.fx = -5.0;
+        let e = cam
+            .validate("rig.yml: left camera")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rig.yml: left camera") && e.contains("fx"),
+            "{e}"
+        );
+        let mut cam = distorted();
+        cam.distortion[1] = f64::NAN;
+        let e = cam.validate("x").unwrap_err().to_string();
+        assert!(e.contains("k2"), "{e}");
+    }
+}

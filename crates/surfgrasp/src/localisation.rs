@@ -1,0 +1,292 @@
+//! Stages 3 and 4 of the pipeline: from the target recognised in the left and the right image
+//! to one 3D point in the left camera's frame, then in the robot's frame.
+//!
+//! ```text
+//! (TargetModel, left Features, right Features) --detection (both views)--> 2 x Detection
+//!   --centre in each view--> (m_l, m_r) --triangulation--> StereoPoint --robot--> p_robot
+//! ```
+//!
+//! A result that is not trustworthy is "not found" with the reason: the target missing in
+//! either view, an epipolar error above the threshold (the two detections are not the same
+//! point, or the calibration does not fit the images), non-positive disparity, a point behind
+//! a camera.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use surf::Features;
+
+use crate::detection::{detect_target, DetectParams, Detection};
+use crate::homography::Point;
+use crate::model::TargetModel;
+use crate::rig::StereoRig;
+use crate::robot::RobotTransform;
+use crate::triangulation::{triangulate, triangulate_paper, StereoPoint};
+
+/// How the 3D point is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The target centre's image under each view's homography, undistorted, triangulated in
+    /// general position and refined ([`triangulate`]).
+    #[default]
+    Default,
+    /// The paper's equations 1 and 2: the mean of the four mapped corners, the principal point
+    /// at the image centre, `Z = f T / d` ([`triangulate_paper`]).
+    Paper,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Default => "default",
+            Method::Paper => "paper",
+        }
+    }
+}
+
+/// Where, in each image, the target's centre is taken to be (default method only).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Centre {
+    /// The target centre mapped by each view's homography (exact for a planar target).
+    Homography,
+    /// The left centre from the left homography; its right position from an affine fit to the
+    /// keypoints matched in both views, weighted by their nearness to the centre (robust to a
+    /// target that is not quite planar, where one homography is only a compromise). Falls back
+    /// to [`Centre::Homography`] with fewer than 6 such keypoints. The default: on planar
+    /// Middlebury crops it is within 1 % where the homography centre is not (README).
+    #[default]
+    Local,
+}
+
+/// Settings of localisation, every default documented.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LocateParams {
+    pub detect: DetectParams,
+    pub method: Method,
+    pub centre: Centre,
+    /// Largest accepted epipolar error in pixels (default **2**: a good calibration leaves
+    /// well under a pixel; two views that recognised different things, or a rig file that
+    /// belongs to another camera, leave many).
+    pub max_epipolar_px: f64,
+}
+
+impl Default for LocateParams {
+    fn default() -> Self {
+        LocateParams {
+            detect: DetectParams::default(),
+            method: Method::Default,
+            centre: Centre::Local,
+            max_epipolar_px: 2.0,
+        }
+    }
+}
+
+/// The result of localisation.
+#[derive(Clone, Debug)]
+pub struct Localisation {
+    pub found: bool,
+    pub reason: Option<String>,
+    pub method: Method,
+    pub left: Detection,
+    pub right: Detection,
+    /// The image points triangulated (the centres as [`Method`] and [`Centre`] define them).
+    pub image_points: Option<[Point; 2]>,
+    /// The triangulated point and its consistency measures (present also when it was
+    /// rejected for its epipolar error, so the caller can see by how much).
+    pub point: Option<StereoPoint>,
+    /// The target's centre in the left camera's frame, metres (only when found).
+    pub camera_xyz: Option<Vector3<f64>>,
+    /// The same in the robot's frame (when found and a robot transform is given).
+    pub robot_xyz: Option<Vector3<f64>>,
+}
+
+/// Recognises the target in both views (in parallel) and localises it.
+pub fn locate(
+    model: &TargetModel,
+    left: &Features,
+    right: &Features,
+    rig: &StereoRig,
+    robot: Option<&RobotTransform>,
+    params: &LocateParams,
+) -> Localisation {
+    let (dl, dr) = rayon::join(
+        || detect_target(model, left, &params.detect),
+        || detect_target(model, right, &params.detect),
+    );
+    localise(dl, dr, (left, right), rig, robot, params)
+}
+
+/// Localises from the two detections (see [`locate`]).
+pub fn localise(
+    dl: Detection,
+    dr: Detection,
+    features: (&Features, &Features),
+    rig: &StereoRig,
+    robot: Option<&RobotTransform>,
+    params: &LocateParams,
+) -> Localisation {
+    let mut out = Localisation {
+        found: false,
+        reason: None,
+        method: params.method,
+        left: dl,
+        right: dr,
+        image_points: None,
+        point: None,
+        camera_xyz: None,
+        robot_xyz: None,
+    };
+    let missing = match (out.left.found, out.right.found) {
+        (true, true) => None,
+        (false, false) => Some(format!(
+            "target not found in either image (left: {}; right: {})",
+            out.left.reason.as_deref().unwrap_or("?"),
+            out.right.reason.as_deref().unwrap_or("?")
+        )),
+        (false, true) => Some(format!(
+            "target found only in the right image (left: {})",
+            out.left.reason.as_deref().unwrap_or("?")
+        )),
+        (true, false) => Some(format!(
+            "target found only in the left image (right: {})",
+            out.right.reason.as_deref().unwrap_or("?")
+        )),
+    };
+    if let Some(why) = missing {
+        out.reason = Some(why);
+        return out;
+    }
+    let (cl, cr) = match params.method {
+        Method::Paper => (out.left.corner_mean, out.right.corner_mean),
+        Method::Default => (out.left.center, out.right.center),
+    };
+    let (cl, cr) = (cl.expect("found"), cr.expect("found"));
+    let tri = match params.method {
+        Method::Paper => triangulate_paper(rig, cl, cr),
+        Method::Default => triangulate(rig, cl, cr),
+    };
+    let mut p = match tri {
+        Ok(p) => p,
+        Err(why) => {
+            out.image_points = Some([cl, cr]);
+            out.reason = Some(why);
+            return out;
+        }
+    };
+    out.image_points = Some([cl, cr]);
+    // The local centre lies on the epipolar line by construction, so the consistency of the
+    // two views is judged on the two independent homography centres above.
+    if params.method == Method::Default && params.centre == Centre::Local {
+        if let Some(cr_local) = local_right_centre(
+            rig,
+            &out.left,
+            &out.right,
+            features,
+            cl,
+            params.max_epipolar_px,
+        ) {
+            if let Ok(q) = triangulate(rig, cl, cr_local) {
+                out.image_points = Some([cl, cr_local]);
+                p = StereoPoint {
+                    epipolar_error_px: p.epipolar_error_px,
+                    ..q
+                };
+            }
+        }
+    }
+    if p.epipolar_error_px > params.max_epipolar_px {
+        out.reason = Some(format!(
+            "epipolar error {:.2} px exceeds {} px: the two views disagree (a wrong detection in one image, or a rig file that does not belong to these images)",
+            p.epipolar_error_px, params.max_epipolar_px
+        ));
+        out.point = Some(p);
+        return out;
+    }
+    out.found = true;
+    out.camera_xyz = Some(p.camera_xyz);
+    out.robot_xyz = robot.map(|r| r.apply(&p.camera_xyz));
+    out.point = Some(p);
+    out
+}
+
+/// The right image position of the left centre `cl` from the keypoints matched in both views
+/// (inliers of both homographies), rather than from the right homography: in the rectified
+/// frame a plane has disparity affine in position, `d = a x + b y + c`, so a weighted robust
+/// fit of that model to the keypoints' disparities, evaluated at the centre, follows the
+/// surface near the centre even where one homography for the whole target is a compromise
+/// (curved or folded targets, real scenes). Weights: Gaussian in the distance to the centre
+/// (sigma a quarter of the target's size in the left image) times Tukey's biweight of the
+/// residual (scale 1.4826 MAD, at least 0.1 px), five reweightings. Keypoints off the epipolar
+/// line by more than `max_epipolar_px` are left out. `None` with fewer than 6 keypoints.
+fn local_right_centre(
+    rig: &StereoRig,
+    dl: &Detection,
+    dr: &Detection,
+    (fl, fr): (&Features, &Features),
+    cl: Point,
+    max_epipolar_px: f64,
+) -> Option<Point> {
+    let right_of: std::collections::HashMap<usize, usize> = dr
+        .inliers
+        .iter()
+        .map(|&i| (dr.matches[i].target, dr.matches[i].scene))
+        .collect();
+    // (rectified left x, y, disparity)
+    let pts: Vec<[f64; 3]> = dl
+        .inliers
+        .iter()
+        .filter_map(|&i| {
+            let m = dl.matches[i];
+            let r = *right_of.get(&m.target)?;
+            let (a, b) = (fl.keypoints[m.scene], fr.keypoints[r]);
+            let l = rig.rectify_left([a.x as f64, a.y as f64])?;
+            let rr = rig.rectify_right([b.x as f64, b.y as f64])?;
+            ((l[1] - rr[1]).abs() <= max_epipolar_px).then_some([l[0], l[1], l[0] - rr[0]])
+        })
+        .collect();
+    if pts.len() < 6 {
+        return None;
+    }
+    let c = rig.rectify_left(cl)?;
+    let corners = dl.corners?;
+    let size = ((corners[2][0] - corners[0][0]).hypot(corners[2][1] - corners[0][1])
+        + (corners[3][0] - corners[1][0]).hypot(corners[3][1] - corners[1][1]))
+        / (2.0 * std::f64::consts::SQRT_2);
+    let sigma = (size / 4.0).max(4.0);
+    let near: Vec<f64> = pts
+        .iter()
+        .map(|p| (-((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let mut robust = vec![1.0; pts.len()];
+    let mut sol = nalgebra::Vector3::zeros();
+    for _ in 0..5 {
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = nalgebra::Vector3::<f64>::zeros();
+        for (k, p) in pts.iter().enumerate() {
+            let a = nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], 1.0);
+            let w = near[k] * robust[k];
+            ata += w * a * a.transpose();
+            atb += w * p[2] * a;
+        }
+        sol = ata.lu().solve(&atb)?;
+        let res: Vec<f64> = pts
+            .iter()
+            .map(|p| p[2] - (sol[0] * (p[0] - c[0]) + sol[1] * (p[1] - c[1]) + sol[2]))
+            .collect();
+        let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let scale = (1.4826 * abs[abs.len() / 2]).max(0.1);
+        for (k, r) in res.iter().enumerate() {
+            let u = r / (4.685 * scale);
+            robust[k] = if u.abs() < 1.0 {
+                (1.0 - u * u).powi(2)
+            } else {
+                0.0
+            };
+        }
+    }
+    let d = sol[2];
+    (d.is_finite() && d > 0.0).then(|| rig.unrectify_right([c[0] - d, c[1]]))?
+}
