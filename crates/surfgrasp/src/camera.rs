@@ -6,9 +6,13 @@
 //! coordinates `x = X/Z, y = Y/Z`; with `r^2 = x^2 + y^2` the distorted coordinates are
 //!
 //! ```text
-//! x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2)
-//! y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y
+//! radial = (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)
+//! x_d = x radial + 2 p1 x y + p2 (r^2 + 2 x^2)
+//! y_d = y radial + p1 (r^2 + 2 y^2) + 2 p2 x y
 //! ```
+//!
+//! (k4-k6 are OpenCV's rational model, `CALIB_RATIONAL_MODEL`, which its stereo calibration
+//! sample uses; they are zero for the plain 5-coefficient model.)
 //!
 //! and the pixel is `u = fx x_d + s y_d + cx, v = fy y_d + cy` (s, the skew, is 0 for every
 //! modern camera; it is kept because OpenCV's camera matrix has the slot).
@@ -34,6 +38,8 @@ pub struct Camera {
     pub skew: f64,
     /// `(k1, k2, p1, p2, k3)`.
     pub distortion: Distortion,
+    /// `(k4, k5, k6)` of the rational model; zeros for the 5-coefficient model.
+    pub rational: [f64; 3],
     /// Image size in pixels the calibration was made for; `0 x 0` when the file does not
     /// say (OpenCV's stereo sample omits it), in which case the images' size is adopted.
     pub width: usize,
@@ -50,6 +56,7 @@ impl Camera {
             cy,
             skew: 0.0,
             distortion: [0.0; 5],
+            rational: [0.0; 3],
             width,
             height,
         }
@@ -69,6 +76,9 @@ impl Camera {
             ("p1", self.distortion[2]),
             ("p2", self.distortion[3]),
             ("k3", self.distortion[4]),
+            ("k4", self.rational[0]),
+            ("k5", self.rational[1]),
+            ("k6", self.rational[2]),
         ];
         for (k, v) in named {
             if !v.is_finite() {
@@ -93,15 +103,29 @@ impl Camera {
 
     /// Whether all distortion coefficients are zero.
     pub fn is_distortion_free(&self) -> bool {
-        self.distortion.iter().all(|&k| k == 0.0)
+        self.distortion
+            .iter()
+            .chain(&self.rational)
+            .all(|&k| k == 0.0)
+    }
+
+    /// The radial factor at `r2 = r^2` and its derivative with respect to `r2`.
+    fn radial(&self, r2: f64) -> (f64, f64) {
+        let [k1, k2, _, _, k3] = self.distortion;
+        let [k4, k5, k6] = self.rational;
+        let num = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let den = 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6));
+        let dnum = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+        let dden = k4 + r2 * (2.0 * k5 + 3.0 * k6 * r2);
+        (num / den, (dnum * den - num * dden) / (den * den))
     }
 
     /// Applies the lens distortion to normalised ideal coordinates.
     pub fn distort(&self, p: [f64; 2]) -> [f64; 2] {
-        let [k1, k2, p1, p2, k3] = self.distortion;
+        let [_, _, p1, p2, _] = self.distortion;
         let (x, y) = (p[0], p[1]);
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let (radial, _) = self.radial(r2);
         [
             x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
             y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
@@ -110,12 +134,11 @@ impl Camera {
 
     /// Jacobian of [`Camera::distort`] at `p`, row-major.
     fn distort_jacobian(&self, p: [f64; 2]) -> [[f64; 2]; 2] {
-        let [k1, k2, p1, p2, k3] = self.distortion;
+        let [_, _, p1, p2, _] = self.distortion;
         let (x, y) = (p[0], p[1]);
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        // d(radial)/d(r^2), and d(r^2)/dx = 2x.
-        let dr = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+        // radial and d(radial)/d(r^2); d(r^2)/dx = 2x.
+        let (radial, dr) = self.radial(r2);
         let (drx, dry) = (2.0 * x * dr, 2.0 * y * dr);
         [
             [
@@ -195,6 +218,7 @@ mod tests {
     fn distorted() -> Camera {
         Camera {
             distortion: [-0.27, 0.12, 0.0018, -0.0003, -0.02],
+            rational: [0.05, -0.01, 0.02],
             ..Camera::pinhole(536.0, 533.0, 342.3, 235.6, 640, 480)
         }
     }

@@ -217,7 +217,7 @@ pub fn localise(
 /// fit of that model to the keypoints' disparities, evaluated at the centre, follows the
 /// surface near the centre even where one homography for the whole target is a compromise
 /// (curved or folded targets, real scenes). Weights: Gaussian in the distance to the centre
-/// (sigma a quarter of the target's size in the left image) times Tukey's biweight of the
+/// (sigma an eighth of the target's size in the left image) times Tukey's biweight of the
 /// residual (scale 1.4826 MAD, at least 0.1 px), five reweightings. Keypoints off the epipolar
 /// line by more than `max_epipolar_px` are left out. `None` with fewer than 6 keypoints.
 fn local_right_centre(
@@ -254,7 +254,7 @@ fn local_right_centre(
     let size = ((corners[2][0] - corners[0][0]).hypot(corners[2][1] - corners[0][1])
         + (corners[3][0] - corners[1][0]).hypot(corners[3][1] - corners[1][1]))
         / (2.0 * std::f64::consts::SQRT_2);
-    let sigma = (size / 4.0).max(4.0);
+    let sigma = (size / 8.0).max(4.0);
     let near: Vec<f64> = pts
         .iter()
         .map(|p| (-((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)) / (2.0 * sigma * sigma)).exp())

@@ -13,7 +13,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use yaml_rust2::Yaml;
 
-use super::yaml;
+use super::yaml::{self, number};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::rig::StereoRig;
@@ -239,8 +239,8 @@ impl FileStorage {
     }
 
     /// A camera from camera matrix `k_key` and distortion `d_key` (4, 5, 8, 12 or 14
-    /// coefficients; beyond the fifth they must be zero: the rational and thin-prism models
-    /// are not supported).
+    /// coefficients; the rational model's k4-k6 are supported, the thin-prism and tilt terms
+    /// beyond the eighth must be zero).
     pub fn camera(&self, k_key: &str, d_key: &str, size: Option<(usize, usize)>) -> Result<Camera> {
         let k = self.values(k_key, &[9])?;
         let file = &self.entries[k_key].1;
@@ -250,9 +250,9 @@ impl FileStorage {
             )));
         }
         let d = self.values(d_key, &[4, 5, 8, 12, 14])?;
-        if d.iter().skip(5).any(|&v| v != 0.0) {
+        if d.iter().skip(8).any(|&v| v != 0.0) {
             return Err(Error::Invalid(format!(
-                "{}: key {d_key}: coefficients beyond (k1, k2, p1, p2, k3) are non-zero; only OpenCV's 5-coefficient model is supported",
+                "{}: key {d_key}: thin-prism or tilt coefficients (beyond k6) are non-zero; they are not supported",
                 self.entries[d_key].1
             )));
         }
@@ -264,6 +264,7 @@ impl FileStorage {
             cy: k[5],
             skew: k[1],
             distortion: [d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0)],
+            rational: [5, 6, 7].map(|i| d.get(i).copied().unwrap_or(0.0)),
             width,
             height,
         })
@@ -291,14 +292,6 @@ impl FileStorage {
             Vector3::new(t[0], t[1], t[2]),
             &self.files(),
         )
-    }
-}
-
-fn number(y: &Yaml) -> Option<f64> {
-    match y {
-        Yaml::Real(_) => y.as_f64(),
-        Yaml::Integer(i) => Some(*i as f64),
-        _ => None,
     }
 }
 
@@ -344,9 +337,16 @@ pub fn rig_yaml(rig: &StereoRig, extra: &[(&str, usize, usize, Vec<f64>)]) -> St
         rig.left.width, rig.left.height
     );
     s += &yaml_matrix("M1", 3, 3, &k(&rig.left));
-    s += &yaml_matrix("D1", 1, 5, &rig.left.distortion);
+    let d = |c: &Camera| {
+        let mut v = c.distortion.to_vec();
+        if c.rational.iter().any(|&k| k != 0.0) {
+            v.extend_from_slice(&c.rational);
+        }
+        v
+    };
+    s += &yaml_matrix("D1", 1, d(&rig.left).len(), &d(&rig.left));
     s += &yaml_matrix("M2", 3, 3, &k(&rig.right));
-    s += &yaml_matrix("D2", 1, 5, &rig.right.distortion);
+    s += &yaml_matrix("D2", 1, d(&rig.right).len(), &d(&rig.right));
     let r = rig.rotation.matrix();
     let rv: Vec<f64> = (0..3)
         .flat_map(|i| (0..3).map(move |j| r[(i, j)]))

@@ -7,7 +7,8 @@
 //!   fy: 800.0
 //!   cx: 319.5
 //!   cy: 239.5
-//!   distortion: [0, 0, 0, 0, 0]   # k1 k2 p1 p2 k3 (OpenCV's order); optional, zeros
+//!   distortion: [0, 0, 0, 0, 0]   # k1 k2 p1 p2 k3 (OpenCV's order; 8 values add k4 k5 k6);
+//!                                 # optional, zeros
 //!   image_size: [640, 480]        # width height
 //! right: { ... }                  # optional with baseline_m: then the same as left
 //! baseline_m: 0.06                # a rectified pair: right camera 6 cm along the left's +x
@@ -36,12 +37,16 @@ pub fn is_own(doc: &yaml_rust2::Yaml) -> bool {
 }
 
 fn camera(node: &Node<'_>) -> Result<Camera> {
-    let distortion = match node.opt("distortion") {
+    let (distortion, rational) = match node.opt("distortion") {
         Some(d) => {
-            let v = d.f64_list(Some(5))?;
-            [v[0], v[1], v[2], v[3], v[4]]
+            let v = d.f64_list(None)?;
+            if v.len() != 5 && v.len() != 8 {
+                return Err(d.err("expected 5 numbers (k1 k2 p1 p2 k3) or 8 (... k4 k5 k6)"));
+            }
+            let r = [5, 6, 7].map(|i| v.get(i).copied().unwrap_or(0.0));
+            ([v[0], v[1], v[2], v[3], v[4]], r)
         }
-        None => [0.0; 5],
+        None => ([0.0; 5], [0.0; 3]),
     };
     let size = node.get("image_size")?;
     let wh = size.f64_list(Some(2))?;
@@ -58,6 +63,7 @@ fn camera(node: &Node<'_>) -> Result<Camera> {
             None => 0.0,
         },
         distortion,
+        rational,
         width: wh[0] as usize,
         height: wh[1] as usize,
     };
@@ -120,10 +126,18 @@ pub fn parse(doc: &yaml_rust2::Yaml, path: &Path) -> Result<StereoRig> {
 /// camera model), with its robot section when it has one.
 pub fn to_yaml(rig: &StereoRig) -> String {
     let cam = |c: &Camera, name: &str| {
+        let mut d: Vec<String> = c.distortion.iter().map(|v| format!("{v:?}")).collect();
+        if c.rational.iter().any(|&v| v != 0.0) {
+            d.extend(c.rational.iter().map(|v| format!("{v:?}")));
+        }
+        let skew = if c.skew != 0.0 {
+            format!("  skew: {:?}\n", c.skew)
+        } else {
+            String::new()
+        };
         format!(
-            "{name}:\n  fx: {:?}\n  fy: {:?}\n  cx: {:?}\n  cy: {:?}\n  distortion: [{:?}, {:?}, {:?}, {:?}, {:?}]\n  image_size: [{}, {}]\n",
-            c.fx, c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2],
-            c.distortion[3], c.distortion[4], c.width, c.height
+            "{name}:\n  fx: {:?}\n  fy: {:?}\n  cx: {:?}\n  cy: {:?}\n{skew}  distortion: [{}]\n  image_size: [{}, {}]\n",
+            c.fx, c.fy, c.cx, c.cy, d.join(", "), c.width, c.height
         )
     };
     let mut s = String::from("# surfgrasp stereo rig (lengths in metres)\nsurfgrasp_rig: 1\n");

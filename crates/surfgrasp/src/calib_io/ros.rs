@@ -57,16 +57,17 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
     };
     if model != "plumb_bob" && model != "rational_polynomial" {
         return Err(root.get("distortion_model")?.err(&format!(
-            "model {model:?} is not supported (plumb_bob, or rational_polynomial with zero k4-k6)"
+            "model {model:?} is not supported (plumb_bob or rational_polynomial)"
         )));
     }
     let dnode = root.get("distortion_coefficients")?;
     let cols = dnode.get("cols")?.positive_usize()?;
     let rows = dnode.get("rows")?.positive_usize()?;
     let d = dnode.get("data")?.f64_list(Some(rows * cols))?;
-    if d.len() < 4 || d.iter().skip(5).any(|&v| v != 0.0) {
-        return Err(dnode
-            .err("expected 5 coefficients (k1, k2, p1, p2, k3); higher-order terms must be zero"));
+    if d.len() < 4 || d.len() > 8 {
+        return Err(
+            dnode.err("expected 4 or 5 (plumb_bob) or 8 (rational_polynomial) coefficients")
+        );
     }
     let r = matrix(&root, "rectification_matrix", 3, 3)?;
     let what = format!("{file}: key rectification_matrix");
@@ -85,6 +86,7 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
         cy: k[5],
         skew: k[1],
         distortion: [d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0)],
+        rational: [5, 6, 7].map(|i| d.get(i).copied().unwrap_or(0.0)),
         width,
         height,
     };

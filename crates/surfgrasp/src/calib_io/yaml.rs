@@ -31,6 +31,23 @@ pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
     }
 }
 
+/// The value of a numeric scalar. Besides YAML's `.nan` / `.inf` spellings, OpenCV's
+/// `.Nan` / `.Inf` are read as numbers, so that they are reported as non-finite rather than
+/// as text.
+pub fn number(y: &Yaml) -> Option<f64> {
+    match y {
+        Yaml::Real(_) => y.as_f64(),
+        Yaml::Integer(i) => Some(*i as f64),
+        Yaml::String(s) => match s.as_str() {
+            ".Nan" | ".NaN" | ".nan" | ".NAN" => Some(f64::NAN),
+            ".Inf" | "+.Inf" => Some(f64::INFINITY),
+            "-.Inf" => Some(f64::NEG_INFINITY),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
 /// A node of a document with its file and key path, for error messages.
 pub struct Node<'a> {
     pub yaml: &'a Yaml,
@@ -102,12 +119,7 @@ impl<'a> Node<'a> {
 
     /// The value as a finite number.
     pub fn f64(&self) -> Result<f64> {
-        let v = match self.yaml() {
-            Yaml::Real(_) => self.yaml().as_f64(),
-            Yaml::Integer(i) => Some(*i as f64),
-            _ => None,
-        }
-        .ok_or_else(|| self.err("expected a number"))?;
+        let v = number(self.yaml()).ok_or_else(|| self.err("expected a number"))?;
         if !v.is_finite() {
             return Err(self.err(&format!("{v} is not a finite number")));
         }
