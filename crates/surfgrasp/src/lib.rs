@@ -8,11 +8,13 @@
 //! image file --image_io--> GrayImage --features (the `surf` crate)--> surf::Features
 //! target image --model--> TargetModel (built once, saved, loaded)
 //! (TargetModel, scene Features) --matching--> Vec<Match>
-//!   --homography (RANSAC + refinement) + detection checks--> Detection
+//!   --homography (RANSAC + refinement) + detection checks--> Detection   (left and right)
+//! (Detection x 2, StereoRig from calib_io) --localisation--> image points
+//!   --triangulation (camera, rig)--> StereoPoint (left camera frame)
+//!   --robot (RobotTransform, equation 3)--> robot-frame point
 //! ```
 //!
-//! Later stages (matching, homography, triangulation, robot frame) build on these types. No
-//! module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
+//! No module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
 
 pub mod calib_io;
 pub mod camera;

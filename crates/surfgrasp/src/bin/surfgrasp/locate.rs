@@ -236,7 +236,12 @@ pub fn run(a: LocateArgs) -> Result<()> {
     let t1 = Instant::now();
     let loc = locate(&inp.model, &lf, &rf, &inp.rig, inp.robot.as_ref(), &params);
     let locate_ms = ms(t1);
-    let timing = json!({"decode": inp.decode_ms, "target": inp.target_ms, "features": features_ms, "recognition_and_triangulation": locate_ms, "total": features_ms + locate_ms});
+    let first = if inp.sample.is_some() {
+        "render"
+    } else {
+        "decode"
+    };
+    let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": features_ms, "recognition_and_triangulation": locate_ms, "total": features_ms + locate_ms});
     if a.json {
         println!("{}", result_json(&inp, &loc, &params, timing));
     } else {
