@@ -267,6 +267,24 @@ fn bad_input_is_a_clear_error() {
         s(&rig),
     ]);
     failure(&out, "small.png", "calibrates");
+    // A rig file without image sizes (OpenCV's stereo_calib.cpp writes none) adopts the
+    // images' size, but left and right must still agree.
+    let fx = |n: &str| format!("{}/tests/fixtures/calib/{n}", env!("CARGO_MANIFEST_DIR"));
+    let (intr, extr) = (fx("intrinsics.yml"), fx("extrinsics.yml"));
+    let out = run(&[
+        "locate",
+        "--target",
+        s(&t),
+        "--left",
+        s(&l),
+        "--right",
+        s(&small),
+        "--rig",
+        &intr,
+        "--rig",
+        &extr,
+    ]);
+    failure(&out, "small.png", "differ in size");
     // Missing rig key, NaN and negative focal length.
     let text = std::fs::read_to_string(&rig).unwrap();
     for (name, bad, key, say) in [
