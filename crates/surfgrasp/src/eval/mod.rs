@@ -4,4 +4,6 @@ pub mod homography_file;
 pub mod mapping_error;
 pub mod middlebury;
 pub mod pfm;
+pub mod plot;
 pub mod repeatability;
+pub mod synthetic;

@@ -1,7 +1,10 @@
 //! Synthetic images with known content: the built-in texture sample, the built-in stereo
 //! sample, and the pieces that render them.
 
+pub mod manifest;
+pub mod render;
 pub mod rng;
 pub mod stereo_sample;
 pub mod texture;
 pub mod warp;
+pub mod workspace;

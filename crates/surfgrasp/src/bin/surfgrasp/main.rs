@@ -4,9 +4,11 @@
 mod args;
 mod bench;
 mod detect;
+mod eval;
 mod locate;
 mod match_cmd;
 mod model_cmd;
+mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -36,6 +38,11 @@ enum Command {
     /// Target models: build once, reuse for every scene.
     #[command(subcommand)]
     Model(model_cmd::ModelCommand),
+    /// Render a synthetic stereo set with exact ground truth (target, images, rig.yml,
+    /// robot.yaml, manifest.json).
+    Synth(Box<synth::SynthArgs>),
+    /// Run locate on every scene of a synthetic set and compare with its truth.
+    Eval(Box<eval::EvalArgs>),
     /// Time detect+describe: medians over repeated runs after a warm-up, as JSON.
     Bench(bench::BenchArgs),
 }
@@ -61,6 +68,8 @@ fn main() {
         Command::Match(a) => match_cmd::run(a),
         Command::Model(c) => model_cmd::run(c),
         Command::Bench(a) => bench::run(a),
+        Command::Eval(a) => eval::run(*a),
+        Command::Synth(a) => synth::run(*a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
