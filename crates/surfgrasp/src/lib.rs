@@ -33,6 +33,7 @@ pub mod npy;
 pub mod rig;
 pub mod robot;
 pub mod rotation;
+pub mod stereo_match;
 pub mod synth;
 pub mod triangulation;
 

@@ -20,6 +20,7 @@ use crate::homography::Point;
 use crate::model::TargetModel;
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
+use crate::stereo_match::{epipolar_matches, EpipolarParams};
 use crate::triangulation::{triangulate, triangulate_paper, StereoPoint};
 
 /// How the 3D point is computed.
@@ -100,6 +101,13 @@ pub struct Localisation {
     pub camera_xyz: Option<Vector3<f64>>,
     /// The same in the robot's frame (when found and a robot transform is given).
     pub robot_xyz: Option<Vector3<f64>>,
+}
+
+/// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
+fn inside_convex(q: &[Point; 4], p: Point) -> bool {
+    let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+    let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
+    s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
 }
 
 /// Recognises the target in both views (in parallel) and localises it.
@@ -211,15 +219,18 @@ pub fn localise(
     out
 }
 
-/// The right image position of the left centre `cl` from the keypoints matched in both views
-/// (inliers of both homographies), rather than from the right homography: in the rectified
-/// frame a plane has disparity affine in position, `d = a x + b y + c`, so a weighted robust
-/// fit of that model to the keypoints' disparities, evaluated at the centre, follows the
-/// surface near the centre even where one homography for the whole target is a compromise
-/// (curved or folded targets, real scenes). Weights: Gaussian in the distance to the centre
-/// (sigma an eighth of the target's size in the left image) times Tukey's biweight of the
-/// residual (scale 1.4826 MAD, at least 0.1 px), five reweightings. Keypoints off the epipolar
-/// line by more than `max_epipolar_px` are left out. `None` with fewer than 6 keypoints.
+/// The right image position of the left centre `cl` from the disparities of keypoints on the
+/// target, rather than from the right homography: every left keypoint inside the left outline
+/// is matched along its epipolar line into the right image ([`epipolar_matches`]: the two
+/// views are alike, so these pairs are many and precise), and kept when its disparity is
+/// within 3 px of what the two homographies predict for it (which drops clutter in front of
+/// the target). In the rectified frame a plane has disparity affine in position,
+/// `d = a x + b y + c`, so a weighted robust fit of that model, evaluated at the centre,
+/// follows the surface near the centre even where one homography for the whole target is a
+/// compromise (a tilted target seen by few matches, a curved target, a real scene). Weights:
+/// Gaussian in the distance to the centre (sigma an eighth of the target's size in the left
+/// image) times Tukey's biweight of the residual (scale 1.4826 MAD, at least 0.1 px), five
+/// reweightings. `None` with fewer than 6 pairs.
 fn local_right_centre(
     rig: &StereoRig,
     dl: &Detection,
@@ -228,22 +239,31 @@ fn local_right_centre(
     cl: Point,
     max_epipolar_px: f64,
 ) -> Option<Point> {
-    let right_of: std::collections::HashMap<usize, usize> = dr
-        .inliers
+    let corners = dl.corners?;
+    let hl_inv = dl.homography?.inverse()?;
+    let hr = dr.homography?;
+    let inside: Vec<usize> = fl
+        .keypoints
         .iter()
-        .map(|&i| (dr.matches[i].target, dr.matches[i].scene))
+        .enumerate()
+        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
+        .map(|(i, _)| i)
         .collect();
+    let ep = EpipolarParams {
+        band_px: max_epipolar_px,
+        ..EpipolarParams::default()
+    };
     // (rectified left x, y, disparity)
-    let pts: Vec<[f64; 3]> = dl
-        .inliers
-        .iter()
-        .filter_map(|&i| {
-            let m = dl.matches[i];
-            let r = *right_of.get(&m.target)?;
-            let (a, b) = (fl.keypoints[m.scene], fr.keypoints[r]);
-            let l = rig.rectify_left([a.x as f64, a.y as f64])?;
-            let rr = rig.rectify_right([b.x as f64, b.y as f64])?;
-            ((l[1] - rr[1]).abs() <= max_epipolar_px).then_some([l[0], l[1], l[0] - rr[0]])
+    let pts: Vec<[f64; 3]> = epipolar_matches(rig, fl, true, &inside, fr, &ep)
+        .into_iter()
+        .filter_map(|(i, j, _)| {
+            let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
+            let la = [a.x as f64, a.y as f64];
+            let l = rig.rectify_left(la)?;
+            let r = rig.rectify_right([b.x as f64, b.y as f64])?;
+            let predicted = rig.rectify_right(hr.apply(hl_inv.apply(la)?)?)?;
+            let (d, dp) = (l[0] - r[0], l[0] - predicted[0]);
+            ((d - dp).abs() < 3.0).then_some([l[0], l[1], d])
         })
         .collect();
     if pts.len() < 6 {

@@ -112,6 +112,20 @@ pub fn match_features(target: &Features, scene: &Features, params: &MatchParams)
         })
         .collect();
     let mut out: Vec<Match> = forward.into_iter().flatten().collect();
+    // One match per scene feature, the closest: several target features (the same blob seen
+    // at two levels of the target pyramid, say) must not count one scene point twice as
+    // evidence. Ties go to the lower target index, so the result is deterministic.
+    let mut best: std::collections::HashMap<usize, Match> = std::collections::HashMap::new();
+    for m in &out {
+        best.entry(m.scene)
+            .and_modify(|b| {
+                if m.distance < b.distance {
+                    *b = *m;
+                }
+            })
+            .or_insert(*m);
+    }
+    out.retain(|m| best.get(&m.scene).is_some_and(|b| b.target == m.target));
     if params.cross_check {
         out.retain(|m| {
             two_nearest(scene, target, m.scene, params.laplacian_gate)

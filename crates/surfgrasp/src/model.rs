@@ -35,14 +35,53 @@ pub struct TargetModel {
 }
 
 impl TargetModel {
-    /// Builds the model of a target image. A target without a single feature is an error:
-    /// nothing could ever be recognised.
+    /// Builds the model of a target image: SURF features of the image and of its 2x and 4x
+    /// reductions (2x2 area averages, while the reduction is at least 64 px on its short side),
+    /// mapped back into the full image's coordinates. The reductions add the features a camera
+    /// sees when the target is two or four times smaller than in its image (a far or steeply
+    /// tilted target): blobs that the box filters of the full image only reach near their
+    /// largest, border-clipped sizes. A target without a single feature is an error: nothing
+    /// could ever be recognised.
     pub fn build(image: &GrayImage, params: &SurfParams, name: &str) -> Result<Self> {
-        let (f, _) = features::extract(image, params, None).map_err(|e| Error::surf(name, e))?;
+        let (mut f, _) =
+            features::extract(image, params, None).map_err(|e| Error::surf(name, e))?;
         if f.is_empty() {
             return Err(Error::Invalid(format!(
                 "{name}: the target has no features (a blank or featureless image?); lower --threshold or use a textured target"
             )));
+        }
+        let mut level = image.to_u8();
+        let (mut w, mut h) = (image.width(), image.height());
+        // Level k pixel (i, j) covers full-image pixels [2^k i, 2^k (i+1)) on each axis, so its
+        // centre is at 2^k i + (2^k - 1) / 2.
+        for k in 1..=2u32 {
+            if w.min(h) / 2 < 64 {
+                break;
+            }
+            let (nw, nh) = (w / 2, h / 2);
+            let mut next = vec![0u8; nw * nh];
+            for y in 0..nh {
+                for x in 0..nw {
+                    let s: u32 = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                        .iter()
+                        .map(|(dx, dy)| level[(2 * y + dy) * w + 2 * x + dx] as u32)
+                        .sum();
+                    next[y * nw + x] = ((s + 2) / 4) as u8;
+                }
+            }
+            (level, w, h) = (next, nw, nh);
+            let img = GrayImage::from_u8(w, h, level.clone())?;
+            let (g, _) = features::extract(&img, params, None).map_err(|e| Error::surf(name, e))?;
+            let m = (1u32 << k) as f32;
+            let off = (m - 1.0) / 2.0;
+            for (i, kp) in g.keypoints.iter().enumerate() {
+                let mut kp = *kp;
+                kp.x = kp.x * m + off;
+                kp.y = kp.y * m + off;
+                kp.scale *= m;
+                f.keypoints.push(kp);
+                f.descriptors.extend_from_slice(g.descriptor(i));
+            }
         }
         Ok(TargetModel {
             width: image.width(),

@@ -30,8 +30,9 @@ impl Texture {
 
     /// Bilinear sample with the texture repeated in both directions.
     pub fn wrapped(&self, x: f64, y: f64) -> f32 {
-        let (w, h) = (self.width as f64, self.height as f64);
-        self.at(x.rem_euclid(w - 1.0), y.rem_euclid(h - 1.0))
+        let (w, h) = ((self.width - 1) as f64, (self.height - 1) as f64);
+        // floor rather than rem_euclid: the same value, without libm's slow fmod.
+        self.at(x - w * (x / w).floor(), y - h * (y / h).floor())
     }
 
     fn at(&self, x: f64, y: f64) -> f32 {
@@ -89,8 +90,14 @@ pub struct World {
 }
 
 impl BoxObject {
-    /// Nearest hit of the ray `o + t d` (left frame) with `t > 0`: `(t, value)`.
-    fn hit(&self, world: &World, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f32)> {
+    /// Nearest hit of the ray `o + t d` (left frame) with `0 < t < before`: `(t, value)`.
+    fn hit(
+        &self,
+        world: &World,
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+        before: f64,
+    ) -> Option<(f64, f32)> {
         let inv = self.axes.inverse();
         let (ol, dl) = (inv * (o - self.centre), inv * d);
         let [w, h, depth] = self.size;
@@ -117,7 +124,7 @@ impl BoxObject {
             }
             t1 = t1.min(far);
         }
-        if t0 > t1 || t0 <= 0.0 {
+        if t0 > t1 || t0 <= 0.0 || t0 >= before {
             return None;
         }
         let p = ol + dl * t0;
@@ -154,13 +161,27 @@ impl BoxObject {
 }
 
 impl Surface {
-    fn hit(&self, world: &World, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f32)> {
+    /// The ray parameter and in-plane coordinates of the hit, without shading (so that only
+    /// the nearest hit along a ray pays for a texture lookup).
+    fn intersect(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f64, f64)> {
         let n = self.ax.cross(&self.ay);
-        let den = d.dot(&n);
+        self.intersect_with(&n, (self.centre - o).dot(&n), o, d)
+    }
+
+    /// [`Surface::intersect`] with the normal `n` and `(centre - o) . n` precomputed (they are
+    /// the same for every ray from one camera).
+    fn intersect_with(
+        &self,
+        n: &Vector3<f64>,
+        cn: f64,
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+    ) -> Option<(f64, f64, f64)> {
+        let den = d.dot(n);
         if den.abs() < 1e-15 {
             return None;
         }
-        let t = (self.centre - o).dot(&n) / den;
+        let t = cn / den;
         if t <= 0.0 {
             return None;
         }
@@ -171,39 +192,66 @@ impl Surface {
                 return None;
             }
         }
+        Some((t, x, y))
+    }
+
+    fn shade(&self, world: &World, x: f64, y: f64) -> f32 {
         let tex = &world.textures[self.texture];
-        let v = tex.wrapped(x * self.px_per_m + 1e4, y * self.px_per_m + 1e4);
-        Some((t, v * self.shade))
+        tex.wrapped(x * self.px_per_m + 1e4, y * self.px_per_m + 1e4) * self.shade
     }
 }
 
 impl World {
     /// The value seen along a ray (left frame).
     pub fn trace(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> f32 {
-        let mut best = (f64::INFINITY, self.background);
-        if let Some(b) = &self.target {
-            if let Some(h) = b.hit(self, o, d) {
-                best = h;
-            }
-        }
-        for s in &self.surfaces {
-            if let Some(h) = s.hit(self, o, d) {
-                if h.0 < best.0 {
-                    best = h;
+        let planes: Vec<(Vector3<f64>, f64)> = self.planes_from(o);
+        self.trace_prepared(&planes, o, d)
+    }
+
+    /// Each surface's normal and `(centre - o) . normal` for rays from `o`.
+    fn planes_from(&self, o: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
+        self.surfaces
+            .iter()
+            .map(|s| {
+                let n = s.ax.cross(&s.ay);
+                (n, (s.centre - o).dot(&n))
+            })
+            .collect()
+    }
+
+    fn trace_prepared(
+        &self,
+        planes: &[(Vector3<f64>, f64)],
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+    ) -> f32 {
+        let mut nearest: Option<(f64, usize, f64, f64)> = None;
+        for (i, (s, (n, cn))) in self.surfaces.iter().zip(planes).enumerate() {
+            if let Some((t, x, y)) = s.intersect_with(n, *cn, o, d) {
+                if nearest.is_none_or(|n| t < n.0) {
+                    nearest = Some((t, i, x, y));
                 }
             }
         }
-        best.1
+        if let Some(b) = &self.target {
+            if let Some((t, v)) = b.hit(self, o, d, nearest.map_or(f64::INFINITY, |n| n.0)) {
+                let _ = t;
+                return v;
+            }
+        }
+        match nearest {
+            Some((_, i, x, y)) => self.surfaces[i].shade(self, x, y),
+            None => self.background,
+        }
     }
 
     /// Whether the ray from the left camera's centre to `p` (left frame) is blocked by a
     /// surface before reaching it.
     pub fn occluded_from_left(&self, p: &Vector3<f64>) -> bool {
         let o = Vector3::zeros();
-        let d = *p;
         self.surfaces
             .iter()
-            .any(|s| s.hit(self, &o, &d).is_some_and(|(t, _)| t < 1.0 - 1e-9))
+            .any(|s| s.intersect(&o, p).is_some_and(|(t, _, _)| t < 1.0 - 1e-9))
     }
 }
 
@@ -219,6 +267,7 @@ pub fn render(
     let ss = ss.max(1);
     let inv: Matrix3<f64> = rotation.inverse().into_inner();
     let origin = -(inv * translation);
+    let planes = world.planes_from(&origin);
     let mut out = vec![0f32; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, px) in row.iter_mut().enumerate() {
@@ -230,7 +279,7 @@ pub fn render(
                     let v = y as f64 - 0.5 + (sy as f64 + 0.5) / ss as f64;
                     // Outside the invertible region of the lens model a pixel sees nothing.
                     if let Some(r) = cam.ray([u, v]) {
-                        acc += world.trace(&origin, &(inv * r));
+                        acc += world.trace_prepared(&planes, &origin, &(inv * r));
                     } else {
                         acc += world.background;
                     }

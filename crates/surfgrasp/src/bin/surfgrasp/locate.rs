@@ -243,7 +243,10 @@ pub fn run(a: LocateArgs) -> Result<()> {
     };
     let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": features_ms, "recognition_and_triangulation": locate_ms, "total": features_ms + locate_ms});
     if a.json {
-        println!("{}", result_json(&inp, &loc, &params, timing));
+        println!(
+            "{}",
+            result_json(&inp, &loc, &params, timing, [lf.len(), rf.len()])
+        );
     } else {
         print_human(&inp, &loc);
     }
@@ -267,7 +270,13 @@ fn side_json(
     v
 }
 
-fn result_json(inp: &Inputs, loc: &Localisation, params: &LocateParams, timing: Value) -> Value {
+fn result_json(
+    inp: &Inputs,
+    loc: &Localisation,
+    params: &LocateParams,
+    timing: Value,
+    keypoints: [usize; 2],
+) -> Value {
     let p = loc.point.as_ref();
     let ip = loc.image_points;
     let rig = &inp.rig;
@@ -276,8 +285,8 @@ fn result_json(inp: &Inputs, loc: &Localisation, params: &LocateParams, timing: 
         "reason": loc.reason,
         "method": loc.method.name(),
         "centre": match params.centre { Centre::Local => "local", Centre::Homography => "homography" },
-        "left": side_json(&loc.left, ip.map(|p| p[0]), &inp.names[1], &inp.left, loc.left.matches.len()),
-        "right": side_json(&loc.right, ip.map(|p| p[1]), &inp.names[2], &inp.right, loc.right.matches.len()),
+        "left": side_json(&loc.left, ip.map(|p| p[0]), &inp.names[1], &inp.left, keypoints[0]),
+        "right": side_json(&loc.right, ip.map(|p| p[1]), &inp.names[2], &inp.right, keypoints[1]),
         "disparity_px": p.map(|p| p.disparity_px),
         "epipolar_error_px": p.map(|p| p.epipolar_error_px),
         "reprojection_px": p.map(|p| p.reprojection_px),

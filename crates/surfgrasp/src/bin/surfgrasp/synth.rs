@@ -40,7 +40,7 @@ pub struct SynthArgs {
     #[arg(long, value_name = "DIR")]
     pub backgrounds: Option<PathBuf>,
     /// Distance range to the face centre, metres [default: 0.25,1.0]
-    #[arg(long, value_name = "MIN,MAX", value_delimiter = ',', num_args = 2)]
+    #[arg(long, value_name = "MIN,MAX", value_delimiter = ',')]
     pub distance: Option<Vec<f64>>,
     /// Largest out-of-plane tilt, degrees [default: 60]
     #[arg(long, value_name = "DEG")]
@@ -56,7 +56,6 @@ pub struct SynthArgs {
         long,
         value_name = "K1,K2,P1,P2,K3",
         value_delimiter = ',',
-        num_args = 5,
         allow_negative_numbers = true
     )]
     pub distortion: Option<Vec<f64>>,
@@ -88,6 +87,12 @@ fn texture_of(path: &Path) -> Result<Texture> {
 
 pub fn params(a: &SynthArgs) -> Result<SynthParams> {
     let d = SynthParams::default();
+    if a.distance.as_ref().is_some_and(|v| v.len() != 2) {
+        bail!("--distance takes MIN,MAX in metres");
+    }
+    if a.distortion.as_ref().is_some_and(|v| v.len() != 5) {
+        bail!("--distortion takes five coefficients K1,K2,P1,P2,K3");
+    }
     let mut p = SynthParams {
         preset: match a.preset {
             PresetArg::Paper => Preset::Paper,
