@@ -209,7 +209,8 @@ mod tests {
     }
 
     #[test]
-    fn cross_check_keeps_mutual_pairs_only() {
+    fn one_match_per_scene_feature_the_closest() {
+        // Both target features prefer scene feature 0; only the closer one keeps it.
         let t = feats(&[[1.0, 0.0, 0.0, 0.0], [0.8, 0.2, 0.0, 0.0]], &[1, 1]);
         let s = feats(
             &[
@@ -219,7 +220,7 @@ mod tests {
             ],
             &[1, 1, 1],
         );
-        let loose = match_features(
+        let m = match_features(
             &t,
             &s,
             &MatchParams {
@@ -227,16 +228,43 @@ mod tests {
                 ..Default::default()
             },
         );
-        assert_eq!(loose.len(), 2);
+        assert_eq!(m.len(), 1);
+        assert_eq!((m[0].target, m[0].scene), (0, 0));
+    }
+
+    #[test]
+    fn cross_check_keeps_mutual_pairs_only() {
+        // t1 -> s0 passes the ratio test, but s0's nearest target feature is t0 (whose own
+        // match failed the ratio test between s1 and s0): not mutual.
+        let t = feats(&[[1.0, 0.0, 0.0, 0.0], [0.6, 0.4, 0.0, 0.0]], &[1, 1]);
+        let s = feats(
+            &[
+                [0.85, 0.15, 0.0, 0.0],
+                [1.0, 0.0, 0.2, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            &[1, 1, 1],
+        );
+        let p = MatchParams {
+            ratio: 0.9,
+            ..Default::default()
+        };
+        let loose = match_features(&t, &s, &p);
+        assert_eq!(
+            loose
+                .iter()
+                .map(|m| (m.target, m.scene))
+                .collect::<Vec<_>>(),
+            vec![(1, 0)]
+        );
         let strict = match_features(
             &t,
             &s,
             &MatchParams {
-                ratio: 0.9,
                 cross_check: true,
-                ..Default::default()
+                ..p
             },
         );
-        assert_eq!(strict.len(), 1);
+        assert!(strict.is_empty());
     }
 }
