@@ -62,6 +62,24 @@ impl Camera {
         }
     }
 
+    /// A camera from OpenCV's row-major camera matrix `[fx, s, cx, 0, fy, cy, 0, 0, 1]` and
+    /// distortion vector `(k1, k2, p1, p2[, k3[, k4, k5, k6]])` (missing trailing terms are
+    /// zero; the caller checks the shapes).
+    pub fn from_opencv(k: &[f64], d: &[f64], width: usize, height: usize) -> Self {
+        let at = |i: usize| d.get(i).copied().unwrap_or(0.0);
+        Camera {
+            fx: k[0],
+            fy: k[4],
+            cx: k[2],
+            cy: k[5],
+            skew: k[1],
+            distortion: [at(0), at(1), at(2), at(3), at(4)],
+            rational: [at(5), at(6), at(7)],
+            width,
+            height,
+        }
+    }
+
     /// Checks every value: finite, positive focal lengths and image size. `what` names the
     /// file and camera in the error ("rig.yml: left camera").
     pub fn validate(&self, what: &str) -> Result<()> {

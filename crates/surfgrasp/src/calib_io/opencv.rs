@@ -257,17 +257,7 @@ impl FileStorage {
             )));
         }
         let (width, height) = size.unwrap_or((0, 0));
-        Ok(Camera {
-            fx: k[0],
-            fy: k[4],
-            cx: k[2],
-            cy: k[5],
-            skew: k[1],
-            distortion: [d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0)],
-            rational: [5, 6, 7].map(|i| d.get(i).copied().unwrap_or(0.0)),
-            width,
-            height,
-        })
+        Ok(Camera::from_opencv(&k, &d, width, height))
     }
 
     /// The stereo rig of keys M1 D1 M2 D2 R T (R as a 3x3 matrix or a 3-vector in Rodrigues

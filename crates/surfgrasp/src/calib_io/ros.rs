@@ -79,17 +79,7 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
             .get("projection_matrix")?
             .err("focal lengths P[0][0] and P[1][1] must be positive"));
     }
-    let camera = Camera {
-        fx: k[0],
-        fy: k[4],
-        cx: k[2],
-        cy: k[5],
-        skew: k[1],
-        distortion: [d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0)],
-        rational: [5, 6, 7].map(|i| d.get(i).copied().unwrap_or(0.0)),
-        width,
-        height,
-    };
+    let camera = Camera::from_opencv(&k, &d, width, height);
     camera.validate(&file)?;
     Ok(CameraInfo {
         camera,

@@ -8,10 +8,9 @@ use clap::Args;
 use serde_json::{json, Value};
 use surfgrasp::eval::plot::{Marker, Plot, Series};
 use surfgrasp::eval::synthetic::{evaluate, subsets, SceneResult, Stats, Summary};
-use surfgrasp::localisation::{Centre, LocateParams, Method};
 
 use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
-use crate::locate::{CentreArg, MethodArg};
+use crate::locate::{locate_params, CentreArg, MethodArg};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -49,18 +48,7 @@ fn summary_json(s: &Summary) -> Value {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let params = LocateParams {
-        detect: a.recognise.params(),
-        method: match a.method {
-            MethodArg::Default => Method::Default,
-            MethodArg::Paper => Method::Paper,
-        },
-        centre: match a.centre {
-            CentreArg::Local => Centre::Local,
-            CentreArg::Homography => Centre::Homography,
-        },
-        ..LocateParams::default()
-    };
+    let params = locate_params(a.method, a.centre, &a.recognise);
     let t0 = std::time::Instant::now();
     let n = surfgrasp::synth::manifest::Manifest::load(&a.manifest)?
         .scenes

@@ -73,6 +73,26 @@ pub struct LocateArgs {
     pub save_sample: Option<PathBuf>,
 }
 
+/// The localisation settings of the shared flags (`locate` and `eval`).
+pub fn locate_params(
+    method: MethodArg,
+    centre: CentreArg,
+    recognise: &RecogniseArgs,
+) -> LocateParams {
+    LocateParams {
+        detect: recognise.params(),
+        method: match method {
+            MethodArg::Default => Method::Default,
+            MethodArg::Paper => Method::Paper,
+        },
+        centre: match centre {
+            CentreArg::Local => Centre::Local,
+            CentreArg::Homography => Centre::Homography,
+        },
+        ..LocateParams::default()
+    }
+}
+
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
@@ -207,18 +227,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
     if let (Some(dir), Some(s)) = (&a.save_sample, &inp.sample) {
         save_sample(dir, s)?;
     }
-    let mut params = LocateParams {
-        detect: a.recognise.params(),
-        method: match a.method {
-            MethodArg::Default => Method::Default,
-            MethodArg::Paper => Method::Paper,
-        },
-        centre: match a.centre {
-            CentreArg::Local => Centre::Local,
-            CentreArg::Homography => Centre::Homography,
-        },
-        ..LocateParams::default()
-    };
+    let mut params = locate_params(a.method, a.centre, &a.recognise);
     if let Some(e) = a.max_epipolar_px {
         if !(e.is_finite() && e > 0.0) {
             bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
