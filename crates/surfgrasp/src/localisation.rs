@@ -73,10 +73,19 @@ pub struct LocateParams {
     pub max_epipolar_px: f64,
 }
 
+/// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
+/// stereo detection is corroborated by the other view (both must find the target, and their
+/// centres must meet the epipolar check), and on the synthetic sets target-absent scenes never
+/// reach more than 5 inliers once each scene feature counts once.
+pub const STEREO_MIN_INLIERS: usize = 8;
+
 impl Default for LocateParams {
     fn default() -> Self {
         LocateParams {
-            detect: DetectParams::default(),
+            detect: DetectParams {
+                min_inliers: STEREO_MIN_INLIERS,
+                ..DetectParams::default()
+            },
             method: Method::Default,
             centre: Centre::Local,
             max_epipolar_px: 2.0,

@@ -241,10 +241,7 @@ fn random_preset_small_set_meets_the_targets() {
         v["summary"]["absent"].as_u64().unwrap() >= 1,
         "the set should hold target-absent scenes"
     );
-    // The target is 98 %; on this set we find 16 of 17 (the miss, S0003 at 0.52 m and
-    // 48 degrees of tilt, has 13 inliers on the left but 8 on the right). The floor below
-    // guards what is reached, not the goal.
-    assert!(found as f64 >= 0.9 * present as f64, "{found}/{present}");
+    assert!(found as f64 >= 0.98 * present as f64, "{found}/{present}");
     assert_eq!(fp, 0);
     assert!(median < 1.0 && p95 < 3.0, "{median} {p95}");
 }

@@ -77,7 +77,7 @@ pub struct DetectArgs {
     /// RANSAC seed [default: 0]
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Fewest inliers for "found" [default: 12]
+    /// Fewest inliers for "found" [default: 12 for one image, 8 per view in stereo]
     #[arg(long)]
     pub min_inliers: Option<usize>,
 }

@@ -79,8 +79,12 @@ pub fn locate_params(
     centre: CentreArg,
     recognise: &RecogniseArgs,
 ) -> LocateParams {
+    let mut detect = recognise.params();
+    if recognise.min_inliers.is_none() {
+        detect.min_inliers = surfgrasp::localisation::STEREO_MIN_INLIERS;
+    }
     LocateParams {
-        detect: recognise.params(),
+        detect,
         method: match method {
             MethodArg::Default => Method::Default,
             MethodArg::Paper => Method::Paper,
