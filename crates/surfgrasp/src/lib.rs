@@ -29,6 +29,7 @@ pub mod image_io;
 pub mod localisation;
 pub mod matching;
 pub mod model;
+pub mod pose;
 pub mod npy;
 pub mod rig;
 pub mod robot;

@@ -18,6 +18,7 @@ use surf::Features;
 use crate::detection::{detect_target, DetectParams, Detection};
 use crate::homography::Point;
 use crate::model::TargetModel;
+use crate::pose::{self, face_points, PoseEstimate};
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
 use crate::stereo_match::{epipolar_matches, EpipolarParams};
@@ -110,6 +111,10 @@ pub struct Localisation {
     pub camera_xyz: Option<Vector3<f64>>,
     /// The same in the robot's frame (when found and a robot transform is given).
     pub robot_xyz: Option<Vector3<f64>>,
+    /// The face's 6-DoF pose (when found and the target's physical size is known), or why
+    /// there is none.
+    pub pose: Option<PoseEstimate>,
+    pub pose_reason: Option<String>,
 }
 
 /// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
@@ -132,7 +137,22 @@ pub fn locate(
         || detect_target(model, left, &params.detect),
         || detect_target(model, right, &params.detect),
     );
-    localise(dl, dr, (left, right), rig, robot, params)
+    let mut loc = localise(dl, dr, (left, right), rig, robot, params);
+    if loc.found {
+        match model.target_size_m {
+            Some(size) => {
+                let pts = face_points(model, size, &loc.left, &loc.right, (left, right), rig);
+                match pose::estimate(rig, &pts, loc.left.homography.as_ref(), (size, [model.width, model.height])) {
+                    Ok(p) => loc.pose = Some(p),
+                    Err(why) => loc.pose_reason = Some(why),
+                }
+            }
+            None => {
+                loc.pose_reason = Some("the target's physical size is unknown (model build --target-size, or locate --target-size)".into())
+            }
+        }
+    }
+    loc
 }
 
 /// Localises from the two detections (see [`locate`]).
@@ -154,6 +174,8 @@ pub fn localise(
         point: None,
         camera_xyz: None,
         robot_xyz: None,
+        pose: None,
+        pose_reason: None,
     };
     let missing = match (out.left.found, out.right.found) {
         (true, true) => None,

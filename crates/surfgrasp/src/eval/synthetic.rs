@@ -37,6 +37,11 @@ pub struct SceneResult {
     pub spin_deg: Option<f64>,
     pub occlusion: f64,
     pub epipolar_error_px: Option<f64>,
+    /// Angle between the estimated and the true face orientation, degrees (present, found and
+    /// with a pose).
+    pub orientation_error_deg: Option<f64>,
+    /// Why there is no pose, when found without one.
+    pub pose_reason: Option<String>,
     pub inliers: [usize; 2],
     /// Features + recognition + triangulation, decoding excluded.
     pub time_ms: f64,
@@ -90,6 +95,8 @@ pub struct Summary {
     /// Per axis |error|, mm, camera frame (x, y, z) and robot frame.
     pub camera_axis_error_mm: [Stats; 3],
     pub robot_axis_error_mm: [Stats; 3],
+    /// Orientation error of the face's pose, degrees.
+    pub orientation_error_deg: Stats,
 }
 
 impl Summary {
@@ -117,6 +124,7 @@ impl Summary {
             error_mm: Stats::of(&errs),
             camera_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.camera_error_mm, k)),
             robot_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.robot_error_mm, k)),
+            orientation_error_deg: Stats::of(&rows.clone().filter_map(|r| r.orientation_error_deg).collect::<Vec<_>>()),
         }
     }
 }
@@ -227,6 +235,13 @@ fn one(
         spin_deg: s.spin_deg,
         occlusion: s.occlusion,
         epipolar_error_px: loc.point.as_ref().map(|p| p.epipolar_error_px),
+        orientation_error_deg: match (&loc.pose, s.camera_quaternion_xyzw) {
+            (Some(p), Some(q)) if s.present => crate::rotation::from_quaternion_xyzw(q, "manifest")
+                .ok()
+                .map(|truth| crate::pose::rotation_error_deg(&p.camera.rotation, &truth)),
+            _ => None,
+        },
+        pose_reason: loc.pose_reason.clone(),
         inliers: [loc.left.inliers.len(), loc.right.inliers.len()],
         time_ms,
     })

@@ -29,6 +29,10 @@ pub struct StereoSample {
     pub rig: StereoRig,
     /// The target face's width and height, metres.
     pub target_size_m: [f64; 2],
+    /// The depth of the box behind the face (for grasp points), metres.
+    pub box_depth_m: f64,
+    /// The target frame in the left camera frame.
+    pub truth_camera_rotation: Rotation3<f64>,
     /// The target's centre in the left camera frame and in the robot frame, metres.
     pub truth_camera_xyz: Vector3<f64>,
     pub truth_robot_xyz: Vector3<f64>,
@@ -98,6 +102,8 @@ pub fn paper_sample() -> Result<StereoSample> {
         left: GrayImage::from_u8(w, h, left)?,
         right: GrayImage::from_u8(w, h, right)?,
         target_size_m: [0.12, 0.09],
+        box_depth_m: 0.06,
+        truth_camera_rotation: Rotation3::from_matrix_unchecked(axes),
         truth_camera_xyz: centre,
         truth_robot_xyz: robot.apply(&centre),
         rig,

@@ -44,6 +44,7 @@ fn summary_json(s: &Summary) -> Value {
         "error_mm": stats_json(&s.error_mm),
         "camera_axis_error_mm": axes(&s.camera_axis_error_mm),
         "robot_axis_error_mm": axes(&s.robot_axis_error_mm),
+        "orientation_error_deg": stats_json(&s.orientation_error_deg),
     })
 }
 
@@ -164,6 +165,14 @@ fn print_summary(name: &str, s: &Summary) {
         "  per axis |error| median/max mm: camera {}; robot {}",
         ax(&s.camera_axis_error_mm),
         ax(&s.robot_axis_error_mm)
+    );
+    let o = &s.orientation_error_deg;
+    println!(
+        "  orientation error deg: median {} p95 {} max {} ({} poses)",
+        f(o.median),
+        f(o.p95),
+        f(o.max),
+        o.n
     );
 }
 

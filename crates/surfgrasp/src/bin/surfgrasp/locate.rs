@@ -10,6 +10,8 @@ use serde_json::{json, Value};
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
 use surfgrasp::localisation::{locate, Centre, Localisation, LocateParams, Method};
 use surfgrasp::model::TargetModel;
+use surfgrasp::pose::{grasp, rotation_error_deg, Pose};
+use surfgrasp::rotation::quaternion_xyzw;
 use surfgrasp::rig::StereoRig;
 use surfgrasp::robot::RobotTransform;
 use surfgrasp::synth::stereo_sample::{paper_sample, StereoSample};
@@ -68,6 +70,16 @@ pub struct LocateArgs {
     /// Print one JSON object to stdout
     #[arg(long)]
     pub json: bool,
+    /// The target face's size in metres, WIDTHxHEIGHT (overrides the model's): enables the
+    /// 6-DoF pose
+    #[arg(long, value_name = "WxH")]
+    pub target_size: Option<String>,
+    /// The box's depth behind the face, metres: adds grasp points
+    #[arg(long, value_name = "M")]
+    pub box_depth: Option<f64>,
+    /// Draw the outline, the centre and the face's axes (x red, y green, z blue) on the left image
+    #[arg(long, value_name = "OUT.png")]
+    pub overlay: Option<PathBuf>,
     /// Write the built-in sample's files (target, left, right, rig, robot, truth) to DIR
     #[arg(long, value_name = "DIR")]
     pub save_sample: Option<PathBuf>,
@@ -227,7 +239,16 @@ pub fn run(a: LocateArgs) -> Result<()> {
     if a.save_sample.is_some() && (a.target.is_some() || a.left.is_some()) {
         bail!("--save-sample writes the built-in sample: give it without --target/--left/--right/--rig");
     }
-    let inp = inputs(&a)?;
+    let mut inp = inputs(&a)?;
+    if let Some(t) = &a.target_size {
+        inp.model.target_size_m = Some(crate::model_cmd::parse_size(t)?);
+    }
+    if let Some(d) = a.box_depth {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--box-depth must be a positive number of metres, got {d}");
+        }
+    }
+    let box_depth = a.box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
     if let (Some(dir), Some(s)) = (&a.save_sample, &inp.sample) {
         save_sample(dir, s)?;
     }
@@ -255,11 +276,18 @@ pub fn run(a: LocateArgs) -> Result<()> {
         "decode"
     };
     let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": features_ms, "recognition_and_triangulation": locate_ms, "total": features_ms + locate_ms});
+    if let Some(out) = &a.overlay {
+        overlay(out, &inp, &loc)?;
+    }
     if a.json {
-        println!(
-            "{}",
-            result_json(&inp, &loc, &params, timing, [lf.len(), rf.len()])
-        );
+        let mut v = result_json(&inp, &loc, &params, timing, [lf.len(), rf.len()]);
+        let o = v.as_object_mut().expect("an object");
+        o.insert("pose".into(), pose_json(&inp, &loc));
+        o.insert("pose_reason".into(), json!(loc.pose_reason));
+        if let Some(d) = box_depth {
+            o.insert("grasp".into(), grasp_json(&inp, &loc, d));
+        }
+        println!("{v}");
     } else {
         print_human(&inp, &loc);
     }
@@ -321,6 +349,8 @@ fn result_json(
                 "camera_xyz_m": s.truth_camera_xyz.as_slice(),
                 "robot_xyz_m": s.truth_robot_xyz.as_slice(),
                 "camera_error_m": err(loc.camera_xyz, &s.truth_camera_xyz),
+                "camera_quaternion_xyzw": quaternion_xyzw(&s.truth_camera_rotation),
+                "rotation_error_deg": loc.pose.as_ref().map(|p| rotation_error_deg(&p.camera.rotation, &s.truth_camera_rotation)),
             }),
         );
     }
@@ -360,6 +390,18 @@ fn print_human(inp: &Inputs, loc: &Localisation) {
         Some(r) => println!("robot frame:  {}", xyz(r)),
         None => println!("robot frame:  (no --robot file)"),
     }
+    match &loc.pose {
+        Some(p) => {
+            let q = quaternion_xyzw(&p.camera.rotation);
+            let sp = p.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() * 1e3;
+            let sr = p.std_rotation_deg.iter().map(|v| v * v).sum::<f64>().sqrt();
+            println!(
+                "pose (camera frame): quaternion xyzw ({:+.4}, {:+.4}, {:+.4}, {:+.4}), +-{sp:.2} mm, +-{sr:.2} deg, {} face points",
+                q[0], q[1], q[2], q[3], p.points_used
+            );
+        }
+        None => println!("pose: {}", loc.pose_reason.as_deref().unwrap_or("-")),
+    }
     if let Some(s) = &inp.sample {
         println!(
             "built-in sample, truth: camera {}; error {:.2} mm",
@@ -367,4 +409,70 @@ fn print_human(inp: &Inputs, loc: &Localisation) {
             (c - s.truth_camera_xyz).norm() * 1e3
         );
     }
+}
+
+fn pose_json(inp: &Inputs, loc: &Localisation) -> Value {
+    let Some(p) = &loc.pose else { return Value::Null };
+    let one = |q: &Pose| json!({"position_m": q.translation.as_slice(), "quaternion_xyzw": quaternion_xyzw(&q.rotation)});
+    json!({
+        "camera": one(&p.camera),
+        "robot": inp.robot.as_ref().map(|r| one(&p.camera.in_robot(r))),
+        "std_position_m": p.std_position_m,
+        "std_rotation_deg": p.std_rotation_deg,
+        "reprojection_rms_px": p.reprojection_rms_px,
+        "points_triangulated": p.points_triangulated,
+        "points_used": p.points_used,
+        "monocular": p.monocular.as_ref().map(|m| json!({
+            "camera": one(m),
+            "position_difference_m": (m.translation - p.camera.translation).norm(),
+            "rotation_difference_deg": rotation_error_deg(&m.rotation, &p.camera.rotation),
+        })),
+    })
+}
+
+/// Grasp points in the robot frame (the camera frame without a robot transform).
+fn grasp_json(inp: &Inputs, loc: &Localisation, depth: f64) -> Value {
+    let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) else { return Value::Null };
+    let (pose, frame) = match &inp.robot {
+        Some(r) => (p.camera.in_robot(r), "robot"),
+        None => (p.camera.clone(), "camera"),
+    };
+    let g = grasp(&pose, size, depth);
+    let v = |x: &nalgebra::Vector3<f64>| [x.x, x.y, x.z];
+    json!({
+        "frame": frame,
+        "box_depth_m": depth,
+        "box_centre_m": v(&g.box_centre),
+        "axes": {"x": v(&g.axes.column(0).into_owned()), "y": v(&g.axes.column(1).into_owned()), "z": v(&g.axes.column(2).into_owned())},
+        "approach": v(&g.approach),
+        "parallel": {"contacts_m": [v(&g.parallel[0]), v(&g.parallel[1])], "width_m": g.parallel_width_m},
+        "three_finger": {"contacts_m": [v(&g.three_finger[0]), v(&g.three_finger[1]), v(&g.three_finger[2])]},
+    })
+}
+
+/// The left image with the outline, the centre and the face's axes.
+fn overlay(out: &Path, inp: &Inputs, loc: &Localisation) -> Result<()> {
+    use imageproc::drawing::{draw_cross_mut, draw_line_segment_mut};
+    let mut img = surfgrasp::draw::gray_to_rgb(inp.left.width(), inp.left.height(), &inp.left.to_u8());
+    if let Some(c) = loc.left.corners {
+        for i in 0..4 {
+            let (a, b) = (c[i], c[(i + 1) % 4]);
+            draw_line_segment_mut(&mut img, (a[0] as f32, a[1] as f32), (b[0] as f32, b[1] as f32), image::Rgb([255, 220, 0]));
+        }
+    }
+    if let Some(ip) = loc.image_points {
+        draw_cross_mut(&mut img, image::Rgb([255, 0, 255]), ip[0][0].round() as i32, ip[0][1].round() as i32);
+    }
+    if let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) {
+        let len = 0.5 * size[0].min(size[1]);
+        let o = inp.rig.left.project(&p.camera.translation);
+        for (k, colour) in [(0, [255, 0, 0]), (1, [0, 200, 0]), (2, [40, 90, 255])] {
+            let mut e = nalgebra::Vector3::zeros();
+            e[k] = len;
+            if let (Some(a), Some(b)) = (o, inp.rig.left.project(&p.camera.apply(&e))) {
+                draw_line_segment_mut(&mut img, (a[0] as f32, a[1] as f32), (b[0] as f32, b[1] as f32), image::Rgb(colour));
+            }
+        }
+    }
+    img.save(out).with_context(|| format!("{}: cannot write the overlay", out.display()))
 }

@@ -1,0 +1,462 @@
+//! The 6-DoF pose of the target face from the stereo pair, with its uncertainty, a monocular
+//! cross-check, and grasp points on the box behind it.
+//!
+//! The target frame: origin at the centre of the target face, x along the target image's
+//! columns, y along its rows, z = x cross y, into the face. A pose `(R, t)` maps target-frame
+//! points into the camera frame, `X_cam = R X_target + t`; `t` is the face centre.
+//!
+//! Method (stereo): every target keypoint seen in both views (an inlier of both homographies,
+//! or an inlier of the left one whose left keypoint has an epipolar partner on the right) is
+//! triangulated; its metric position on the face is known from the target image and the face's
+//! size. Kabsch/Umeyama without scale (Umeyama 1991) inside RANSAC aligns the two point sets;
+//! Gauss-Newton then minimises the reprojection error of the face points in both images over
+//! the six pose parameters, and the covariance `s^2 (J^T J)^-1` of that fit gives the standard
+//! deviations. Monocular cross-check: Zhang's decomposition of the left homography with the
+//! known face size (Zhang 2000, section 3.1).
+
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use surf::Features;
+
+use crate::detection::Detection;
+use crate::homography::{Homography, Point};
+use crate::model::TargetModel;
+use crate::rig::StereoRig;
+use crate::robot::RobotTransform;
+use crate::stereo_match::{epipolar_matches, EpipolarParams};
+use crate::synth::rng::Rng;
+use crate::triangulation::triangulate;
+
+/// A rigid pose: `X_out = rotation X_in + translation`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pose {
+    pub rotation: Rotation3<f64>,
+    pub translation: Vector3<f64>,
+}
+
+impl Pose {
+    /// The pose seen from the robot frame.
+    pub fn in_robot(&self, robot: &RobotTransform) -> Pose {
+        Pose {
+            rotation: robot.rotation * self.rotation,
+            translation: robot.apply(&self.translation),
+        }
+    }
+
+    pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation * p + self.translation
+    }
+}
+
+/// The stereo pose and what is known of its quality.
+#[derive(Clone, Debug)]
+pub struct PoseEstimate {
+    /// Target frame -> left camera frame.
+    pub camera: Pose,
+    /// Standard deviations of the face centre (camera axes), metres.
+    pub std_position_m: [f64; 3],
+    /// Standard deviations of small rotations about the camera axes, degrees.
+    pub std_rotation_deg: [f64; 3],
+    /// RMS reprojection error of the face points, left and right, pixels.
+    pub reprojection_rms_px: [f64; 2],
+    /// Face points triangulated, and how many the pose kept.
+    pub points_triangulated: usize,
+    pub points_used: usize,
+    /// Zhang's decomposition of the left homography (distortion ignored): a cross-check.
+    pub monocular: Option<Pose>,
+}
+
+/// Kabsch/Umeyama without scale: the rotation and translation minimising
+/// `sum |R a_i + t - b_i|^2`; `None` for fewer than 3 points or a degenerate (collinear) set.
+pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
+    if a.len() < 3 || a.len() != b.len() {
+        return None;
+    }
+    let n = a.len() as f64;
+    let ca = a.iter().sum::<Vector3<f64>>() / n;
+    let cb = b.iter().sum::<Vector3<f64>>() / n;
+    let mut h = Matrix3::zeros();
+    for (p, q) in a.iter().zip(b) {
+        h += (p - ca) * (q - cb).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let s = svd.singular_values;
+    // Collinear sets leave the rotation about their line undetermined.
+    if s[1] <= 1e-9 * s[0].max(1e-300) {
+        return None;
+    }
+    let v = vt.transpose();
+    let d = (v * u.transpose()).determinant().signum();
+    let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
+    let rotation = Rotation3::from_matrix_unchecked(r);
+    Some(Pose {
+        translation: cb - rotation * ca,
+        rotation,
+    })
+}
+
+/// Whether the points span a plane (not all on one line), relative to their extent.
+fn spans_plane(pts: &[Vector3<f64>]) -> bool {
+    if pts.len() < 3 {
+        return false;
+    }
+    let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+    let mut m = Matrix3::zeros();
+    for p in pts {
+        m += (p - c) * (p - c).transpose();
+    }
+    let e = m.symmetric_eigenvalues();
+    let mut e: Vec<f64> = e.iter().copied().collect();
+    e.sort_by(f64::total_cmp);
+    e[1] > 1e-6 * e[2].max(1e-300)
+}
+
+/// One correspondence: the point on the face (target frame, metres) and its two pixels.
+#[derive(Clone, Copy, Debug)]
+pub struct FacePoint {
+    pub target: Vector3<f64>,
+    pub left: Point,
+    pub right: Point,
+}
+
+/// The face points of a stereo detection (see the module documentation).
+pub fn face_points(
+    model: &TargetModel,
+    size_m: [f64; 2],
+    dl: &Detection,
+    dr: &Detection,
+    (fl, fr): (&Features, &Features),
+    rig: &StereoRig,
+) -> Vec<FacePoint> {
+    let (sx, sy) = (size_m[0] / model.width as f64, size_m[1] / model.height as f64);
+    let (cx, cy) = ((model.width as f64 - 1.0) / 2.0, (model.height as f64 - 1.0) / 2.0);
+    let right_of: std::collections::HashMap<usize, usize> =
+        dr.inliers.iter().map(|&i| (dr.matches[i].target, dr.matches[i].scene)).collect();
+    let left_inliers: Vec<(usize, usize)> = dl.inliers.iter().map(|&i| (dl.matches[i].target, dl.matches[i].scene)).collect();
+    let lonely: Vec<usize> = left_inliers.iter().filter(|(t, _)| !right_of.contains_key(t)).map(|&(_, l)| l).collect();
+    let epi: std::collections::HashMap<usize, usize> =
+        epipolar_matches(rig, fl, true, &lonely, fr, &EpipolarParams::default()).into_iter().map(|(i, j, _)| (i, j)).collect();
+    left_inliers
+        .iter()
+        .filter_map(|&(t, l)| {
+            let r = right_of.get(&t).or_else(|| epi.get(&l))?;
+            let k = model.features.keypoints[t];
+            let (a, b) = (fl.keypoints[l], fr.keypoints[*r]);
+            Some(FacePoint {
+                target: Vector3::new((k.x as f64 - cx) * sx, (k.y as f64 - cy) * sy, 0.0),
+                left: [a.x as f64, a.y as f64],
+                right: [b.x as f64, b.y as f64],
+            })
+        })
+        .collect()
+}
+
+/// Reprojection residuals of the face points under a pose, `[lx, ly, rx, ry]` per point.
+fn residuals(rig: &StereoRig, pose: &Pose, pts: &[FacePoint]) -> Option<Vec<f64>> {
+    let mut r = Vec::with_capacity(pts.len() * 4);
+    for p in pts {
+        let x = pose.apply(&p.target);
+        let l = rig.left.project(&x)?;
+        let q = rig.right.project(&rig.to_right(&x))?;
+        r.extend_from_slice(&[l[0] - p.left[0], l[1] - p.left[1], q[0] - p.right[0], q[1] - p.right[1]]);
+    }
+    Some(r)
+}
+
+/// `pose` perturbed by a small rotation `w` (axis-angle, left-multiplied) and translation `dt`.
+fn perturbed(pose: &Pose, w: &Vector3<f64>, dt: &Vector3<f64>) -> Pose {
+    Pose {
+        rotation: Rotation3::new(*w) * pose.rotation,
+        translation: pose.translation + dt,
+    }
+}
+
+/// Gauss-Newton on the reprojection error in both images; returns the pose, the covariance of
+/// `(w, t)` and the residuals.
+fn refine(rig: &StereoRig, start: &Pose, pts: &[FacePoint]) -> Option<(Pose, DMatrix<f64>, Vec<f64>)> {
+    let mut pose = start.clone();
+    let cost = |p: &Pose| residuals(rig, p, pts).map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>());
+    let mut c = cost(&pose);
+    let jacobian = |pose: &Pose| -> Option<DMatrix<f64>> {
+        let m = pts.len() * 4;
+        let mut j = DMatrix::zeros(m, 6);
+        for k in 0..6 {
+            let h = if k < 3 { 1e-7 } else { 1e-7 * pose.translation.norm().max(1e-3) };
+            let mut d = [0.0; 6];
+            d[k] = h;
+            let plus = perturbed(pose, &Vector3::new(d[0], d[1], d[2]), &Vector3::new(d[3], d[4], d[5]));
+            d[k] = -h;
+            let minus = perturbed(pose, &Vector3::new(d[0], d[1], d[2]), &Vector3::new(d[3], d[4], d[5]));
+            let (a, b) = (residuals(rig, &plus, pts)?, residuals(rig, &minus, pts)?);
+            for i in 0..m {
+                j[(i, k)] = (a[i] - b[i]) / (2.0 * h);
+            }
+        }
+        Some(j)
+    };
+    for _ in 0..15 {
+        let r = DVector::from_vec(residuals(rig, &pose, pts)?);
+        let j = jacobian(&pose)?;
+        let step = (j.transpose() * &j).lu().solve(&(j.transpose() * r))?;
+        let next = perturbed(&pose, &Vector3::new(-step[0], -step[1], -step[2]), &Vector3::new(-step[3], -step[4], -step[5]));
+        let cn = cost(&next);
+        if cn.is_nan() || cn >= c {
+            break;
+        }
+        let small = step.norm() < 1e-12;
+        pose = next;
+        c = cn;
+        if small {
+            break;
+        }
+    }
+    let r = residuals(rig, &pose, pts)?;
+    let j = jacobian(&pose)?;
+    let dof = (r.len() as f64 - 6.0).max(1.0);
+    let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof;
+    let cov = (j.transpose() * &j).try_inverse()? * s2;
+    Some((pose, cov, r))
+}
+
+/// The angle of the rotation between `a` and `b`, degrees, accurate also for tiny angles
+/// (`|A^T B - I|_F = 2 sqrt(2) sin(angle / 2)`; the trace formula loses half the digits there).
+pub fn rotation_error_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
+    let d = (a.inverse() * b).into_inner() - Matrix3::identity();
+    (2.0 * (d.norm() / (2.0 * std::f64::consts::SQRT_2)).min(1.0).asin()).to_degrees()
+}
+
+/// Fewest face points for a pose.
+pub const MIN_POSE_POINTS: usize = 6;
+
+/// The stereo pose of the face from its points (see the module documentation).
+pub fn estimate(rig: &StereoRig, pts: &[FacePoint], left_homography: Option<&Homography>, size: ([f64; 2], [usize; 2])) -> Result<PoseEstimate, String> {
+    let tri: Vec<(usize, Vector3<f64>)> = pts
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| triangulate(rig, p.left, p.right).ok().map(|s| (i, s.camera_xyz)))
+        .collect();
+    if tri.len() < MIN_POSE_POINTS {
+        return Err(format!("only {} face points triangulated (need at least {MIN_POSE_POINTS})", tri.len()));
+    }
+    let model_pts: Vec<Vector3<f64>> = tri.iter().map(|(i, _)| pts[*i].target).collect();
+    if !spans_plane(&model_pts) {
+        return Err("the face points are collinear: the rotation about their line is undetermined".into());
+    }
+    let cam_pts: Vec<Vector3<f64>> = tri.iter().map(|(_, p)| *p).collect();
+    // RANSAC over triples; the inlier distance follows stereo's depth resolution at the
+    // points' depth (3 sigma of half a pixel of disparity), at least 2 mm.
+    let z = cam_pts.iter().map(|p| p.z).sum::<f64>() / cam_pts.len() as f64;
+    let thr = (3.0 * z * z / (rig.left.fx * rig.baseline_m()) * 0.5).max(0.002);
+    let mut rng = Rng::new(0x5eed);
+    let n = cam_pts.len();
+    let mut best: Vec<usize> = Vec::new();
+    for _ in 0..300 {
+        let (i, j, k) = (rng.below(n), rng.below(n), rng.below(n));
+        if i == j || j == k || i == k {
+            continue;
+        }
+        let Some(p) = kabsch(&[model_pts[i], model_pts[j], model_pts[k]], &[cam_pts[i], cam_pts[j], cam_pts[k]]) else {
+            continue;
+        };
+        let inl: Vec<usize> = (0..n).filter(|&q| (p.apply(&model_pts[q]) - cam_pts[q]).norm() < thr).collect();
+        if inl.len() > best.len() {
+            best = inl;
+        }
+    }
+    if best.len() < MIN_POSE_POINTS {
+        return Err(format!("only {} face points agree on one rigid pose (need {MIN_POSE_POINTS})", best.len()));
+    }
+    let sel_model: Vec<Vector3<f64>> = best.iter().map(|&q| model_pts[q]).collect();
+    if !spans_plane(&sel_model) {
+        return Err("the agreeing face points are collinear".into());
+    }
+    let start = kabsch(&sel_model, &best.iter().map(|&q| cam_pts[q]).collect::<Vec<_>>()).ok_or("degenerate point set")?;
+    let used: Vec<FacePoint> = best.iter().map(|&q| pts[tri[q].0]).collect();
+    let (pose, cov, r) = refine(rig, &start, &used).ok_or("the pose refinement failed")?;
+    let rms = |k: usize| {
+        let v: Vec<f64> = r.chunks(4).map(|c| c[k] * c[k] + c[k + 1] * c[k + 1]).collect();
+        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    Ok(PoseEstimate {
+        camera: pose,
+        std_position_m: [sd(3), sd(4), sd(5)],
+        std_rotation_deg: [sd(0).to_degrees(), sd(1).to_degrees(), sd(2).to_degrees()],
+        reprojection_rms_px: [rms(0), rms(2)],
+        points_triangulated: tri.len(),
+        points_used: used.len(),
+        monocular: left_homography.and_then(|h| monocular(rig, h, size.0, size.1)),
+    })
+}
+
+/// Zhang's decomposition: with `S` mapping face metres to target pixels, `K^-1 H S` is
+/// `lambda [r1 r2 t]`; the rotation is the nearest orthonormal matrix to `[r1 r2 r1 x r2]`.
+pub fn monocular(rig: &StereoRig, h: &Homography, size_m: [f64; 2], px: [usize; 2]) -> Option<Pose> {
+    let c = &rig.left;
+    let k = Matrix3::new(c.fx, c.skew, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0);
+    let (sx, sy) = (size_m[0] / px[0] as f64, size_m[1] / px[1] as f64);
+    let s = Matrix3::new(1.0 / sx, 0.0, (px[0] as f64 - 1.0) / 2.0, 0.0, 1.0 / sy, (px[1] as f64 - 1.0) / 2.0, 0.0, 0.0, 1.0);
+    let m = k.try_inverse()? * h.0 * s;
+    let (m1, m2, m3) = (m.column(0).into_owned(), m.column(1).into_owned(), m.column(2).into_owned());
+    let mut lambda = 2.0 / (m1.norm() + m2.norm());
+    if m3.z * lambda < 0.0 {
+        lambda = -lambda;
+    }
+    let (r1, r2, t) = (m1 * lambda, m2 * lambda, m3 * lambda);
+    let q = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]);
+    let svd = q.svd(true, true);
+    let r = svd.u? * svd.v_t?;
+    (r.determinant() > 0.0).then(|| Pose {
+        rotation: Rotation3::from_matrix_unchecked(r),
+        translation: t,
+    })
+}
+
+/// Grasp geometry of the box behind the face (depth `depth_m` along the target z axis).
+#[derive(Clone, Debug)]
+pub struct Grasp {
+    /// The box's centre and axes (columns: target x, y, z).
+    pub box_centre: Vector3<f64>,
+    pub axes: Matrix3<f64>,
+    /// Approach direction of the hand: into the face (target +z).
+    pub approach: Vector3<f64>,
+    /// A parallel gripper's two contacts, on the pair of opposite side faces closest together.
+    pub parallel: [Vector3<f64>; 2],
+    /// Jaw opening the parallel grasp needs, metres.
+    pub parallel_width_m: f64,
+    /// A three-finger hand's contacts: one on a side face, two on the opposite one.
+    pub three_finger: [Vector3<f64>; 3],
+}
+
+/// Grasp points of a box of face `size_m` and depth `depth_m` at `pose`.
+pub fn grasp(pose: &Pose, size_m: [f64; 2], depth_m: f64) -> Grasp {
+    let r = pose.rotation.matrix();
+    let (ex, ey, ez) = (r.column(0).into_owned(), r.column(1).into_owned(), r.column(2).into_owned());
+    let centre = pose.translation + ez * (depth_m / 2.0);
+    // Close across the narrower of the face's two side extents.
+    let (across, along, half, len) = if size_m[0] <= size_m[1] { (ex, ey, size_m[0] / 2.0, size_m[1]) } else { (ey, ex, size_m[1] / 2.0, size_m[0]) };
+    Grasp {
+        box_centre: centre,
+        axes: *r,
+        approach: ez,
+        parallel: [centre - across * half, centre + across * half],
+        parallel_width_m: 2.0 * half,
+        three_finger: [centre - across * half, centre + across * half + along * (len / 4.0), centre + across * half - along * (len / 4.0)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Camera;
+    use crate::rotation::{from_rpy, rot_y};
+
+    fn rig() -> StereoRig {
+        StereoRig::rectified(Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480), 0.06, "t").unwrap()
+    }
+
+    fn true_pose() -> Pose {
+        Pose { rotation: from_rpy(0.3, -0.5, 0.2), translation: Vector3::new(0.02, -0.01, 0.45) }
+    }
+
+    /// Face points on a grid of a 12 x 9 cm face, with pixel noise from a seeded stream.
+    fn points(pose: &Pose, noise: f64, seed: u64) -> Vec<FacePoint> {
+        let r = rig();
+        let mut rng = Rng::new(seed);
+        let mut g = || noise * (rng.uniform() + rng.uniform() + rng.uniform() - 1.5) * 2.0;
+        let mut v = Vec::new();
+        for j in 0..6 {
+            for i in 0..8 {
+                let t = Vector3::new((i as f64 / 7.0 - 0.5) * 0.12, (j as f64 / 5.0 - 0.5) * 0.09, 0.0);
+                let x = pose.apply(&t);
+                let l = r.left.project(&x).unwrap();
+                let q = r.right.project(&r.to_right(&x)).unwrap();
+                v.push(FacePoint { target: t, left: [l[0] + g(), l[1] + g()], right: [q[0] + g(), q[1] + g()] });
+            }
+        }
+        v
+    }
+
+    fn angle_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
+        rotation_error_deg(a, b)
+    }
+
+    #[test]
+    fn kabsch_recovers_a_known_motion() {
+        let p = true_pose();
+        let a: Vec<Vector3<f64>> = (0..7).map(|i| Vector3::new(i as f64 * 0.1, (i * i) as f64 * 0.01, (i % 3) as f64 * 0.05)).collect();
+        let b: Vec<Vector3<f64>> = a.iter().map(|x| p.apply(x)).collect();
+        let k = kabsch(&a, &b).unwrap();
+        assert!(angle_deg(&k.rotation, &p.rotation) < 1e-9);
+        assert!((k.translation - p.translation).norm() < 1e-12);
+    }
+
+    #[test]
+    fn noise_free_points_give_the_exact_pose() {
+        let e = estimate(&rig(), &points(&true_pose(), 0.0, 1), None, ([0.12, 0.09], [240, 180])).unwrap();
+        assert!(angle_deg(&e.camera.rotation, &true_pose().rotation) < 1e-6);
+        assert!((e.camera.translation - true_pose().translation).norm() < 1e-9);
+        assert!(e.reprojection_rms_px[0] < 1e-6);
+    }
+
+    #[test]
+    fn error_shrinks_with_noise_and_the_reported_spread_matches_it() {
+        let mut last = f64::INFINITY;
+        for noise in [1.0, 0.3, 0.1] {
+            let (mut ang, mut pos, mut sd) = (0.0, 0.0, 0.0);
+            for seed in 0..10 {
+                let e = estimate(&rig(), &points(&true_pose(), noise, seed), None, ([0.12, 0.09], [240, 180])).unwrap();
+                ang += angle_deg(&e.camera.rotation, &true_pose().rotation) / 10.0;
+                pos += (e.camera.translation - true_pose().translation).norm() / 10.0;
+                sd += e.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() / 10.0;
+            }
+            assert!(ang < last, "noise {noise}: {ang} deg");
+            last = ang;
+            // The reported standard deviation is of the same order as the actual error.
+            assert!(pos < 4.0 * sd && pos > sd / 4.0, "noise {noise}: error {pos}, reported {sd}");
+        }
+    }
+
+    #[test]
+    fn degenerate_inputs_are_rejected_with_a_reason() {
+        let pts = points(&true_pose(), 0.0, 1);
+        let few = estimate(&rig(), &pts[..4], None, ([0.12, 0.09], [240, 180])).unwrap_err();
+        assert!(few.contains("need at least"), "{few}");
+        // One row of the grid: all points on a line.
+        let line: Vec<FacePoint> = pts[..8].to_vec();
+        let e = estimate(&rig(), &line, None, ([0.12, 0.09], [240, 180])).unwrap_err();
+        assert!(e.contains("collinear"), "{e}");
+    }
+
+    #[test]
+    fn monocular_decomposition_of_an_exact_homography() {
+        let r = rig();
+        let p = Pose { rotation: Rotation3::from_matrix_unchecked(rot_y(0.4)), translation: Vector3::new(0.01, 0.02, 0.5) };
+        let (w, h, size) = (240usize, 180usize, [0.12, 0.09]);
+        let (sx, sy) = (size[0] / w as f64, size[1] / h as f64);
+        // Target pixels -> image through the plane, built independently of `monocular`.
+        let src: Vec<Point> = [[0.0, 0.0], [239.0, 0.0], [239.0, 179.0], [0.0, 179.0]].to_vec();
+        let dst: Vec<Point> = src
+            .iter()
+            .map(|q| {
+                let t = Vector3::new((q[0] - 119.5) * sx, (q[1] - 89.5) * sy, 0.0);
+                r.left.project(&p.apply(&t)).unwrap()
+            })
+            .collect();
+        let hm = crate::homography::from_four(&[src[0], src[1], src[2], src[3]], &[dst[0], dst[1], dst[2], dst[3]]).unwrap();
+        let m = monocular(&r, &hm, size, [w, h]).unwrap();
+        assert!(angle_deg(&m.rotation, &p.rotation) < 1e-6);
+        assert!((m.translation - p.translation).norm() < 1e-9);
+    }
+
+    #[test]
+    fn grasp_points_straddle_the_box_centre() {
+        let p = true_pose();
+        let g = grasp(&p, [0.12, 0.09], 0.06);
+        assert!((g.box_centre - p.apply(&Vector3::new(0.0, 0.0, 0.03))).norm() < 1e-12);
+        assert!(((g.parallel[0] - g.parallel[1]).norm() - 0.09).abs() < 1e-12);
+        assert!((g.parallel_width_m - 0.09).abs() < 1e-12);
+        let mid = (g.parallel[0] + g.parallel[1]) / 2.0;
+        assert!((mid - g.box_centre).norm() < 1e-12);
+    }
+}
