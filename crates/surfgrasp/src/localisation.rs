@@ -18,7 +18,7 @@ use surf::Features;
 use crate::detection::{detect_target, DetectParams, Detection};
 use crate::homography::Point;
 use crate::model::TargetModel;
-use crate::pose::{self, face_points, PoseEstimate};
+use crate::pose::{self, face_points, PoseEstimate, SurfacePoint};
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
 use crate::stereo_match::{epipolar_matches, EpipolarParams};
@@ -117,6 +117,53 @@ pub struct Localisation {
     pub pose_reason: Option<String>,
 }
 
+/// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
+/// inside the left outline matched along its epipolar line into the right image
+/// ([`epipolar_matches`]), kept when its disparity is within 3 px of what the two homographies
+/// predict for it (which drops clutter in front of the target). Empty unless both views
+/// found the target.
+pub fn surface_pairs(
+    rig: &StereoRig,
+    dl: &Detection,
+    dr: &Detection,
+    (fl, fr): (&Features, &Features),
+    max_epipolar_px: f64,
+) -> Vec<(usize, usize)> {
+    let (Some(corners), Some(hl_inv), Some(hr)) = (
+        dl.corners,
+        dl.homography.and_then(|h| h.inverse()),
+        dr.homography,
+    ) else {
+        return Vec::new();
+    };
+    let inside: Vec<usize> = fl
+        .keypoints
+        .iter()
+        .enumerate()
+        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
+        .map(|(i, _)| i)
+        .collect();
+    let ep = EpipolarParams {
+        band_px: max_epipolar_px,
+        ..EpipolarParams::default()
+    };
+    epipolar_matches(rig, fl, true, &inside, fr, &ep)
+        .into_iter()
+        .filter(|&(i, j, _)| {
+            let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
+            let la = [a.x as f64, a.y as f64];
+            let disparities = || {
+                let l = rig.rectify_left(la)?;
+                let r = rig.rectify_right([b.x as f64, b.y as f64])?;
+                let predicted = rig.rectify_right(hr.apply(hl_inv.apply(la)?)?)?;
+                Some((l[0] - r[0], l[0] - predicted[0]))
+            };
+            disparities().is_some_and(|(d, dp)| (d - dp).abs() < 3.0)
+        })
+        .map(|(i, j, _)| (i, j))
+        .collect()
+}
+
 /// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
 fn inside_convex(q: &[Point; 4], p: Point) -> bool {
     let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
@@ -142,7 +189,19 @@ pub fn locate(
         match model.target_size_m {
             Some(size) => {
                 let pts = face_points(model, size, &loc.left, &loc.right, (left, right), rig);
-                match pose::estimate(rig, &pts, loc.left.homography.as_ref(), (size, [model.width, model.height])) {
+                let surface: Vec<SurfacePoint> =
+                    surface_pairs(rig, &loc.left, &loc.right, (left, right), params.max_epipolar_px)
+                        .into_iter()
+                        .map(|(i, j)| {
+                            let (a, b) = (left.keypoints[i], right.keypoints[j]);
+                            SurfacePoint {
+                                left: [a.x as f64, a.y as f64],
+                                right: [b.x as f64, b.y as f64],
+                                sigma: [pose::keypoint_sigma(a.scale), pose::keypoint_sigma(b.scale)],
+                            }
+                        })
+                        .collect();
+                match pose::estimate(rig, &pts, &surface, loc.left.homography.as_ref(), (size, [model.width, model.height])) {
                     Ok(p) => loc.pose = Some(p),
                     Err(why) => loc.pose_reason = Some(why),
                 }
@@ -270,31 +329,14 @@ fn local_right_centre(
     cl: Point,
     max_epipolar_px: f64,
 ) -> Option<Point> {
-    let corners = dl.corners?;
-    let hl_inv = dl.homography?.inverse()?;
-    let hr = dr.homography?;
-    let inside: Vec<usize> = fl
-        .keypoints
-        .iter()
-        .enumerate()
-        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
-        .map(|(i, _)| i)
-        .collect();
-    let ep = EpipolarParams {
-        band_px: max_epipolar_px,
-        ..EpipolarParams::default()
-    };
     // (rectified left x, y, disparity)
-    let pts: Vec<[f64; 3]> = epipolar_matches(rig, fl, true, &inside, fr, &ep)
+    let pts: Vec<[f64; 3]> = surface_pairs(rig, dl, dr, (fl, fr), max_epipolar_px)
         .into_iter()
-        .filter_map(|(i, j, _)| {
+        .filter_map(|(i, j)| {
             let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
-            let la = [a.x as f64, a.y as f64];
-            let l = rig.rectify_left(la)?;
+            let l = rig.rectify_left([a.x as f64, a.y as f64])?;
             let r = rig.rectify_right([b.x as f64, b.y as f64])?;
-            let predicted = rig.rectify_right(hr.apply(hl_inv.apply(la)?)?)?;
-            let (d, dp) = (l[0] - r[0], l[0] - predicted[0]);
-            ((d - dp).abs() < 3.0).then_some([l[0], l[1], d])
+            Some([l[0], l[1], l[0] - r[0]])
         })
         .collect();
     if pts.len() < 6 {

@@ -117,6 +117,23 @@ pub struct FacePoint {
     pub target: Vector3<f64>,
     pub left: Point,
     pub right: Point,
+    /// Expected localisation error of each pixel (SURF's grows with the keypoint's scale).
+    pub sigma: [f64; 2],
+}
+
+/// A left-right keypoint pair on the face whose position on the face is not known (not a
+/// target keypoint): it constrains only the face's plane.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    pub left: Point,
+    pub right: Point,
+    pub sigma: [f64; 2],
+}
+
+/// Localisation error of a SURF keypoint of scale `s`, pixels: proportional to the scale
+/// (the box filters' lobes are `s / 1.2` times those at the first filter), at least 0.25 px.
+pub fn keypoint_sigma(s: f32) -> f64 {
+    (0.2 * s as f64).max(0.25)
 }
 
 /// The face points of a stereo detection (see the module documentation).
@@ -128,14 +145,34 @@ pub fn face_points(
     (fl, fr): (&Features, &Features),
     rig: &StereoRig,
 ) -> Vec<FacePoint> {
-    let (sx, sy) = (size_m[0] / model.width as f64, size_m[1] / model.height as f64);
-    let (cx, cy) = ((model.width as f64 - 1.0) / 2.0, (model.height as f64 - 1.0) / 2.0);
-    let right_of: std::collections::HashMap<usize, usize> =
-        dr.inliers.iter().map(|&i| (dr.matches[i].target, dr.matches[i].scene)).collect();
-    let left_inliers: Vec<(usize, usize)> = dl.inliers.iter().map(|&i| (dl.matches[i].target, dl.matches[i].scene)).collect();
-    let lonely: Vec<usize> = left_inliers.iter().filter(|(t, _)| !right_of.contains_key(t)).map(|&(_, l)| l).collect();
+    let (sx, sy) = (
+        size_m[0] / model.width as f64,
+        size_m[1] / model.height as f64,
+    );
+    let (cx, cy) = (
+        (model.width as f64 - 1.0) / 2.0,
+        (model.height as f64 - 1.0) / 2.0,
+    );
+    let right_of: std::collections::HashMap<usize, usize> = dr
+        .inliers
+        .iter()
+        .map(|&i| (dr.matches[i].target, dr.matches[i].scene))
+        .collect();
+    let left_inliers: Vec<(usize, usize)> = dl
+        .inliers
+        .iter()
+        .map(|&i| (dl.matches[i].target, dl.matches[i].scene))
+        .collect();
+    let lonely: Vec<usize> = left_inliers
+        .iter()
+        .filter(|(t, _)| !right_of.contains_key(t))
+        .map(|&(_, l)| l)
+        .collect();
     let epi: std::collections::HashMap<usize, usize> =
-        epipolar_matches(rig, fl, true, &lonely, fr, &EpipolarParams::default()).into_iter().map(|(i, j, _)| (i, j)).collect();
+        epipolar_matches(rig, fl, true, &lonely, fr, &EpipolarParams::default())
+            .into_iter()
+            .map(|(i, j, _)| (i, j))
+            .collect();
     left_inliers
         .iter()
         .filter_map(|&(t, l)| {
@@ -146,20 +183,53 @@ pub fn face_points(
                 target: Vector3::new((k.x as f64 - cx) * sx, (k.y as f64 - cy) * sy, 0.0),
                 left: [a.x as f64, a.y as f64],
                 right: [b.x as f64, b.y as f64],
+                sigma: [keypoint_sigma(a.scale), keypoint_sigma(b.scale)],
             })
         })
         .collect()
 }
 
-/// Reprojection residuals of the face points under a pose, `[lx, ly, rx, ry]` per point.
-fn residuals(rig: &StereoRig, pose: &Pose, pts: &[FacePoint]) -> Option<Vec<f64>> {
+/// Reprojection residuals of the face points under a pose, `[lx, ly, rx, ry]` per point,
+/// in pixels, or divided by each point's `sigma` when `whiten`.
+fn residuals_of(rig: &StereoRig, pose: &Pose, pts: &[FacePoint], whiten: bool) -> Option<Vec<f64>> {
     let mut r = Vec::with_capacity(pts.len() * 4);
     for p in pts {
         let x = pose.apply(&p.target);
         let l = rig.left.project(&x)?;
         let q = rig.right.project(&rig.to_right(&x))?;
-        r.extend_from_slice(&[l[0] - p.left[0], l[1] - p.left[1], q[0] - p.right[0], q[1] - p.right[1]]);
+        let (wl, wr) = if whiten {
+            (1.0 / p.sigma[0], 1.0 / p.sigma[1])
+        } else {
+            (1.0, 1.0)
+        };
+        r.extend_from_slice(&[
+            (l[0] - p.left[0]) * wl,
+            (l[1] - p.left[1]) * wl,
+            (q[0] - p.right[0]) * wr,
+            (q[1] - p.right[1]) * wr,
+        ]);
     }
+    Some(r)
+}
+
+/// A triangulated surface point and the standard deviation of its distance to the plane.
+type PlanePoint = (Vector3<f64>, f64);
+
+/// Whitened residuals: what the refinement minimises (weighted least squares): the face
+/// points' reprojection errors, then each surface point's distance to the face plane.
+fn residuals(
+    rig: &StereoRig,
+    pose: &Pose,
+    pts: &[FacePoint],
+    plane: &[PlanePoint],
+) -> Option<Vec<f64>> {
+    let mut r = residuals_of(rig, pose, pts, true)?;
+    let n = pose.rotation * Vector3::z();
+    r.extend(
+        plane
+            .iter()
+            .map(|(q, s)| n.dot(&(q - pose.translation)) / s),
+    );
     Some(r)
 }
 
@@ -171,23 +241,47 @@ fn perturbed(pose: &Pose, w: &Vector3<f64>, dt: &Vector3<f64>) -> Pose {
     }
 }
 
-/// Gauss-Newton on the reprojection error in both images; returns the pose, the covariance of
-/// `(w, t)` and the residuals.
-fn refine(rig: &StereoRig, start: &Pose, pts: &[FacePoint]) -> Option<(Pose, DMatrix<f64>, Vec<f64>)> {
+/// Gauss-Newton on the reprojection error in both images, each residual divided by its
+/// point's expected error; returns the pose, the covariance `s^2 (J^T J)^-1` of `(w, t)`
+/// (with `s^2` the whitened residuals' variance) and the whitened residuals.
+fn refine(
+    rig: &StereoRig,
+    start: &Pose,
+    pts: &[FacePoint],
+    plane: &[PlanePoint],
+) -> Option<(Pose, DMatrix<f64>, Vec<f64>)> {
     let mut pose = start.clone();
-    let cost = |p: &Pose| residuals(rig, p, pts).map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>());
+    let cost = |p: &Pose| {
+        residuals(rig, p, pts, plane)
+            .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
+    };
     let mut c = cost(&pose);
     let jacobian = |pose: &Pose| -> Option<DMatrix<f64>> {
-        let m = pts.len() * 4;
+        let m = pts.len() * 4 + plane.len();
         let mut j = DMatrix::zeros(m, 6);
         for k in 0..6 {
-            let h = if k < 3 { 1e-7 } else { 1e-7 * pose.translation.norm().max(1e-3) };
+            let h = if k < 3 {
+                1e-7
+            } else {
+                1e-7 * pose.translation.norm().max(1e-3)
+            };
             let mut d = [0.0; 6];
             d[k] = h;
-            let plus = perturbed(pose, &Vector3::new(d[0], d[1], d[2]), &Vector3::new(d[3], d[4], d[5]));
+            let plus = perturbed(
+                pose,
+                &Vector3::new(d[0], d[1], d[2]),
+                &Vector3::new(d[3], d[4], d[5]),
+            );
             d[k] = -h;
-            let minus = perturbed(pose, &Vector3::new(d[0], d[1], d[2]), &Vector3::new(d[3], d[4], d[5]));
-            let (a, b) = (residuals(rig, &plus, pts)?, residuals(rig, &minus, pts)?);
+            let minus = perturbed(
+                pose,
+                &Vector3::new(d[0], d[1], d[2]),
+                &Vector3::new(d[3], d[4], d[5]),
+            );
+            let (a, b) = (
+                residuals(rig, &plus, pts, plane)?,
+                residuals(rig, &minus, pts, plane)?,
+            );
             for i in 0..m {
                 j[(i, k)] = (a[i] - b[i]) / (2.0 * h);
             }
@@ -195,10 +289,14 @@ fn refine(rig: &StereoRig, start: &Pose, pts: &[FacePoint]) -> Option<(Pose, DMa
         Some(j)
     };
     for _ in 0..15 {
-        let r = DVector::from_vec(residuals(rig, &pose, pts)?);
+        let r = DVector::from_vec(residuals(rig, &pose, pts, plane)?);
         let j = jacobian(&pose)?;
         let step = (j.transpose() * &j).lu().solve(&(j.transpose() * r))?;
-        let next = perturbed(&pose, &Vector3::new(-step[0], -step[1], -step[2]), &Vector3::new(-step[3], -step[4], -step[5]));
+        let next = perturbed(
+            &pose,
+            &Vector3::new(-step[0], -step[1], -step[2]),
+            &Vector3::new(-step[3], -step[4], -step[5]),
+        );
         let cn = cost(&next);
         if cn.is_nan() || cn >= c {
             break;
@@ -210,7 +308,7 @@ fn refine(rig: &StereoRig, start: &Pose, pts: &[FacePoint]) -> Option<(Pose, DMa
             break;
         }
     }
-    let r = residuals(rig, &pose, pts)?;
+    let r = residuals(rig, &pose, pts, plane)?;
     let j = jacobian(&pose)?;
     let dof = (r.len() as f64 - 6.0).max(1.0);
     let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof;
@@ -222,25 +320,43 @@ fn refine(rig: &StereoRig, start: &Pose, pts: &[FacePoint]) -> Option<(Pose, DMa
 /// (`|A^T B - I|_F = 2 sqrt(2) sin(angle / 2)`; the trace formula loses half the digits there).
 pub fn rotation_error_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
     let d = (a.inverse() * b).into_inner() - Matrix3::identity();
-    (2.0 * (d.norm() / (2.0 * std::f64::consts::SQRT_2)).min(1.0).asin()).to_degrees()
+    (2.0 * (d.norm() / (2.0 * std::f64::consts::SQRT_2))
+        .min(1.0)
+        .asin())
+    .to_degrees()
 }
 
 /// Fewest face points for a pose.
 pub const MIN_POSE_POINTS: usize = 6;
 
 /// The stereo pose of the face from its points (see the module documentation).
-pub fn estimate(rig: &StereoRig, pts: &[FacePoint], left_homography: Option<&Homography>, size: ([f64; 2], [usize; 2])) -> Result<PoseEstimate, String> {
+pub fn estimate(
+    rig: &StereoRig,
+    pts: &[FacePoint],
+    surface: &[SurfacePoint],
+    left_homography: Option<&Homography>,
+    size: ([f64; 2], [usize; 2]),
+) -> Result<PoseEstimate, String> {
     let tri: Vec<(usize, Vector3<f64>)> = pts
         .iter()
         .enumerate()
-        .filter_map(|(i, p)| triangulate(rig, p.left, p.right).ok().map(|s| (i, s.camera_xyz)))
+        .filter_map(|(i, p)| {
+            triangulate(rig, p.left, p.right)
+                .ok()
+                .map(|s| (i, s.camera_xyz))
+        })
         .collect();
     if tri.len() < MIN_POSE_POINTS {
-        return Err(format!("only {} face points triangulated (need at least {MIN_POSE_POINTS})", tri.len()));
+        return Err(format!(
+            "only {} face points triangulated (need at least {MIN_POSE_POINTS})",
+            tri.len()
+        ));
     }
     let model_pts: Vec<Vector3<f64>> = tri.iter().map(|(i, _)| pts[*i].target).collect();
     if !spans_plane(&model_pts) {
-        return Err("the face points are collinear: the rotation about their line is undetermined".into());
+        return Err(
+            "the face points are collinear: the rotation about their line is undetermined".into(),
+        );
     }
     let cam_pts: Vec<Vector3<f64>> = tri.iter().map(|(_, p)| *p).collect();
     // RANSAC over triples; the inlier distance follows stereo's depth resolution at the
@@ -255,26 +371,56 @@ pub fn estimate(rig: &StereoRig, pts: &[FacePoint], left_homography: Option<&Hom
         if i == j || j == k || i == k {
             continue;
         }
-        let Some(p) = kabsch(&[model_pts[i], model_pts[j], model_pts[k]], &[cam_pts[i], cam_pts[j], cam_pts[k]]) else {
+        let Some(p) = kabsch(
+            &[model_pts[i], model_pts[j], model_pts[k]],
+            &[cam_pts[i], cam_pts[j], cam_pts[k]],
+        ) else {
             continue;
         };
-        let inl: Vec<usize> = (0..n).filter(|&q| (p.apply(&model_pts[q]) - cam_pts[q]).norm() < thr).collect();
+        let inl: Vec<usize> = (0..n)
+            .filter(|&q| (p.apply(&model_pts[q]) - cam_pts[q]).norm() < thr)
+            .collect();
         if inl.len() > best.len() {
             best = inl;
         }
     }
     if best.len() < MIN_POSE_POINTS {
-        return Err(format!("only {} face points agree on one rigid pose (need {MIN_POSE_POINTS})", best.len()));
+        return Err(format!(
+            "only {} face points agree on one rigid pose (need {MIN_POSE_POINTS})",
+            best.len()
+        ));
     }
     let sel_model: Vec<Vector3<f64>> = best.iter().map(|&q| model_pts[q]).collect();
     if !spans_plane(&sel_model) {
         return Err("the agreeing face points are collinear".into());
     }
-    let start = kabsch(&sel_model, &best.iter().map(|&q| cam_pts[q]).collect::<Vec<_>>()).ok_or("degenerate point set")?;
+    let start = kabsch(
+        &sel_model,
+        &best.iter().map(|&q| cam_pts[q]).collect::<Vec<_>>(),
+    )
+    .ok_or("degenerate point set")?;
     let used: Vec<FacePoint> = best.iter().map(|&q| pts[tri[q].0]).collect();
-    let (pose, cov, r) = refine(rig, &start, &used).ok_or("the pose refinement failed")?;
+    // Surface points: triangulated once; their distance to the plane has the depth
+    // resolution's spread, `Z^2 / (f B)` times the disparity's error.
+    let fb = rig.left.fx * rig.baseline_m();
+    let plane: Vec<PlanePoint> = surface
+        .iter()
+        .filter_map(|p| {
+            let q = triangulate(rig, p.left, p.right).ok()?.camera_xyz;
+            let sd = q.z * q.z / fb * p.sigma[0].hypot(p.sigma[1]);
+            let n = start.rotation * Vector3::z();
+            // Outliers against the starting plane (clutter, wrong pairs) are left out.
+            (n.dot(&(q - start.translation)).abs() < 3.0 * sd.max(1e-4))
+                .then_some((q, sd.max(1e-4)))
+        })
+        .collect();
+    let (pose, cov, _) = refine(rig, &start, &used, &plane).ok_or("the pose refinement failed")?;
+    let r = residuals_of(rig, &pose, &used, false).ok_or("the pose projects behind a camera")?;
     let rms = |k: usize| {
-        let v: Vec<f64> = r.chunks(4).map(|c| c[k] * c[k] + c[k + 1] * c[k + 1]).collect();
+        let v: Vec<f64> = r
+            .chunks(4)
+            .map(|c| c[k] * c[k] + c[k + 1] * c[k + 1])
+            .collect();
         (v.iter().sum::<f64>() / v.len() as f64).sqrt()
     };
     let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
@@ -291,13 +437,32 @@ pub fn estimate(rig: &StereoRig, pts: &[FacePoint], left_homography: Option<&Hom
 
 /// Zhang's decomposition: with `S` mapping face metres to target pixels, `K^-1 H S` is
 /// `lambda [r1 r2 t]`; the rotation is the nearest orthonormal matrix to `[r1 r2 r1 x r2]`.
-pub fn monocular(rig: &StereoRig, h: &Homography, size_m: [f64; 2], px: [usize; 2]) -> Option<Pose> {
+pub fn monocular(
+    rig: &StereoRig,
+    h: &Homography,
+    size_m: [f64; 2],
+    px: [usize; 2],
+) -> Option<Pose> {
     let c = &rig.left;
     let k = Matrix3::new(c.fx, c.skew, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0);
     let (sx, sy) = (size_m[0] / px[0] as f64, size_m[1] / px[1] as f64);
-    let s = Matrix3::new(1.0 / sx, 0.0, (px[0] as f64 - 1.0) / 2.0, 0.0, 1.0 / sy, (px[1] as f64 - 1.0) / 2.0, 0.0, 0.0, 1.0);
+    let s = Matrix3::new(
+        1.0 / sx,
+        0.0,
+        (px[0] as f64 - 1.0) / 2.0,
+        0.0,
+        1.0 / sy,
+        (px[1] as f64 - 1.0) / 2.0,
+        0.0,
+        0.0,
+        1.0,
+    );
     let m = k.try_inverse()? * h.0 * s;
-    let (m1, m2, m3) = (m.column(0).into_owned(), m.column(1).into_owned(), m.column(2).into_owned());
+    let (m1, m2, m3) = (
+        m.column(0).into_owned(),
+        m.column(1).into_owned(),
+        m.column(2).into_owned(),
+    );
     let mut lambda = 2.0 / (m1.norm() + m2.norm());
     if m3.z * lambda < 0.0 {
         lambda = -lambda;
@@ -331,17 +496,29 @@ pub struct Grasp {
 /// Grasp points of a box of face `size_m` and depth `depth_m` at `pose`.
 pub fn grasp(pose: &Pose, size_m: [f64; 2], depth_m: f64) -> Grasp {
     let r = pose.rotation.matrix();
-    let (ex, ey, ez) = (r.column(0).into_owned(), r.column(1).into_owned(), r.column(2).into_owned());
+    let (ex, ey, ez) = (
+        r.column(0).into_owned(),
+        r.column(1).into_owned(),
+        r.column(2).into_owned(),
+    );
     let centre = pose.translation + ez * (depth_m / 2.0);
     // Close across the narrower of the face's two side extents.
-    let (across, along, half, len) = if size_m[0] <= size_m[1] { (ex, ey, size_m[0] / 2.0, size_m[1]) } else { (ey, ex, size_m[1] / 2.0, size_m[0]) };
+    let (across, along, half, len) = if size_m[0] <= size_m[1] {
+        (ex, ey, size_m[0] / 2.0, size_m[1])
+    } else {
+        (ey, ex, size_m[1] / 2.0, size_m[0])
+    };
     Grasp {
         box_centre: centre,
         axes: *r,
         approach: ez,
         parallel: [centre - across * half, centre + across * half],
         parallel_width_m: 2.0 * half,
-        three_finger: [centre - across * half, centre + across * half + along * (len / 4.0), centre + across * half - along * (len / 4.0)],
+        three_finger: [
+            centre - across * half,
+            centre + across * half + along * (len / 4.0),
+            centre + across * half - along * (len / 4.0),
+        ],
     }
 }
 
@@ -352,11 +529,19 @@ mod tests {
     use crate::rotation::{from_rpy, rot_y};
 
     fn rig() -> StereoRig {
-        StereoRig::rectified(Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480), 0.06, "t").unwrap()
+        StereoRig::rectified(
+            Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480),
+            0.06,
+            "t",
+        )
+        .unwrap()
     }
 
     fn true_pose() -> Pose {
-        Pose { rotation: from_rpy(0.3, -0.5, 0.2), translation: Vector3::new(0.02, -0.01, 0.45) }
+        Pose {
+            rotation: from_rpy(0.3, -0.5, 0.2),
+            translation: Vector3::new(0.02, -0.01, 0.45),
+        }
     }
 
     /// Face points on a grid of a 12 x 9 cm face, with pixel noise from a seeded stream.
@@ -367,11 +552,20 @@ mod tests {
         let mut v = Vec::new();
         for j in 0..6 {
             for i in 0..8 {
-                let t = Vector3::new((i as f64 / 7.0 - 0.5) * 0.12, (j as f64 / 5.0 - 0.5) * 0.09, 0.0);
+                let t = Vector3::new(
+                    (i as f64 / 7.0 - 0.5) * 0.12,
+                    (j as f64 / 5.0 - 0.5) * 0.09,
+                    0.0,
+                );
                 let x = pose.apply(&t);
                 let l = r.left.project(&x).unwrap();
                 let q = r.right.project(&r.to_right(&x)).unwrap();
-                v.push(FacePoint { target: t, left: [l[0] + g(), l[1] + g()], right: [q[0] + g(), q[1] + g()] });
+                v.push(FacePoint {
+                    target: t,
+                    left: [l[0] + g(), l[1] + g()],
+                    right: [q[0] + g(), q[1] + g()],
+                    sigma: [1.0, 1.0],
+                });
             }
         }
         v
@@ -384,7 +578,9 @@ mod tests {
     #[test]
     fn kabsch_recovers_a_known_motion() {
         let p = true_pose();
-        let a: Vec<Vector3<f64>> = (0..7).map(|i| Vector3::new(i as f64 * 0.1, (i * i) as f64 * 0.01, (i % 3) as f64 * 0.05)).collect();
+        let a: Vec<Vector3<f64>> = (0..7)
+            .map(|i| Vector3::new(i as f64 * 0.1, (i * i) as f64 * 0.01, (i % 3) as f64 * 0.05))
+            .collect();
         let b: Vec<Vector3<f64>> = a.iter().map(|x| p.apply(x)).collect();
         let k = kabsch(&a, &b).unwrap();
         assert!(angle_deg(&k.rotation, &p.rotation) < 1e-9);
@@ -393,7 +589,14 @@ mod tests {
 
     #[test]
     fn noise_free_points_give_the_exact_pose() {
-        let e = estimate(&rig(), &points(&true_pose(), 0.0, 1), None, ([0.12, 0.09], [240, 180])).unwrap();
+        let e = estimate(
+            &rig(),
+            &points(&true_pose(), 0.0, 1),
+            &[],
+            None,
+            ([0.12, 0.09], [240, 180]),
+        )
+        .unwrap();
         assert!(angle_deg(&e.camera.rotation, &true_pose().rotation) < 1e-6);
         assert!((e.camera.translation - true_pose().translation).norm() < 1e-9);
         assert!(e.reprojection_rms_px[0] < 1e-6);
@@ -405,7 +608,14 @@ mod tests {
         for noise in [1.0, 0.3, 0.1] {
             let (mut ang, mut pos, mut sd) = (0.0, 0.0, 0.0);
             for seed in 0..10 {
-                let e = estimate(&rig(), &points(&true_pose(), noise, seed), None, ([0.12, 0.09], [240, 180])).unwrap();
+                let e = estimate(
+                    &rig(),
+                    &points(&true_pose(), noise, seed),
+                    &[],
+                    None,
+                    ([0.12, 0.09], [240, 180]),
+                )
+                .unwrap();
                 ang += angle_deg(&e.camera.rotation, &true_pose().rotation) / 10.0;
                 pos += (e.camera.translation - true_pose().translation).norm() / 10.0;
                 sd += e.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() / 10.0;
@@ -413,25 +623,31 @@ mod tests {
             assert!(ang < last, "noise {noise}: {ang} deg");
             last = ang;
             // The reported standard deviation is of the same order as the actual error.
-            assert!(pos < 4.0 * sd && pos > sd / 4.0, "noise {noise}: error {pos}, reported {sd}");
+            assert!(
+                pos < 4.0 * sd && pos > sd / 4.0,
+                "noise {noise}: error {pos}, reported {sd}"
+            );
         }
     }
 
     #[test]
     fn degenerate_inputs_are_rejected_with_a_reason() {
         let pts = points(&true_pose(), 0.0, 1);
-        let few = estimate(&rig(), &pts[..4], None, ([0.12, 0.09], [240, 180])).unwrap_err();
+        let few = estimate(&rig(), &pts[..4], &[], None, ([0.12, 0.09], [240, 180])).unwrap_err();
         assert!(few.contains("need at least"), "{few}");
         // One row of the grid: all points on a line.
         let line: Vec<FacePoint> = pts[..8].to_vec();
-        let e = estimate(&rig(), &line, None, ([0.12, 0.09], [240, 180])).unwrap_err();
+        let e = estimate(&rig(), &line, &[], None, ([0.12, 0.09], [240, 180])).unwrap_err();
         assert!(e.contains("collinear"), "{e}");
     }
 
     #[test]
     fn monocular_decomposition_of_an_exact_homography() {
         let r = rig();
-        let p = Pose { rotation: Rotation3::from_matrix_unchecked(rot_y(0.4)), translation: Vector3::new(0.01, 0.02, 0.5) };
+        let p = Pose {
+            rotation: Rotation3::from_matrix_unchecked(rot_y(0.4)),
+            translation: Vector3::new(0.01, 0.02, 0.5),
+        };
         let (w, h, size) = (240usize, 180usize, [0.12, 0.09]);
         let (sx, sy) = (size[0] / w as f64, size[1] / h as f64);
         // Target pixels -> image through the plane, built independently of `monocular`.
@@ -443,7 +659,11 @@ mod tests {
                 r.left.project(&p.apply(&t)).unwrap()
             })
             .collect();
-        let hm = crate::homography::from_four(&[src[0], src[1], src[2], src[3]], &[dst[0], dst[1], dst[2], dst[3]]).unwrap();
+        let hm = crate::homography::from_four(
+            &[src[0], src[1], src[2], src[3]],
+            &[dst[0], dst[1], dst[2], dst[3]],
+        )
+        .unwrap();
         let m = monocular(&r, &hm, size, [w, h]).unwrap();
         assert!(angle_deg(&m.rotation, &p.rotation) < 1e-6);
         assert!((m.translation - p.translation).norm() < 1e-9);

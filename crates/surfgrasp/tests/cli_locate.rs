@@ -89,6 +89,27 @@ fn built_in_sample_meets_the_contract_and_its_truth() {
     let want = [-cam[2] + 0.379, cam[0] + 0.035, -cam[1] - 0.325];
     assert!(dist(robot, want) < 1e-12, "{robot:?} vs {want:?}");
     assert!(v["epipolar_error_px"].as_f64().unwrap() < 0.5);
+    // The 6-DoF pose of the face against the rendering's truth, and grasp points (the sample
+    // knows its box depth) in the robot frame.
+    let rot_err = v["sample_truth"]["rotation_error_deg"]
+        .as_f64()
+        .expect("a pose");
+    assert!(rot_err < 1.0, "orientation error {rot_err} deg");
+    let pose_pos = xyz(&v["pose"]["camera"]["position_m"]);
+    assert!(dist(pose_pos, truth) < 1e-3);
+    for k in [
+        "std_position_m",
+        "std_rotation_deg",
+        "reprojection_rms_px",
+        "points_triangulated",
+    ] {
+        assert!(v["pose"].get(k).is_some(), "pose lacks {k}");
+    }
+    assert_eq!(v["grasp"]["frame"], "robot");
+    let contacts = v["grasp"]["parallel"]["contacts_m"].as_array().unwrap();
+    let (a, b) = (xyz(&contacts[0]), xyz(&contacts[1]));
+    // The 9 cm side is the narrower one: the jaws are 9 cm apart.
+    assert!((dist(a, b) - 0.09).abs() < 1e-9);
     // The paper's method: found, but its corner mean is not the centre under perspective.
     let p = json(&["locate", "--json", "--method", "paper"]);
     assert_eq!(p["method"], "paper");
@@ -137,10 +158,33 @@ fn saved_sample_files_give_the_same_answer() {
         "--rig",
         s(&rig),
     ];
-    // The rig file has no robot section: robot_xyz_m is null without --robot.
+    // The rig file has no robot section: robot_xyz_m is null without --robot. A target image
+    // carries no physical size: no pose, with the reason; --target-size gives one.
     let v = json(&base);
     assert_eq!(v["found"], true);
     assert!(v["robot_xyz_m"].is_null());
+    assert!(v["pose"].is_null());
+    assert!(
+        v["pose_reason"].as_str().unwrap().contains("size"),
+        "{}",
+        v["pose_reason"]
+    );
+    let mut sized = base.to_vec();
+    let ov = d.join("overlay.png");
+    sized.extend([
+        "--target-size",
+        "0.12x0.09",
+        "--box-depth",
+        "0.06",
+        "--overlay",
+        s(&ov),
+    ]);
+    let p = json(&sized);
+    assert!(p["pose"]["camera"]["quaternion_xyzw"].is_array());
+    assert_eq!(p["grasp"]["frame"], "camera");
+    assert!(image::open(&ov).is_ok());
+    let out = run(&["locate", "--target-size", "0.12", "--json"]);
+    failure(&out, "--target-size", "widthxheight");
     assert!(dist(xyz(&v["camera_xyz_m"]), xyz(&builtin["camera_xyz_m"])) < 1e-12);
     let mut with_robot = base.to_vec();
     with_robot.extend(["--robot", s(&robot)]);

@@ -244,6 +244,11 @@ fn random_preset_small_set_meets_the_targets() {
     assert!(found as f64 >= 0.98 * present as f64, "{found}/{present}");
     assert_eq!(fp, 0);
     assert!(median < 1.0 && p95 < 3.0, "{median} {p95}");
+    // Orientation of the face's pose (the pose issue's targets).
+    let o = &v["subsets"]["tilt_le_50deg"]["orientation_error_deg"];
+    let (om, op) = (o["median"].as_f64().unwrap(), o["p95"].as_f64().unwrap());
+    println!("random, 20 scenes: orientation median {om:.3} p95 {op:.3} deg");
+    assert!(om < 1.0 && op < 3.0, "{om} {op}");
 }
 
 #[test]

@@ -124,7 +124,12 @@ impl Summary {
             error_mm: Stats::of(&errs),
             camera_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.camera_error_mm, k)),
             robot_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.robot_error_mm, k)),
-            orientation_error_deg: Stats::of(&rows.clone().filter_map(|r| r.orientation_error_deg).collect::<Vec<_>>()),
+            orientation_error_deg: Stats::of(
+                &rows
+                    .clone()
+                    .filter_map(|r| r.orientation_error_deg)
+                    .collect::<Vec<_>>(),
+            ),
         }
     }
 }

@@ -11,9 +11,9 @@ use surfgrasp::calib_io::{self, own, robot::robot_yaml};
 use surfgrasp::localisation::{locate, Centre, Localisation, LocateParams, Method};
 use surfgrasp::model::TargetModel;
 use surfgrasp::pose::{grasp, rotation_error_deg, Pose};
-use surfgrasp::rotation::quaternion_xyzw;
 use surfgrasp::rig::StereoRig;
 use surfgrasp::robot::RobotTransform;
+use surfgrasp::rotation::quaternion_xyzw;
 use surfgrasp::synth::stereo_sample::{paper_sample, StereoSample};
 use surfgrasp::{features, image_io, GrayImage};
 
@@ -412,7 +412,9 @@ fn print_human(inp: &Inputs, loc: &Localisation) {
 }
 
 fn pose_json(inp: &Inputs, loc: &Localisation) -> Value {
-    let Some(p) = &loc.pose else { return Value::Null };
+    let Some(p) = &loc.pose else {
+        return Value::Null;
+    };
     let one = |q: &Pose| json!({"position_m": q.translation.as_slice(), "quaternion_xyzw": quaternion_xyzw(&q.rotation)});
     json!({
         "camera": one(&p.camera),
@@ -432,7 +434,9 @@ fn pose_json(inp: &Inputs, loc: &Localisation) -> Value {
 
 /// Grasp points in the robot frame (the camera frame without a robot transform).
 fn grasp_json(inp: &Inputs, loc: &Localisation, depth: f64) -> Value {
-    let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) else { return Value::Null };
+    let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) else {
+        return Value::Null;
+    };
     let (pose, frame) = match &inp.robot {
         Some(r) => (p.camera.in_robot(r), "robot"),
         None => (p.camera.clone(), "camera"),
@@ -453,15 +457,26 @@ fn grasp_json(inp: &Inputs, loc: &Localisation, depth: f64) -> Value {
 /// The left image with the outline, the centre and the face's axes.
 fn overlay(out: &Path, inp: &Inputs, loc: &Localisation) -> Result<()> {
     use imageproc::drawing::{draw_cross_mut, draw_line_segment_mut};
-    let mut img = surfgrasp::draw::gray_to_rgb(inp.left.width(), inp.left.height(), &inp.left.to_u8());
+    let mut img =
+        surfgrasp::draw::gray_to_rgb(inp.left.width(), inp.left.height(), &inp.left.to_u8());
     if let Some(c) = loc.left.corners {
         for i in 0..4 {
             let (a, b) = (c[i], c[(i + 1) % 4]);
-            draw_line_segment_mut(&mut img, (a[0] as f32, a[1] as f32), (b[0] as f32, b[1] as f32), image::Rgb([255, 220, 0]));
+            draw_line_segment_mut(
+                &mut img,
+                (a[0] as f32, a[1] as f32),
+                (b[0] as f32, b[1] as f32),
+                image::Rgb([255, 220, 0]),
+            );
         }
     }
     if let Some(ip) = loc.image_points {
-        draw_cross_mut(&mut img, image::Rgb([255, 0, 255]), ip[0][0].round() as i32, ip[0][1].round() as i32);
+        draw_cross_mut(
+            &mut img,
+            image::Rgb([255, 0, 255]),
+            ip[0][0].round() as i32,
+            ip[0][1].round() as i32,
+        );
     }
     if let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) {
         let len = 0.5 * size[0].min(size[1]);
@@ -470,9 +485,15 @@ fn overlay(out: &Path, inp: &Inputs, loc: &Localisation) -> Result<()> {
             let mut e = nalgebra::Vector3::zeros();
             e[k] = len;
             if let (Some(a), Some(b)) = (o, inp.rig.left.project(&p.camera.apply(&e))) {
-                draw_line_segment_mut(&mut img, (a[0] as f32, a[1] as f32), (b[0] as f32, b[1] as f32), image::Rgb(colour));
+                draw_line_segment_mut(
+                    &mut img,
+                    (a[0] as f32, a[1] as f32),
+                    (b[0] as f32, b[1] as f32),
+                    image::Rgb(colour),
+                );
             }
         }
     }
-    img.save(out).with_context(|| format!("{}: cannot write the overlay", out.display()))
+    img.save(out)
+        .with_context(|| format!("{}: cannot write the overlay", out.display()))
 }
