@@ -33,6 +33,7 @@ pub mod npy;
 pub mod pose;
 pub mod rig;
 pub mod robot;
+pub mod robot_calibration;
 pub mod rotation;
 pub mod stereo_match;
 pub mod synth;

@@ -3,6 +3,7 @@
 
 mod args;
 mod bench;
+mod calibrate;
 mod detect;
 mod eval;
 mod locate;
@@ -43,6 +44,9 @@ enum Command {
     Synth(Box<synth::SynthArgs>),
     /// Run locate on every scene of a synthetic set and compare with its truth.
     Eval(Box<eval::EvalArgs>),
+    /// Calibration with the tool itself: `robot` (camera-to-robot transform from point pairs).
+    #[command(subcommand)]
+    Calibrate(calibrate::CalibrateCommand),
     /// Time detect+describe: medians over repeated runs after a warm-up, as JSON.
     Bench(bench::BenchArgs),
 }
@@ -68,6 +72,7 @@ fn main() {
         Command::Match(a) => match_cmd::run(a),
         Command::Model(c) => model_cmd::run(c),
         Command::Bench(a) => bench::run(a),
+        Command::Calibrate(c) => calibrate::run(c),
         Command::Eval(a) => eval::run(*a),
         Command::Synth(a) => synth::run(*a),
     };

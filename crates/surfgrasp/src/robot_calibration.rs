@@ -1,0 +1,297 @@
+//! The camera-to-robot transform from point pairs: the target's position from `locate` and the
+//! same point measured in the robot frame (touched with the gripper, say). A rigid fit
+//! `robot = R cam + t` (Kabsch/Umeyama without scale) inside RANSAC, so that a mistyped pair is
+//! flagged as an outlier instead of spoiling the fit, with the per-pair residuals; and a check
+//! for frames of opposite handedness, which no rotation can map onto each other.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{Error, Result};
+use crate::pose::kabsch;
+use crate::robot::RobotTransform;
+use crate::synth::rng::Rng;
+
+/// The outcome of a fit.
+#[derive(Clone, Debug)]
+pub struct RobotFit {
+    /// The transform (always a proper rotation), fitted to the inliers.
+    pub transform: RobotTransform,
+    /// Indices (into the pairs) of inliers and outliers.
+    pub inliers: Vec<usize>,
+    pub outliers: Vec<usize>,
+    /// `|R cam_i + t - robot_i|` for every pair, metres.
+    pub residuals_m: Vec<f64>,
+    /// RMS and maximum residual over the inliers, metres.
+    pub rms_m: f64,
+    pub max_m: f64,
+    /// The pairs are fitted far better by a reflection than by any rotation: the two frames
+    /// have opposite handedness (an axis is flipped in one of them).
+    pub reflection_needed: bool,
+    /// RMS of the best reflection over all pairs, metres (for the message).
+    pub reflection_rms_m: f64,
+}
+
+/// Reads `pairs.csv`: a header row, then `cam_x,cam_y,cam_z,robot_x,robot_y,robot_z` in
+/// metres. Errors name the file, the row (1 = the header) and the column.
+pub fn read_pairs(path: &Path) -> Result<Vec<(Vector3<f64>, Vector3<f64>)>> {
+    let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    let f = path.display();
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err(Error::Invalid(format!(
+            "{f}: empty file (expected a header row and pairs)"
+        )));
+    };
+    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    let want = ["cam_x", "cam_y", "cam_z", "robot_x", "robot_y", "robot_z"];
+    let idx: Vec<usize> = want
+        .iter()
+        .map(|w| {
+            cols.iter().position(|c| c == w).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "{f}: the header has no column {w} (need {})",
+                    want.join(",")
+                ))
+            })
+        })
+        .collect::<Result<_>>()?;
+    let mut out = Vec::new();
+    for (n, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let mut v = [0.0; 6];
+        for (k, &i) in idx.iter().enumerate() {
+            let cell = cells.get(i).ok_or_else(|| {
+                Error::Invalid(format!("{f}: row {}: no value for {}", n + 1, want[k]))
+            })?;
+            v[k] = cell
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "{f}: row {}: {} = {cell:?} is not a finite number",
+                        n + 1,
+                        want[k]
+                    ))
+                })?;
+        }
+        out.push((
+            Vector3::new(v[0], v[1], v[2]),
+            Vector3::new(v[3], v[4], v[5]),
+        ));
+    }
+    Ok(out)
+}
+
+/// The best orthogonal map (rotation or reflection) `b ~ Q a + t`, and its RMS residual.
+fn orthogonal_fit_rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+    let n = a.len() as f64;
+    let (ca, cb) = (
+        a.iter().sum::<Vector3<f64>>() / n,
+        b.iter().sum::<Vector3<f64>>() / n,
+    );
+    let mut h = Matrix3::zeros();
+    for (p, q) in a.iter().zip(b) {
+        h += (p - ca) * (q - cb).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return f64::INFINITY;
+    };
+    let q = vt.transpose() * u.transpose();
+    let t = cb - q * ca;
+    (a.iter()
+        .zip(b)
+        .map(|(p, r)| (q * p + t - r).norm_squared())
+        .sum::<f64>()
+        / n)
+        .sqrt()
+}
+
+/// Whether the points are (nearly) collinear relative to their spread.
+fn collinear(p: &[Vector3<f64>]) -> bool {
+    let c = p.iter().sum::<Vector3<f64>>() / p.len() as f64;
+    let mut m = Matrix3::zeros();
+    for q in p {
+        m += (q - c) * (q - c).transpose();
+    }
+    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
+    e.sort_by(f64::total_cmp);
+    e[1] <= 1e-6 * e[2].max(1e-300)
+}
+
+/// Fits `robot = R cam + t` to the pairs; `threshold_m` is the RANSAC inlier distance.
+pub fn fit(
+    pairs: &[(Vector3<f64>, Vector3<f64>)],
+    threshold_m: f64,
+) -> std::result::Result<RobotFit, String> {
+    let n = pairs.len();
+    if n < 3 {
+        return Err(format!(
+            "{n} pairs: at least 3 non-collinear pairs are needed"
+        ));
+    }
+    let (cam, rob): (Vec<_>, Vec<_>) = pairs.iter().cloned().unzip();
+    if collinear(&cam) || collinear(&rob) {
+        return Err(
+            "the pairs are collinear: the rotation about their line is undetermined".into(),
+        );
+    }
+    let residual = |t: &RobotTransform, i: usize| (t.apply(&cam[i]) - rob[i]).norm();
+    let as_transform = |p: crate::pose::Pose| RobotTransform {
+        rotation: p.rotation,
+        translation: p.translation,
+    };
+    // Exhaustive over triples when few (deterministic and complete), sampled otherwise.
+    let mut triples = Vec::new();
+    if n <= 30 {
+        for i in 0..n {
+            for j in i + 1..n {
+                for k in j + 1..n {
+                    triples.push([i, j, k]);
+                }
+            }
+        }
+    } else {
+        let mut rng = Rng::new(7);
+        for _ in 0..4000 {
+            triples.push([rng.below(n), rng.below(n), rng.below(n)]);
+        }
+    }
+    let mut best: Vec<usize> = Vec::new();
+    let mut best_rss = f64::INFINITY;
+    for [i, j, k] in triples {
+        if i == j || j == k || i == k {
+            continue;
+        }
+        let Some(p) = kabsch(&[cam[i], cam[j], cam[k]], &[rob[i], rob[j], rob[k]]) else {
+            continue;
+        };
+        let t = as_transform(p);
+        let inl: Vec<usize> = (0..n).filter(|&q| residual(&t, q) < threshold_m).collect();
+        let rss: f64 = inl.iter().map(|&q| residual(&t, q).powi(2)).sum();
+        if inl.len() > best.len() || (inl.len() == best.len() && rss < best_rss) {
+            best = inl;
+            best_rss = rss;
+        }
+    }
+    let reflection_rms_m = orthogonal_fit_rms(&cam, &rob);
+    // No rotation explains even three pairs within the threshold, or fewer than half: judge
+    // the whole set, and say whether a reflection would have.
+    let use_all = best.len() < 3 || best.len() * 2 < n;
+    let inliers: Vec<usize> = if use_all { (0..n).collect() } else { best };
+    let sel_c: Vec<_> = inliers.iter().map(|&i| cam[i]).collect();
+    let sel_r: Vec<_> = inliers.iter().map(|&i| rob[i]).collect();
+    let transform = as_transform(kabsch(&sel_c, &sel_r).ok_or("the inlier pairs are degenerate")?);
+    let residuals_m: Vec<f64> = (0..n).map(|i| residual(&transform, i)).collect();
+    let inl_res: Vec<f64> = inliers.iter().map(|&i| residuals_m[i]).collect();
+    let rms_m = (inl_res.iter().map(|r| r * r).sum::<f64>() / inl_res.len() as f64).sqrt();
+    let all_rms = (residuals_m.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt();
+    let reflection_needed = all_rms > 3.0 * threshold_m && reflection_rms_m < 0.25 * all_rms;
+    Ok(RobotFit {
+        outliers: (0..n).filter(|i| !inliers.contains(i)).collect(),
+        max_m: inl_res.iter().copied().fold(0.0, f64::max),
+        transform,
+        inliers,
+        residuals_m,
+        rms_m,
+        reflection_needed,
+        reflection_rms_m,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rotation::from_rpy;
+
+    fn truth() -> RobotTransform {
+        RobotTransform {
+            rotation: from_rpy(0.4, -0.2, 2.1),
+            translation: Vector3::new(0.379, 0.035, -0.325),
+        }
+    }
+
+    /// Pairs over a work volume, with noise of about `noise` metres per axis and, optionally,
+    /// two gross outliers (rows 3 and 8 mistyped by 5 cm and 12 cm).
+    fn pairs(noise: f64, outliers: bool) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        let t = truth();
+        let mut rng = Rng::new(3);
+        (0..15)
+            .map(|i| {
+                let c = Vector3::new(
+                    rng.range(-0.15, 0.15),
+                    rng.range(-0.1, 0.1),
+                    rng.range(0.3, 0.7),
+                );
+                let mut r = t.apply(&c)
+                    + Vector3::new(
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                    ) * noise
+                        * 3f64.sqrt();
+                if outliers && i == 3 {
+                    r.x += 0.05;
+                }
+                if outliers && i == 8 {
+                    r.z -= 0.12;
+                }
+                let _ = i;
+                (c, r)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn known_transform_with_noise_and_two_outliers() {
+        let f = fit(&pairs(0.001, true), 0.005).unwrap();
+        assert_eq!(f.outliers, vec![3, 8]);
+        let t = truth();
+        let ang = crate::pose::rotation_error_deg(&f.transform.rotation, &t.rotation);
+        let dt = (f.transform.translation - t.translation).norm();
+        assert!(ang < 0.3 && dt < 0.002, "{ang} deg, {dt} m");
+        assert!(!f.reflection_needed);
+        assert!(f.rms_m < 0.003);
+    }
+
+    #[test]
+    fn mirrored_frames_need_a_reflection() {
+        // The robot frame with its y axis flipped: no rotation maps one onto the other.
+        let p: Vec<_> = pairs(0.0005, false)
+            .into_iter()
+            .map(|(c, r)| (c, Vector3::new(r.x, -r.y, r.z)))
+            .collect();
+        let f = fit(&p, 0.005).unwrap();
+        assert!(
+            f.reflection_needed,
+            "rms {} vs reflection {}",
+            f.rms_m, f.reflection_rms_m
+        );
+        assert!(f.transform.rotation.matrix().determinant() > 0.0);
+    }
+
+    #[test]
+    fn degenerate_pairs_are_rejected() {
+        assert!(fit(&pairs(0.0, false)[..2], 0.005)
+            .unwrap_err()
+            .contains("at least 3"));
+        let line: Vec<_> = (0..5)
+            .map(|i| {
+                (
+                    Vector3::new(i as f64 * 0.1, 0.0, 0.5),
+                    Vector3::new(0.0, i as f64 * 0.1, 0.0),
+                )
+            })
+            .collect();
+        assert!(fit(&line, 0.005).unwrap_err().contains("collinear"));
+    }
+}
