@@ -414,7 +414,34 @@ pub fn estimate(
                 .then_some((q, sd.max(1e-4)))
         })
         .collect();
-    let (pose, cov, _) = refine(rig, &start, &used, &plane).ok_or("the pose refinement failed")?;
+    // Outlier rejection until the sets settle (at most 4 rounds): a face point whose whitened
+    // reprojection error exceeds 3 in either image, or a surface point more than 3 sigma off
+    // the plane, is a wrong match that least squares would otherwise follow.
+    let (mut used, mut plane) = (used, plane);
+    let (mut pose, mut cov, mut wr) =
+        refine(rig, &start, &used, &plane).ok_or("the pose refinement failed")?;
+    for _ in 0..4 {
+        let keep_face: Vec<FacePoint> = used
+            .iter()
+            .zip(wr.chunks(4))
+            .filter(|(_, r)| r[0].hypot(r[1]) <= 3.0 && r[2].hypot(r[3]) <= 3.0)
+            .map(|(p, _)| *p)
+            .collect();
+        let keep_plane: Vec<PlanePoint> = plane
+            .iter()
+            .zip(&wr[used.len() * 4..])
+            .filter(|(_, r)| r.abs() <= 3.0)
+            .map(|(p, _)| *p)
+            .collect();
+        let settled = keep_face.len() == used.len() && keep_plane.len() == plane.len();
+        let usable = keep_face.len() >= MIN_POSE_POINTS
+            && spans_plane(&keep_face.iter().map(|p| p.target).collect::<Vec<_>>());
+        if settled || !usable {
+            break;
+        }
+        (used, plane) = (keep_face, keep_plane);
+        (pose, cov, wr) = refine(rig, &pose, &used, &plane).ok_or("the pose refinement failed")?;
+    }
     let r = residuals_of(rig, &pose, &used, false).ok_or("the pose projects behind a camera")?;
     let rms = |k: usize| {
         let v: Vec<f64> = r
