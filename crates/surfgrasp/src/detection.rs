@@ -225,7 +225,7 @@ pub fn verify(
     }
     let h = r.homography;
     let tc = target_corners(model.width, model.height);
-    if tc.iter().any(|&p| h.w(p) <= 0.0) {
+    if tc.iter().any(|&p| h.w(p) <= 0.0 || h.apply(p).is_none()) {
         return Detection::not_found(
             "the mapped outline crosses the line at infinity".into(),
             matches,

@@ -188,9 +188,10 @@ pub fn locate(
     if loc.found {
         match model.target_size_m {
             Some(size) => {
-                let pts = face_points(model, size, &loc.left, &loc.right, (left, right), rig);
-                let surface: Vec<SurfacePoint> =
-                    surface_pairs(rig, &loc.left, &loc.right, (left, right), params.max_epipolar_px)
+                let pairs = surface_pairs(rig, &loc.left, &loc.right, (left, right), params.max_epipolar_px);
+                let partner: std::collections::HashMap<usize, usize> = pairs.iter().copied().collect();
+                let pts = face_points(model, size, &loc.left, &loc.right, (left, right), &partner);
+                let surface: Vec<SurfacePoint> = pairs
                         .into_iter()
                         .map(|(i, j)| {
                             let (a, b) = (left.keypoints[i], right.keypoints[j]);
@@ -381,5 +382,10 @@ fn local_right_centre(
         }
     }
     let d = sol[2];
-    (d.is_finite() && d > 0.0).then(|| rig.unrectify_right([c[0] - d, c[1]]))?
+    // The fit must agree with the two homographies at the centre within the same 3 px that
+    // admitted its points; otherwise (points far from the centre, an ill-conditioned slope)
+    // it extrapolates, and the homography centre is the safer answer.
+    let dh = c[0] - rig.rectify_right(dr.center?)?[0];
+    (d.is_finite() && d > 0.0 && (d - dh).abs() <= 3.0)
+        .then(|| rig.unrectify_right([c[0] - d, c[1]]))?
 }

@@ -6,7 +6,8 @@
 //! points into the camera frame, `X_cam = R X_target + t`; `t` is the face centre.
 //!
 //! Method (stereo): every target keypoint seen in both views (an inlier of both homographies,
-//! or an inlier of the left one whose left keypoint has an epipolar partner on the right) is
+//! or an inlier of the left one whose left keypoint has a checked epipolar partner on the
+//! right) is
 //! triangulated; its metric position on the face is known from the target image and the face's
 //! size. Kabsch/Umeyama without scale (Umeyama 1991) inside RANSAC aligns the two point sets;
 //! Gauss-Newton then minimises the reprojection error of the face points in both images over
@@ -22,7 +23,6 @@ use crate::homography::{Homography, Point};
 use crate::model::TargetModel;
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
-use crate::stereo_match::{epipolar_matches, EpipolarParams};
 use crate::synth::rng::Rng;
 use crate::triangulation::triangulate;
 
@@ -136,14 +136,16 @@ pub fn keypoint_sigma(s: f32) -> f64 {
     (0.2 * s as f64).max(0.25)
 }
 
-/// The face points of a stereo detection (see the module documentation).
+/// The face points of a stereo detection: each left inlier's target keypoint with its right
+/// position from the right detection's inliers or, failing that, from `surface` (left keypoint
+/// -> right keypoint pairs on the face, already checked against both homographies).
 pub fn face_points(
     model: &TargetModel,
     size_m: [f64; 2],
     dl: &Detection,
     dr: &Detection,
     (fl, fr): (&Features, &Features),
-    rig: &StereoRig,
+    surface: &std::collections::HashMap<usize, usize>,
 ) -> Vec<FacePoint> {
     let (sx, sy) = (
         size_m[0] / model.width as f64,
@@ -163,20 +165,10 @@ pub fn face_points(
         .iter()
         .map(|&i| (dl.matches[i].target, dl.matches[i].scene))
         .collect();
-    let lonely: Vec<usize> = left_inliers
-        .iter()
-        .filter(|(t, _)| !right_of.contains_key(t))
-        .map(|&(_, l)| l)
-        .collect();
-    let epi: std::collections::HashMap<usize, usize> =
-        epipolar_matches(rig, fl, true, &lonely, fr, &EpipolarParams::default())
-            .into_iter()
-            .map(|(i, j, _)| (i, j))
-            .collect();
     left_inliers
         .iter()
         .filter_map(|&(t, l)| {
-            let r = right_of.get(&t).or_else(|| epi.get(&l))?;
+            let r = right_of.get(&t).or_else(|| surface.get(&l))?;
             let k = model.features.keypoints[t];
             let (a, b) = (fl.keypoints[l], fr.keypoints[*r]);
             Some(FacePoint {
@@ -361,7 +353,10 @@ pub fn estimate(
     let cam_pts: Vec<Vector3<f64>> = tri.iter().map(|(_, p)| *p).collect();
     // RANSAC over triples; the inlier distance follows stereo's depth resolution at the
     // points' depth (3 sigma of half a pixel of disparity), at least 2 mm.
-    let z = cam_pts.iter().map(|p| p.z).sum::<f64>() / cam_pts.len() as f64;
+    // The median depth: a few wrong pairs at tiny disparity must not inflate the threshold.
+    let mut zs: Vec<f64> = cam_pts.iter().map(|p| p.z).collect();
+    zs.sort_by(f64::total_cmp);
+    let z = zs[zs.len() / 2];
     let thr = (3.0 * z * z / (rig.left.fx * rig.baseline_m()) * 0.5).max(0.002);
     let mut rng = Rng::new(0x5eed);
     let n = cam_pts.len();

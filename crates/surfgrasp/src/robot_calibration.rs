@@ -31,16 +31,27 @@ pub struct RobotFit {
     pub reflection_needed: bool,
     /// RMS of the best reflection over all pairs, metres (for the message).
     pub reflection_rms_m: f64,
+    /// The camera points lie (nearly) in one plane: a mirror image then also fits by a
+    /// rotation, so the frames' handedness could not be checked.
+    pub coplanar: bool,
+    /// No rigid transform explains the pairs (fewer than half agree within the threshold, or
+    /// the inliers' RMS exceeds it): the fit must not be used.
+    pub unusable: Option<String>,
 }
 
+/// One pair: camera-frame point, robot-frame point.
+pub type Pair = (Vector3<f64>, Vector3<f64>);
+
 /// Reads `pairs.csv`: a header row, then `cam_x,cam_y,cam_z,robot_x,robot_y,robot_z` in
-/// metres. Errors name the file, the row (1 = the header) and the column.
-pub fn read_pairs(path: &Path) -> Result<Vec<(Vector3<f64>, Vector3<f64>)>> {
+/// metres. Returns the pairs and their line numbers; errors name the file, the line (1 = the
+/// header) and the column. A UTF-8 byte-order mark (spreadsheets write one) is skipped.
+pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
     let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
         path: path.to_path_buf(),
         err,
     })?;
     let f = path.display();
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -63,13 +74,13 @@ pub fn read_pairs(path: &Path) -> Result<Vec<(Vector3<f64>, Vector3<f64>)>> {
             })
         })
         .collect::<Result<_>>()?;
-    let mut out = Vec::new();
+    let (mut out, mut rows) = (Vec::new(), Vec::new());
     for (n, line) in lines {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let mut v = [0.0; 6];
         for (k, &i) in idx.iter().enumerate() {
             let cell = cells.get(i).ok_or_else(|| {
-                Error::Invalid(format!("{f}: row {}: no value for {}", n + 1, want[k]))
+                Error::Invalid(format!("{f}: line {}: no value for {}", n + 1, want[k]))
             })?;
             v[k] = cell
                 .parse::<f64>()
@@ -77,7 +88,7 @@ pub fn read_pairs(path: &Path) -> Result<Vec<(Vector3<f64>, Vector3<f64>)>> {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| {
                     Error::Invalid(format!(
-                        "{f}: row {}: {} = {cell:?} is not a finite number",
+                        "{f}: line {}: {} = {cell:?} is not a finite number",
                         n + 1,
                         want[k]
                     ))
@@ -87,8 +98,9 @@ pub fn read_pairs(path: &Path) -> Result<Vec<(Vector3<f64>, Vector3<f64>)>> {
             Vector3::new(v[0], v[1], v[2]),
             Vector3::new(v[3], v[4], v[5]),
         ));
+        rows.push(n + 1);
     }
-    Ok(out)
+    Ok((out, rows))
 }
 
 /// The best orthogonal map (rotation or reflection) `b ~ Q a + t`, and its RMS residual.
@@ -116,8 +128,8 @@ fn orthogonal_fit_rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
         .sqrt()
 }
 
-/// Whether the points are (nearly) collinear relative to their spread.
-fn collinear(p: &[Vector3<f64>]) -> bool {
+/// The eigenvalues of the points' scatter matrix, ascending.
+fn spread(p: &[Vector3<f64>]) -> [f64; 3] {
     let c = p.iter().sum::<Vector3<f64>>() / p.len() as f64;
     let mut m = Matrix3::zeros();
     for q in p {
@@ -125,6 +137,12 @@ fn collinear(p: &[Vector3<f64>]) -> bool {
     }
     let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
     e.sort_by(f64::total_cmp);
+    [e[0], e[1], e[2]]
+}
+
+/// Whether the points are (nearly) collinear relative to their spread.
+fn collinear(p: &[Vector3<f64>]) -> bool {
+    let e = spread(p);
     e[1] <= 1e-6 * e[2].max(1e-300)
 }
 
@@ -187,6 +205,7 @@ pub fn fit(
     // No rotation explains even three pairs within the threshold, or fewer than half: judge
     // the whole set, and say whether a reflection would have.
     let use_all = best.len() < 3 || best.len() * 2 < n;
+    let best_len = best.len();
     let inliers: Vec<usize> = if use_all { (0..n).collect() } else { best };
     let sel_c: Vec<_> = inliers.iter().map(|&i| cam[i]).collect();
     let sel_r: Vec<_> = inliers.iter().map(|&i| rob[i]).collect();
@@ -196,7 +215,32 @@ pub fn fit(
     let rms_m = (inl_res.iter().map(|r| r * r).sum::<f64>() / inl_res.len() as f64).sqrt();
     let all_rms = (residuals_m.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt();
     let reflection_needed = all_rms > 3.0 * threshold_m && reflection_rms_m < 0.25 * all_rms;
+    let (sc, sr) = (spread(&cam), spread(&rob));
+    let coplanar = sc[0] <= 1e-4 * sc[2];
+    let scale = ((sr[2] + sr[1]) / (sc[2] + sc[1]).max(1e-300)).sqrt();
+    let unusable = if use_all && !reflection_needed {
+        Some(if !(0.2..=5.0).contains(&scale) {
+            format!(
+                "no rigid transform fits: the robot points spread {scale:.0}x as far as the camera points (different units? both must be metres)"
+            )
+        } else {
+            format!(
+                "no rigid transform fits: at most {} of {n} pairs agree within {:.1} mm (RMS over all pairs {:.1} mm)",
+                best_len, threshold_m * 1e3, all_rms * 1e3
+            )
+        })
+    } else if rms_m > threshold_m {
+        Some(format!(
+            "the inliers' RMS {:.1} mm exceeds the threshold {:.1} mm",
+            rms_m * 1e3,
+            threshold_m * 1e3
+        ))
+    } else {
+        None
+    };
     Ok(RobotFit {
+        coplanar,
+        unusable,
         outliers: (0..n).filter(|i| !inliers.contains(i)).collect(),
         max_m: inl_res.iter().copied().fold(0.0, f64::max),
         transform,

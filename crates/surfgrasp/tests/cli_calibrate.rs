@@ -90,7 +90,8 @@ fn known_transform_recovered_and_outliers_flagged() {
     ] {
         assert!(v.get(k).is_some(), "missing {k}");
     }
-    assert_eq!(v["outliers"], serde_json::json!([4, 10]));
+    // Data rows 4 and 10 are lines 5 and 11 of the file (line 1 is the header).
+    assert_eq!(v["outliers"], serde_json::json!([5, 11]));
     assert_eq!(v["reflection_needed"], false);
     let t = load_robot(&out).unwrap();
     let r_true = Rotation3::from_matrix_unchecked(Matrix3::new(
@@ -138,6 +139,22 @@ fn mirrored_frames_are_reported_and_nothing_is_written() {
 }
 
 #[test]
+fn a_spreadsheet_byte_order_mark_is_accepted() {
+    let d = dir();
+    let (p, out) = (d.join("bom.csv"), d.join("bom.yaml"));
+    std::fs::write(&p, format!("\u{feff}{}", csv(&pairs()))).unwrap();
+    let o = run(&[
+        "calibrate",
+        "robot",
+        "--pairs",
+        p.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
 fn bad_pair_files_are_clear_errors() {
     let d = dir();
     let out = d.join("never.yaml");
@@ -150,7 +167,7 @@ fn bad_pair_files_are_clear_errors() {
         (
             "nan.csv",
             "cam_x,cam_y,cam_z,robot_x,robot_y,robot_z\n0,0,0.4,1,2,3\n0,x,0.5,1,2,3\n".to_string(),
-            "row 3",
+            "line 3",
         ),
         ("two.csv", csv(&pairs()[..2]), "at least 3"),
         (
@@ -166,6 +183,14 @@ fn bad_pair_files_are_clear_errors() {
             "collinear",
         ),
         ("empty.csv", String::new(), "empty"),
+        (
+            "units.csv",
+            csv(&pairs()
+                .iter()
+                .map(|(c, r)| (c * 1000.0, *r))
+                .collect::<Vec<_>>()),
+            "units",
+        ),
     ] {
         let p = d.join(name);
         std::fs::write(&p, text).unwrap();

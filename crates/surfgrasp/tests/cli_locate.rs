@@ -125,6 +125,16 @@ fn built_in_sample_meets_the_contract_and_its_truth() {
 }
 
 #[test]
+fn bench_locate_prints_medians() {
+    let v = json(&["bench", "--locate", "--runs", "1"]);
+    let m = &v["locate"]["median_ms"];
+    for k in ["features", "recognition_triangulation_pose", "total"] {
+        assert!(m[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    assert!(m["total"].as_f64().unwrap() >= m["features"].as_f64().unwrap());
+}
+
+#[test]
 fn same_json_at_any_thread_count() {
     let strip = |mut v: Value| {
         v.as_object_mut().unwrap().remove("timing_ms");

@@ -67,6 +67,9 @@ pub fn parse(text: &str, path: &Path) -> Result<StereoRig> {
         if m.iter().any(|v| !v.is_finite()) {
             return Err(bad(key, "has a non-finite value"));
         }
+        if m[3] != 0.0 || m[6] != 0.0 || m[7] != 0.0 || m[8] != 1.0 {
+            return Err(bad(key, "not a camera matrix [f 0 cx; 0 f cy; 0 0 1]"));
+        }
         Ok(m)
     };
     let (c0, c1) = (cam("cam0")?, cam("cam1")?);

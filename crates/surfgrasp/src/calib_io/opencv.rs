@@ -41,7 +41,9 @@ pub struct FileStorage {
 /// Whether `text` looks like an OpenCV FileStorage file.
 pub fn is_filestorage(text: &str) -> bool {
     let t = text.trim_start();
-    t.starts_with("%YAML") || text.contains("!!opencv-matrix") || text.contains("<opencv_storage>")
+    // OpenCV 4's `%YAML:1.0` is OpenCV's alone; a `%YAML 1.2` header is ordinary YAML (our own
+    // format may carry it too), so OpenCV 5 files are told by their matrix nodes.
+    t.starts_with("%YAML:") || text.contains("!!opencv-matrix") || text.contains("<opencv_storage>")
 }
 
 impl FileStorage {
@@ -172,7 +174,7 @@ impl FileStorage {
         };
         let (data, shape) = match v {
             FsValue::Matrix { rows, cols, data } => {
-                if rows * cols != data.len() {
+                if rows.checked_mul(*cols) != Some(data.len()) {
                     return Err(Error::Invalid(format!(
                         "{file}: key {key}: a {rows}x{cols} matrix with {} values",
                         data.len()

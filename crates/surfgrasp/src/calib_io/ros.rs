@@ -51,6 +51,11 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
     let width = root.get("image_width")?.positive_usize()?;
     let height = root.get("image_height")?.positive_usize()?;
     let k = matrix(&root, "camera_matrix", 3, 3)?;
+    if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || (k[8] - 1.0).abs() > 1e-12 {
+        return Err(root
+            .get("camera_matrix")?
+            .err("not a camera matrix [fx, s, cx, 0, fy, cy, 0, 0, 1]"));
+    }
     let model = match root.opt("distortion_model") {
         Some(n) => n.str()?.to_string(),
         None => "plumb_bob".into(),
@@ -63,7 +68,11 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
     let dnode = root.get("distortion_coefficients")?;
     let cols = dnode.get("cols")?.positive_usize()?;
     let rows = dnode.get("rows")?.positive_usize()?;
-    let d = dnode.get("data")?.f64_list(Some(rows * cols))?;
+    let n = rows
+        .checked_mul(cols)
+        .filter(|&n| n <= 14)
+        .ok_or_else(|| dnode.err("rows x cols must be at most 14 coefficients"))?;
+    let d = dnode.get("data")?.f64_list(Some(n))?;
     if d.len() < 4 || d.len() > 8 {
         return Err(
             dnode.err("expected 4 or 5 (plumb_bob) or 8 (rational_polynomial) coefficients")

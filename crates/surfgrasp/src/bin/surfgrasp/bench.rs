@@ -18,8 +18,50 @@ pub struct BenchArgs {
     /// Timed runs per image (after 2 untimed warm-up runs)
     #[arg(long, default_value_t = 15)]
     pub runs: usize,
+    /// Time `locate` end to end on the built-in stereo sample instead (a saved target model,
+    /// decoding excluded: features of both images, recognition, triangulation, pose)
+    #[arg(long)]
+    pub locate: bool,
     #[command(flatten)]
     pub surf: SurfArgs,
+}
+
+/// Medians of `locate` on the built-in stereo sample, the work `locate` does per frame.
+fn bench_locate(a: &BenchArgs) -> Result<()> {
+    use surfgrasp::localisation::{locate, LocateParams};
+    let params = a.surf.params();
+    let s = synth::stereo_sample::paper_sample()?;
+    let mut model = surfgrasp::model::TargetModel::build(&s.target, &params, "<sample target>")?;
+    model.target_size_m = Some(s.target_size_m);
+    let lp = LocateParams::default();
+    let runs = a.runs.max(1);
+    let (mut feat, mut loc, mut total) = (Vec::new(), Vec::new(), Vec::new());
+    let mut kp = [0, 0];
+    for i in 0..runs + 2 {
+        let t0 = std::time::Instant::now();
+        let (l, r) = rayon::join(
+            || features::extract(&s.left, &model.params, None),
+            || features::extract(&s.right, &model.params, None),
+        );
+        let ((lf, _), (rf, _)) = (l?, r?);
+        let t1 = std::time::Instant::now();
+        let out = locate(&model, &lf, &rf, &s.rig, s.rig.robot.as_ref(), &lp);
+        let t2 = std::time::Instant::now();
+        anyhow::ensure!(out.found, "the sample was not found: {:?}", out.reason);
+        kp = [lf.len(), rf.len()];
+        if i >= 2 {
+            feat.push((t1 - t0).as_secs_f64() * 1e3);
+            loc.push((t2 - t1).as_secs_f64() * 1e3);
+            total.push((t2 - t0).as_secs_f64() * 1e3);
+        }
+    }
+    println!(
+        "{}",
+        json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
+            "keypoints": kp, "target_keypoints": model.features.len(), "params": params,
+            "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)}}})
+    );
+    Ok(())
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -33,6 +75,9 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    if a.locate {
+        return bench_locate(&a);
+    }
     // The peers' comparison settings: OpenCV SURF, threshold 400, 4 octaves, nOctaveLayers 2.
     let params = a.surf.params_from(SurfParams {
         threshold: 400.0,

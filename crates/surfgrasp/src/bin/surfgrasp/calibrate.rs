@@ -42,24 +42,25 @@ fn robot(a: RobotArgs) -> Result<()> {
     if !(thr.is_finite() && thr > 0.0) {
         bail!("--threshold must be a positive distance in metres, got {thr}");
     }
-    let pairs = read_pairs(&a.pairs)?;
+    let (pairs, lines) = read_pairs(&a.pairs)?;
     let f = fit(&pairs, thr).map_err(|e| anyhow::anyhow!("{}: {e}", a.pairs.display()))?;
     let m = f.transform.rotation.matrix();
     let rows: Vec<[f64; 3]> = (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect();
-    // Row numbers count the data rows from 1 (the first pair after the header).
-    let outliers: Vec<usize> = f.outliers.iter().map(|i| i + 1).collect();
+    // Outliers by their line in the file (1 = the header), as the parse errors count.
+    let outliers: Vec<usize> = f.outliers.iter().map(|&i| lines[i]).collect();
     let v = json!({
         "pairs": pairs.len(), "inliers": f.inliers.len(), "outliers": outliers,
         "rms_m": f.rms_m, "max_m": f.max_m, "reflection_needed": f.reflection_needed,
         "reflection_rms_m": f.reflection_rms_m,
         "translation_m": f.transform.translation.as_slice(), "rotation": {"matrix": rows},
         "residuals_m": f.residuals_m,
+        "coplanar": f.coplanar, "usable": f.unusable.is_none(),
     });
     if a.json {
         println!("{v}");
     } else {
         println!(
-            "{} pairs, {} inliers, outliers (data rows) {:?}; RMS {:.2} mm, max {:.2} mm",
+            "{} pairs, {} inliers, outliers (file lines) {:?}; RMS {:.2} mm, max {:.2} mm",
             pairs.len(),
             f.inliers.len(),
             outliers,
@@ -74,6 +75,19 @@ fn robot(a: RobotArgs) -> Result<()> {
             f.reflection_rms_m * 1e3,
             (f.residuals_m.iter().map(|r| r * r).sum::<f64>() / f.residuals_m.len() as f64).sqrt() * 1e3,
             a.output.display()
+        );
+    }
+    if let Some(why) = &f.unusable {
+        bail!(
+            "{}: {why}; {} was not written",
+            a.pairs.display(),
+            a.output.display()
+        );
+    }
+    if f.coplanar {
+        eprintln!(
+            "warning: {}: the camera points lie in one plane, so frames of opposite handedness cannot be told apart; add a pair off that plane to check",
+            a.pairs.display()
         );
     }
     std::fs::write(&a.output, robot_yaml(&f.transform))

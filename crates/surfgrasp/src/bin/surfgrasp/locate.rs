@@ -484,13 +484,18 @@ fn overlay(out: &Path, inp: &Inputs, loc: &Localisation) -> Result<()> {
         for (k, colour) in [(0, [255, 0, 0]), (1, [0, 200, 0]), (2, [40, 90, 255])] {
             let mut e = nalgebra::Vector3::zeros();
             e[k] = len;
+            // Skip an axis whose end projects absurdly far (near the camera plane): imageproc
+            // does not clip segments.
+            let sane = |q: &[f64; 2]| q[0].abs() < 1e5 && q[1].abs() < 1e5;
             if let (Some(a), Some(b)) = (o, inp.rig.left.project(&p.camera.apply(&e))) {
-                draw_line_segment_mut(
-                    &mut img,
-                    (a[0] as f32, a[1] as f32),
-                    (b[0] as f32, b[1] as f32),
-                    image::Rgb(colour),
-                );
+                if sane(&a) && sane(&b) {
+                    draw_line_segment_mut(
+                        &mut img,
+                        (a[0] as f32, a[1] as f32),
+                        (b[0] as f32, b[1] as f32),
+                        image::Rgb(colour),
+                    );
+                }
             }
         }
     }
