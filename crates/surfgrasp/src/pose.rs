@@ -11,8 +11,10 @@
 //! triangulated; its metric position on the face is known from the target image and the face's
 //! size. Kabsch/Umeyama without scale (Umeyama 1991) inside RANSAC aligns the two point sets;
 //! Gauss-Newton then minimises the reprojection error of the face points in both images over
-//! the six pose parameters, and the covariance `s^2 (J^T J)^-1` of that fit gives the standard
-//! deviations. Monocular cross-check: Zhang's decomposition of the left homography with the
+//! the six pose parameters, together with the distance to the face plane of the other
+//! left-right keypoint pairs on the face; the two kinds of residual are rescaled by their own
+//! robust scale (variance components) and points beyond 3 sigma are rejected. The covariance
+//! `s^2 (J^T J)^-1` of that fit gives the standard deviations. Monocular cross-check: Zhang's decomposition of the left homography with the
 //! known face size (Zhang 2000, section 3.1).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
@@ -413,8 +415,30 @@ pub fn estimate(
     // reprojection error exceeds 3 in either image, or a surface point more than 3 sigma off
     // the plane, is a wrong match that least squares would otherwise follow.
     let (mut used, mut plane) = (used, plane);
-    let (mut pose, mut cov, mut wr) =
+    let (mut pose, _, wr0) =
         refine(rig, &start, &used, &plane).ok_or("the pose refinement failed")?;
+    // Variance components: the two kinds of residual carry a-priori sigmas (keypoint scale,
+    // depth resolution) whose absolute level is only a model. Their robust scales in this very
+    // fit (1.4826 MAD of the whitened residuals) rescale each kind, clamped to [1/3, 3], so
+    // that neither dominates the other by a mis-set prior.
+    let robust_scale = |v: &mut Vec<f64>| -> f64 {
+        if v.len() < 6 {
+            return 1.0;
+        }
+        v.sort_by(f64::total_cmp);
+        (1.4826 * v[v.len() / 2]).clamp(1.0 / 3.0, 3.0)
+    };
+    let sf = robust_scale(&mut wr0[..used.len() * 4].iter().map(|r| r.abs()).collect());
+    let sp = robust_scale(&mut wr0[used.len() * 4..].iter().map(|r| r.abs()).collect());
+    for p in used.iter_mut() {
+        p.sigma = [p.sigma[0] * sf, p.sigma[1] * sf];
+    }
+    for q in plane.iter_mut() {
+        q.1 *= sp;
+    }
+    let (rescaled, mut cov, mut wr) =
+        refine(rig, &pose, &used, &plane).ok_or("the pose refinement failed")?;
+    pose = rescaled;
     for _ in 0..4 {
         let keep_face: Vec<FacePoint> = used
             .iter()
