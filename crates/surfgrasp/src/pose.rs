@@ -14,8 +14,8 @@
 //! the six pose parameters, together with the distance to the face plane of the other
 //! left-right keypoint pairs on the face; the two kinds of residual are rescaled by their own
 //! robust scale (variance components) and points beyond 3 sigma are rejected. The covariance
-//! `s^2 (J^T J)^-1` of that fit gives the standard deviations. Monocular cross-check: Zhang's decomposition of the left homography with the
-//! known face size (Zhang 2000, section 3.1).
+//! `s^2 (J^T J)^-1` of that fit gives the standard deviations. Monocular cross-check: Zhang's
+//! decomposition of the left homography with the known face size (Zhang 2000, section 3.1).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use surf::Features;
