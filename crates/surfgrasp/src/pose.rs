@@ -7,9 +7,8 @@
 //!
 //! Method (stereo): every target keypoint seen in both views (an inlier of both homographies,
 //! or an inlier of the left one whose left keypoint has a checked epipolar partner on the
-//! right) is
-//! triangulated; its metric position on the face is known from the target image and the face's
-//! size. Kabsch/Umeyama without scale (Umeyama 1991) inside RANSAC aligns the two point sets;
+//! right) is triangulated; its metric position on the face is known from the target image and
+//! the face's size. Kabsch/Umeyama without scale (Umeyama 1991) inside RANSAC aligns the two point sets;
 //! Gauss-Newton then minimises the reprojection error of the face points in both images over
 //! the six pose parameters, together with the distance to the face plane of the other
 //! left-right keypoint pairs on the face; the two kinds of residual are rescaled by their own
