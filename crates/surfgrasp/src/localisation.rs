@@ -115,6 +115,9 @@ pub struct Localisation {
     /// there is none.
     pub pose: Option<PoseEstimate>,
     pub pose_reason: Option<String>,
+    /// Left-right keypoint pairs on the target's surface ([`surface_pairs`]), when both views
+    /// found it: the local centre and the pose both use them.
+    pub surface_pairs: Vec<(usize, usize)>,
 }
 
 /// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
@@ -188,7 +191,7 @@ pub fn locate(
     if loc.found {
         match model.target_size_m {
             Some(size) => {
-                let pairs = surface_pairs(rig, &loc.left, &loc.right, (left, right), params.max_epipolar_px);
+                let pairs = loc.surface_pairs.clone();
                 let partner: std::collections::HashMap<usize, usize> = pairs.iter().copied().collect();
                 let pts = face_points(model, size, &loc.left, &loc.right, (left, right), &partner);
                 let surface: Vec<SurfacePoint> = pairs
@@ -236,6 +239,7 @@ pub fn localise(
         robot_xyz: None,
         pose: None,
         pose_reason: None,
+        surface_pairs: Vec::new(),
     };
     let missing = match (out.left.found, out.right.found) {
         (true, true) => None,
@@ -275,17 +279,13 @@ pub fn localise(
         }
     };
     out.image_points = Some([cl, cr]);
+    out.surface_pairs = surface_pairs(rig, &out.left, &out.right, features, params.max_epipolar_px);
     // The local centre lies on the epipolar line by construction, so the consistency of the
     // two views is judged on the two independent homography centres above.
     if params.method == Method::Default && params.centre == Centre::Local {
-        if let Some(cr_local) = local_right_centre(
-            rig,
-            &out.left,
-            &out.right,
-            features,
-            cl,
-            params.max_epipolar_px,
-        ) {
+        if let Some(cr_local) =
+            local_right_centre(rig, &out.left, &out.right, features, &out.surface_pairs, cl)
+        {
             if let Ok(q) = triangulate(rig, cl, cr_local) {
                 out.image_points = Some([cl, cr_local]);
                 p = StereoPoint {
@@ -327,13 +327,13 @@ fn local_right_centre(
     dl: &Detection,
     dr: &Detection,
     (fl, fr): (&Features, &Features),
+    pairs: &[(usize, usize)],
     cl: Point,
-    max_epipolar_px: f64,
 ) -> Option<Point> {
     // (rectified left x, y, disparity)
-    let pts: Vec<[f64; 3]> = surface_pairs(rig, dl, dr, (fl, fr), max_epipolar_px)
-        .into_iter()
-        .filter_map(|(i, j)| {
+    let pts: Vec<[f64; 3]> = pairs
+        .iter()
+        .filter_map(|&(i, j)| {
             let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
             let l = rig.rectify_left([a.x as f64, a.y as f64])?;
             let r = rig.rectify_right([b.x as f64, b.y as f64])?;
