@@ -150,15 +150,16 @@ pub fn surface_pairs(
         band_px: max_epipolar_px,
         ..EpipolarParams::default()
     };
+    let rect = rig.rectifier();
     epipolar_matches(rig, fl, true, &inside, fr, &ep)
         .into_iter()
         .filter(|&(i, j, _)| {
             let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
             let la = [a.x as f64, a.y as f64];
             let disparities = || {
-                let l = rig.rectify_left(la)?;
-                let r = rig.rectify_right([b.x as f64, b.y as f64])?;
-                let predicted = rig.rectify_right(hr.apply(hl_inv.apply(la)?)?)?;
+                let l = rect.left(la)?;
+                let r = rect.right([b.x as f64, b.y as f64])?;
+                let predicted = rect.right(hr.apply(hl_inv.apply(la)?)?)?;
                 Some((l[0] - r[0], l[0] - predicted[0]))
             };
             disparities().is_some_and(|(d, dp)| (d - dp).abs() < 3.0)
@@ -330,20 +331,21 @@ fn local_right_centre(
     pairs: &[(usize, usize)],
     cl: Point,
 ) -> Option<Point> {
+    let rect = rig.rectifier();
     // (rectified left x, y, disparity)
     let pts: Vec<[f64; 3]> = pairs
         .iter()
         .filter_map(|&(i, j)| {
             let (a, b) = (fl.keypoints[i], fr.keypoints[j]);
-            let l = rig.rectify_left([a.x as f64, a.y as f64])?;
-            let r = rig.rectify_right([b.x as f64, b.y as f64])?;
+            let l = rect.left([a.x as f64, a.y as f64])?;
+            let r = rect.right([b.x as f64, b.y as f64])?;
             Some([l[0], l[1], l[0] - r[0]])
         })
         .collect();
     if pts.len() < 6 {
         return None;
     }
-    let c = rig.rectify_left(cl)?;
+    let c = rect.left(cl)?;
     let corners = dl.corners?;
     let size = ((corners[2][0] - corners[0][0]).hypot(corners[2][1] - corners[0][1])
         + (corners[3][0] - corners[1][0]).hypot(corners[3][1] - corners[1][1]))
@@ -385,7 +387,7 @@ fn local_right_centre(
     // The fit must agree with the two homographies at the centre within the same 3 px that
     // admitted its points; otherwise (points far from the centre, an ill-conditioned slope)
     // it extrapolates, and the homography centre is the safer answer.
-    let dh = c[0] - rig.rectify_right(dr.center?)?[0];
+    let dh = c[0] - rect.right(dr.center?)?[0];
     (d.is_finite() && d > 0.0 && (d - dh).abs() <= 3.0)
         .then(|| rig.unrectify_right([c[0] - d, c[1]]))?
 }

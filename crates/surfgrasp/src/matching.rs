@@ -64,21 +64,16 @@ pub fn dist2(a: &[f32], b: &[f32]) -> f32 {
     s
 }
 
-/// Nearest and second-nearest scene features of target feature `i` as
-/// `(index, d2_best, d2_second)`; `None` when no scene feature is comparable.
-fn two_nearest(
-    target: &Features,
+/// Nearest and second-nearest of `candidates` (indices into `scene`, in increasing order) to
+/// descriptor `q`, as `(index, d2_best, d2_second)`; `None` when there is no candidate. Ties
+/// keep the lower index, so the result does not depend on how the candidates were chosen.
+pub(crate) fn two_nearest_among(
+    q: &[f32],
     scene: &Features,
-    i: usize,
-    gate: bool,
+    candidates: impl Iterator<Item = usize>,
 ) -> Option<(usize, f32, f32)> {
-    let q = target.descriptor(i);
-    let sign = target.keypoints[i].laplacian_sign;
     let (mut bi, mut b1, mut b2) = (usize::MAX, f32::INFINITY, f32::INFINITY);
-    for j in 0..scene.len() {
-        if gate && scene.keypoints[j].laplacian_sign != sign {
-            continue;
-        }
+    for j in candidates {
         let d = dist2(q, scene.descriptor(j));
         if d < b1 {
             b2 = b1;
@@ -89,6 +84,22 @@ fn two_nearest(
         }
     }
     (bi != usize::MAX).then_some((bi, b1, b2))
+}
+
+/// Nearest and second-nearest scene features of target feature `i` as
+/// `(index, d2_best, d2_second)`; `None` when no scene feature is comparable.
+fn two_nearest(
+    target: &Features,
+    scene: &Features,
+    i: usize,
+    gate: bool,
+) -> Option<(usize, f32, f32)> {
+    let sign = target.keypoints[i].laplacian_sign;
+    two_nearest_among(
+        target.descriptor(i),
+        scene,
+        (0..scene.len()).filter(|&j| !gate || scene.keypoints[j].laplacian_sign == sign),
+    )
 }
 
 /// Matches every target feature to the scene. Results are in target order, so they do not

@@ -66,9 +66,15 @@ pub struct PoseEstimate {
     pub monocular: Option<Pose>,
 }
 
-/// Kabsch/Umeyama without scale: the rotation and translation minimising
-/// `sum |R a_i + t - b_i|^2`; `None` for fewer than 3 points or a degenerate (collinear) set.
-pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
+/// The orthogonal matrix `Q` and translation `t` minimising `sum |Q a_i + t - b_i|^2`, and the
+/// singular values of the cross-covariance (descending): with `proper`, `Q` is the best
+/// rotation (Kabsch/Umeyama without scale; Umeyama 1991, eq. 39-40), else the best rotation
+/// or reflection. `None` for fewer than 3 points or mismatched lengths.
+pub fn orthogonal_fit(
+    a: &[Vector3<f64>],
+    b: &[Vector3<f64>],
+    proper: bool,
+) -> Option<(Matrix3<f64>, Vector3<f64>, Vector3<f64>)> {
     if a.len() < 3 || a.len() != b.len() {
         return None;
     }
@@ -81,34 +87,49 @@ pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
     }
     let svd = h.svd(true, true);
     let (u, vt) = (svd.u?, svd.v_t?);
-    let s = svd.singular_values;
+    let v = vt.transpose();
+    let d = if proper {
+        (v * u.transpose()).determinant().signum()
+    } else {
+        1.0
+    };
+    let q = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
+    Some((q, cb - q * ca, svd.singular_values))
+}
+
+/// Kabsch/Umeyama without scale: the rotation and translation minimising
+/// `sum |R a_i + t - b_i|^2`; `None` for fewer than 3 points or a degenerate (collinear) set.
+pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
+    let (r, t, s) = orthogonal_fit(a, b, true)?;
     // Collinear sets leave the rotation about their line undetermined.
     if s[1] <= 1e-9 * s[0].max(1e-300) {
         return None;
     }
-    let v = vt.transpose();
-    let d = (v * u.transpose()).determinant().signum();
-    let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
-    let rotation = Rotation3::from_matrix_unchecked(r);
     Some(Pose {
-        translation: cb - rotation * ca,
-        rotation,
+        rotation: Rotation3::from_matrix_unchecked(r),
+        translation: t,
     })
 }
 
-/// Whether the points span a plane (not all on one line), relative to their extent.
-fn spans_plane(pts: &[Vector3<f64>]) -> bool {
-    if pts.len() < 3 {
-        return false;
-    }
-    let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+/// Eigenvalues of the points' scatter matrix `sum (p - c)(p - c)^T`, ascending: how far the
+/// set extends along its three principal axes (squared).
+pub fn scatter_eigenvalues(pts: &[Vector3<f64>]) -> [f64; 3] {
+    let c = pts.iter().sum::<Vector3<f64>>() / pts.len().max(1) as f64;
     let mut m = Matrix3::zeros();
     for p in pts {
         m += (p - c) * (p - c).transpose();
     }
-    let e = m.symmetric_eigenvalues();
-    let mut e: Vec<f64> = e.iter().copied().collect();
+    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
     e.sort_by(f64::total_cmp);
+    [e[0], e[1], e[2]]
+}
+
+/// Whether the points span a plane (not all on one line), relative to their extent.
+pub fn spans_plane(pts: &[Vector3<f64>]) -> bool {
+    if pts.len() < 3 {
+        return false;
+    }
+    let e = scatter_eigenvalues(pts);
     e[1] > 1e-6 * e[2].max(1e-300)
 }
 

@@ -11,6 +11,30 @@ use crate::error::{Error, Result};
 use crate::homography::Point;
 use crate::robot::RobotTransform;
 
+/// Pixels of either camera in the rig's common rectified frame, in pixels of the left focal
+/// length (undistorted, rotated by [`StereoRig::rectifying_rotation`], principal point at 0).
+pub struct Rectifier<'a> {
+    rig: &'a StereoRig,
+    rect: Rotation3<f64>,
+    right_to_left: Rotation3<f64>,
+}
+
+impl Rectifier<'_> {
+    /// A left pixel in the rectified frame; `None` where undistortion fails or behind.
+    pub fn left(&self, px: Point) -> Option<[f64; 2]> {
+        let v = self.rect * self.rig.left.ray(px)?;
+        let f = self.rig.left.fx;
+        (v.z > 0.0).then(|| [f * v.x / v.z, f * v.y / v.z])
+    }
+
+    /// A right pixel in the same rectified frame as [`Rectifier::left`].
+    pub fn right(&self, px: Point) -> Option<[f64; 2]> {
+        let v = self.rect * (self.right_to_left * self.rig.right.ray(px)?);
+        let f = self.rig.left.fx;
+        (v.z > 0.0).then(|| [f * v.x / v.z, f * v.y / v.z])
+    }
+}
+
 /// Two calibrated cameras and the motion from the left's frame to the right's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StereoRig {
@@ -113,17 +137,24 @@ impl StereoRig {
         ]))
     }
 
-    /// A left pixel in the rectified frame, in pixels of the left focal length (undistorted,
-    /// rotated by [`StereoRig::rectifying_rotation`], principal point at 0).
-    pub fn rectify_left(&self, px: Point) -> Option<[f64; 2]> {
-        let v = self.rectifying_rotation() * self.left.ray(px)?;
-        (v.z > 0.0).then(|| [self.left.fx * v.x / v.z, self.left.fx * v.y / v.z])
+    /// The rectifying rotations, computed once, for mapping many pixels into the rectified
+    /// frame ([`Rectifier::left`], [`Rectifier::right`]).
+    pub fn rectifier(&self) -> Rectifier<'_> {
+        Rectifier {
+            rig: self,
+            rect: self.rectifying_rotation(),
+            right_to_left: self.rotation.inverse(),
+        }
     }
 
-    /// A right pixel in the same rectified frame as [`StereoRig::rectify_left`].
+    /// A left pixel in the rectified frame (see [`Rectifier::left`]).
+    pub fn rectify_left(&self, px: Point) -> Option<[f64; 2]> {
+        self.rectifier().left(px)
+    }
+
+    /// A right pixel in the rectified frame (see [`Rectifier::right`]).
     pub fn rectify_right(&self, px: Point) -> Option<[f64; 2]> {
-        let v = self.rectifying_rotation() * (self.rotation.inverse() * self.right.ray(px)?);
-        (v.z > 0.0).then(|| [self.left.fx * v.x / v.z, self.left.fx * v.y / v.z])
+        self.rectifier().right(px)
     }
 
     /// The right image pixel of a rectified-frame point (the inverse of

@@ -6,10 +6,10 @@
 
 use std::path::Path;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
-use crate::pose::kabsch;
+use crate::pose::{kabsch, orthogonal_fit, scatter_eigenvalues, spans_plane};
 use crate::robot::RobotTransform;
 use crate::synth::rng::Rng;
 
@@ -103,47 +103,18 @@ pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
     Ok((out, rows))
 }
 
-/// The best orthogonal map (rotation or reflection) `b ~ Q a + t`, and its RMS residual.
+/// RMS residual of the best orthogonal map (rotation or reflection) `b ~ Q a + t`.
 fn orthogonal_fit_rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
-    let n = a.len() as f64;
-    let (ca, cb) = (
-        a.iter().sum::<Vector3<f64>>() / n,
-        b.iter().sum::<Vector3<f64>>() / n,
-    );
-    let mut h = Matrix3::zeros();
-    for (p, q) in a.iter().zip(b) {
-        h += (p - ca) * (q - cb).transpose();
-    }
-    let svd = h.svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+    let Some((q, t, _)) = orthogonal_fit(a, b, false) else {
         return f64::INFINITY;
     };
-    let q = vt.transpose() * u.transpose();
-    let t = cb - q * ca;
+    let n = a.len() as f64;
     (a.iter()
         .zip(b)
         .map(|(p, r)| (q * p + t - r).norm_squared())
         .sum::<f64>()
         / n)
         .sqrt()
-}
-
-/// The eigenvalues of the points' scatter matrix, ascending.
-fn spread(p: &[Vector3<f64>]) -> [f64; 3] {
-    let c = p.iter().sum::<Vector3<f64>>() / p.len() as f64;
-    let mut m = Matrix3::zeros();
-    for q in p {
-        m += (q - c) * (q - c).transpose();
-    }
-    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-    e.sort_by(f64::total_cmp);
-    [e[0], e[1], e[2]]
-}
-
-/// Whether the points are (nearly) collinear relative to their spread.
-fn collinear(p: &[Vector3<f64>]) -> bool {
-    let e = spread(p);
-    e[1] <= 1e-6 * e[2].max(1e-300)
 }
 
 /// Fits `robot = R cam + t` to the pairs; `threshold_m` is the RANSAC inlier distance.
@@ -158,7 +129,7 @@ pub fn fit(
         ));
     }
     let (cam, rob): (Vec<_>, Vec<_>) = pairs.iter().cloned().unzip();
-    if collinear(&cam) || collinear(&rob) {
+    if !spans_plane(&cam) || !spans_plane(&rob) {
         return Err(
             "the pairs are collinear: the rotation about their line is undetermined".into(),
         );
@@ -215,7 +186,7 @@ pub fn fit(
     let rms_m = (inl_res.iter().map(|r| r * r).sum::<f64>() / inl_res.len() as f64).sqrt();
     let all_rms = (residuals_m.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt();
     let reflection_needed = all_rms > 3.0 * threshold_m && reflection_rms_m < 0.25 * all_rms;
-    let (sc, sr) = (spread(&cam), spread(&rob));
+    let (sc, sr) = (scatter_eigenvalues(&cam), scatter_eigenvalues(&rob));
     let coplanar = sc[0] <= 1e-4 * sc[2];
     let scale = ((sr[2] + sr[1]) / (sc[2] + sc[1]).max(1e-300)).sqrt();
     let unusable = if use_all && !reflection_needed {

@@ -6,7 +6,7 @@
 
 use surf::Features;
 
-use crate::matching::dist2;
+use crate::matching::two_nearest_among;
 use crate::rig::StereoRig;
 
 /// Settings of epipolar matching, every default documented.
@@ -35,14 +35,15 @@ impl Default for EpipolarParams {
 
 /// Rectified positions of all keypoints of one view (`None` where undistortion fails).
 fn rectified(rig: &StereoRig, f: &Features, left: bool) -> Vec<Option<[f64; 2]>> {
+    let r = rig.rectifier();
     f.keypoints
         .iter()
         .map(|k| {
             let p = [k.x as f64, k.y as f64];
             if left {
-                rig.rectify_left(p)
+                r.left(p)
             } else {
-                rig.rectify_right(p)
+                r.right(p)
             }
         })
         .collect()
@@ -68,30 +69,20 @@ pub fn epipolar_matches(
     for &i in which {
         let Some(a) = rf[i] else { continue };
         let sign = from.keypoints[i].laplacian_sign;
-        let q = from.descriptor(i);
-        let (mut bj, mut b1, mut b2) = (usize::MAX, f32::INFINITY, f32::INFINITY);
-        for (j, b) in rt.iter().enumerate() {
-            let Some(b) = b else { continue };
-            // Disparity x_left - x_right must be positive.
-            let d = if from_left { a[0] - b[0] } else { b[0] - a[0] };
-            if (a[1] - b[1]).abs() > params.band_px
-                || d <= 0.0
-                || to.keypoints[j].laplacian_sign != sign
-            {
-                continue;
-            }
-            let dd = dist2(q, to.descriptor(j));
-            if dd < b1 {
-                b2 = b1;
-                b1 = dd;
-                bj = j;
-            } else if dd < b2 {
-                b2 = dd;
-            }
-        }
-        if bj == usize::MAX {
+        // Same contrast sign, within the band, at positive disparity x_left - x_right.
+        let in_band = |j: &usize| {
+            rt[*j].is_some_and(|b| {
+                let d = if from_left { a[0] - b[0] } else { b[0] - a[0] };
+                (a[1] - b[1]).abs() <= params.band_px
+                    && d > 0.0
+                    && to.keypoints[*j].laplacian_sign == sign
+            })
+        };
+        let Some((bj, b1, b2)) =
+            two_nearest_among(from.descriptor(i), to, (0..to.len()).filter(in_band))
+        else {
             continue;
-        }
+        };
         let ok = if b2.is_finite() {
             b1 < params.ratio * params.ratio * b2
         } else {
