@@ -17,6 +17,7 @@
 //! No module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
 
 pub mod calib_io;
+pub mod calibration;
 pub mod camera;
 pub mod dataset;
 pub mod detection;
@@ -33,7 +34,6 @@ pub mod npy;
 pub mod pose;
 pub mod rig;
 pub mod robot;
-pub mod robot_calibration;
 pub mod rotation;
 pub mod stereo_match;
 pub mod synth;

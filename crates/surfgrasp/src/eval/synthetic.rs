@@ -168,17 +168,22 @@ fn v3(a: Option<[f64; 3]>) -> Option<Vector3<f64>> {
     a.map(Vector3::from)
 }
 
-/// Runs `locate` on every scene of a manifest (scenes in parallel; results in manifest order).
-/// `progress` is called once per scene.
+/// Runs `locate` on every scene of a manifest (scenes in parallel; results in manifest order)
+/// with the manifest's rig, or with `rig_files` when given (a calibrated rig, to measure what
+/// calibration costs in accuracy). `progress` is called once per scene.
 pub fn evaluate(
     manifest_path: &Path,
+    rig_files: Option<&[std::path::PathBuf]>,
     params: &LocateParams,
     surf: &surf::SurfParams,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Manifest, Vec<SceneResult>)> {
     let m = Manifest::load(manifest_path)?;
     let base = manifest_path.parent().unwrap_or(Path::new("."));
-    let rig = load_rig(&[base.join(&m.rig)])?;
+    let rig = match rig_files {
+        Some(files) => load_rig(files)?,
+        None => load_rig(&[base.join(&m.rig)])?,
+    };
     let robot = load_robot(&base.join(&m.robot))?;
     let (mut model, _) = TargetModel::load_or_build(&base.join(&m.target), surf)?;
     model.target_size_m = Some(m.target_size_m);

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::calibration_views::{BoardView, CalibrationSet, BOARD, SQUARE_M};
 use super::render::Texture;
-use super::workspace::{preset_rig, preset_robot, RenderedScene, SynthParams};
+use super::workspace::{preset_robot, set_rig, RenderedScene, SynthParams};
 use crate::calib_io::opencv::rig_yaml;
 use crate::calib_io::robot::robot_yaml;
 use crate::error::{Error, Result};
@@ -42,6 +43,9 @@ pub struct Manifest {
     /// How the set was made (preset, seed, ranges), for the record.
     #[serde(default)]
     pub generator: serde_json::Value,
+    /// Chessboard views of the same rig, for `calibrate stereo` (when rendered).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationSet>,
 }
 
 impl Manifest {
@@ -69,6 +73,7 @@ pub fn write_set(
     p: &SynthParams,
     face: &Texture,
     scenes: &[RenderedScene],
+    calibration: Option<CalibrationSet>,
     generator: serde_json::Value,
 ) -> Result<Manifest> {
     std::fs::create_dir_all(dir.join("scenes")).map_err(io(dir))?;
@@ -78,7 +83,7 @@ pub fn write_set(
         .map(|v| v.round().clamp(0.0, 255.0) as u8)
         .collect();
     save_gray_png(&dir.join("target.png"), face.width, face.height, &face_u8)?;
-    let rig = preset_rig(p.distortion);
+    let rig = set_rig(p);
     let rig_path = dir.join("rig.yml");
     std::fs::write(&rig_path, rig_yaml(&rig, &[])).map_err(io(&rig_path))?;
     let robot_path = dir.join("robot.yaml");
@@ -119,6 +124,7 @@ pub fn write_set(
         robot: "robot.yaml".into(),
         scenes: entries,
         generator,
+        calibration,
     };
     let mp: PathBuf = dir.join("manifest.json");
     std::fs::write(
@@ -127,4 +133,28 @@ pub fn write_set(
     )
     .map_err(io(&mp))?;
     Ok(m)
+}
+
+/// Writes calibration views into `dir/calibration/` (`left_01.png`, `right_01.png`, ...) and
+/// returns their manifest entry.
+pub fn write_calibration_views(dir: &Path, views: &[BoardView]) -> Result<CalibrationSet> {
+    let sub = dir.join("calibration");
+    std::fs::create_dir_all(&sub).map_err(io(&sub))?;
+    let mut set = CalibrationSet {
+        board: [BOARD.cols, BOARD.rows],
+        square_m: SQUARE_M,
+        left: Vec::new(),
+        right: Vec::new(),
+    };
+    for (i, v) in views.iter().enumerate() {
+        let (l, r) = (
+            format!("calibration/left_{:02}.png", i + 1),
+            format!("calibration/right_{:02}.png", i + 1),
+        );
+        save_gray_png(&dir.join(&l), v.width, v.height, &v.left)?;
+        save_gray_png(&dir.join(&r), v.width, v.height, &v.right)?;
+        set.left.push(l);
+        set.right.push(r);
+    }
+    Ok(set)
 }

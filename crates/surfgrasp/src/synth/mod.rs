@@ -1,6 +1,7 @@
 //! Synthetic images with known content: the built-in texture sample, the built-in stereo
 //! sample, and the pieces that render them.
 
+pub mod calibration_views;
 pub mod manifest;
 pub mod render;
 pub mod rng;

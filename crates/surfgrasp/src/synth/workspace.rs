@@ -57,6 +57,12 @@ pub struct SynthParams {
     pub blur: f64,
     /// Sub-samples per pixel side (default 3).
     pub supersample: usize,
+    /// The right camera's rotation away from the left's orientation, degrees, about an axis
+    /// mostly along y (default 0: a rectified pair). Its optical centre stays 6 cm along the
+    /// left's x axis.
+    pub right_rotation_deg: f64,
+    /// Chessboard views to render for `calibrate stereo` (default 0: none).
+    pub calibration_views: usize,
 }
 
 impl Default for SynthParams {
@@ -77,6 +83,8 @@ impl Default for SynthParams {
             noise: 1.5,
             blur: 0.6,
             supersample: 3,
+            right_rotation_deg: 0.0,
+            calibration_views: 0,
         }
     }
 }
@@ -122,6 +130,21 @@ pub fn preset_rig(distortion: [f64; 5]) -> StereoRig {
         ..Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480)
     };
     StereoRig::rectified(cam, 0.06, "preset rig").expect("a valid rig")
+}
+
+/// The rig of a set: [`preset_rig`] with the right camera turned by
+/// `p.right_rotation_deg` about the axis `(0.2, 1, 0.1)` (normalised), its centre kept at
+/// `(0.06, 0, 0)` in the left frame, so `T = -R C_right`.
+pub fn set_rig(p: &SynthParams) -> StereoRig {
+    let mut rig = preset_rig(p.distortion);
+    if p.right_rotation_deg != 0.0 {
+        let axis = Unit::new_normalize(Vector3::new(0.2, 1.0, 0.1));
+        let r = Rotation3::from_axis_angle(&axis, p.right_rotation_deg.to_radians());
+        let centre = rig.right_centre();
+        rig.rotation = r;
+        rig.translation = -(r * centre);
+    }
+    rig
 }
 
 /// The paper's camera-to-robot transform (issue 5): `robot = R cam + t`,
@@ -181,6 +204,12 @@ pub fn validate(p: &SynthParams) -> Result<()> {
     if !(p.noise >= 0.0 && p.blur >= 0.0 && p.supersample >= 1 && p.supersample <= 8) {
         return bad("noise and blur must be >= 0, supersample 1-8".into());
     }
+    if p.right_rotation_deg.is_nan() || p.right_rotation_deg.abs() > 10.0 {
+        return bad(format!(
+            "--right-rotation {}: need at most 10 degrees (the views must overlap)",
+            p.right_rotation_deg
+        ));
+    }
     Ok(())
 }
 
@@ -194,14 +223,14 @@ pub fn scene_count(p: &SynthParams) -> usize {
 
 /// A rotation taking the camera's z axis onto `dir` with the least turn, keeping x roughly
 /// along the camera's x.
-fn facing(dir: &Vector3<f64>) -> Rotation3<f64> {
+pub(crate) fn facing(dir: &Vector3<f64>) -> Rotation3<f64> {
     let ez = dir.normalize();
     let ex = (Vector3::y().cross(&ez)).normalize();
     let ey = ez.cross(&ex);
     Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[ex, ey, ez]))
 }
 
-fn clutter(seed: u64, w: usize, h: usize) -> Texture {
+pub(crate) fn clutter(seed: u64, w: usize, h: usize) -> Texture {
     Texture {
         width: w,
         height: h,
@@ -216,7 +245,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             .wrapping_mul(0x9E37_79B9)
             .wrapping_add(index as u64 * 7919 + 1),
     );
-    let rig = preset_rig(p.distortion);
+    let rig = set_rig(p);
     let robot = preset_robot();
     let (fw, fh) = (
         p.face_width_m,
@@ -519,7 +548,15 @@ fn add_occluder(
 
 /// The sensor: Gaussian blur, gain and offset, Gaussian noise (Box-Muller on the scene's
 /// stream).
-fn sensor(img: &mut [f32], w: usize, blur: f64, noise: f64, gain: f64, offset: f64, rng: &mut Rng) {
+pub(crate) fn sensor(
+    img: &mut [f32],
+    w: usize,
+    blur: f64,
+    noise: f64,
+    gain: f64,
+    offset: f64,
+    rng: &mut Rng,
+) {
     let h = img.len() / w;
     if blur > 0.0 {
         let buf = image::ImageBuffer::<image::Luma<f32>, Vec<f32>>::from_raw(

@@ -1,5 +1,5 @@
-//! `surfgrasp calibrate`: calibration with the tool itself. `robot`: the camera-to-robot
-//! transform from point pairs.
+//! `surfgrasp calibrate`: calibration with the tool itself. `stereo`: the rig from chessboard
+//! views; `robot`: the camera-to-robot transform from point pairs.
 
 use std::path::PathBuf;
 
@@ -7,10 +7,13 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 use surfgrasp::calib_io::robot::robot_yaml;
-use surfgrasp::robot_calibration::{fit, read_pairs};
+use surfgrasp::calibration::robot::{fit, read_pairs};
 
 #[derive(Subcommand)]
 pub enum CalibrateCommand {
+    /// The stereo rig (both cameras' intrinsics and distortion, R, T, rectification) from
+    /// chessboard views, written as OpenCV FileStorage YAML
+    Stereo(StereoArgs),
     /// The camera-to-robot transform from pairs of points (camera frame, robot frame)
     Robot(RobotArgs),
 }
@@ -31,8 +34,38 @@ pub struct RobotArgs {
     pub json: bool,
 }
 
+#[derive(Args)]
+pub struct StereoArgs {
+    /// Left images, one per view
+    #[arg(long, num_args = 1.., required = true)]
+    pub left: Vec<PathBuf>,
+    /// Right images, in the same order as --left
+    #[arg(long, num_args = 1.., required = true)]
+    pub right: Vec<PathBuf>,
+    /// Inner corners per row and per column, COLSxROWS (OpenCV's patternSize), e.g. 9x6
+    #[arg(long, value_name = "COLSxROWS")]
+    pub board: String,
+    /// Side of one square, metres
+    #[arg(long, value_name = "METRES")]
+    pub square: f64,
+    /// Where to write the rig (OpenCV FileStorage YAML: M1 D1 M2 D2 R T R1 R2 P1 P2 Q)
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Rectification scaling in [0, 1] as OpenCV's stereoRectify alpha (0: valid pixels
+    /// only, 1: every source pixel kept) [default: OpenCV's default scaling]
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Write corner drawings, error and coverage plots and report.json into this folder
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
+    /// Print one JSON object to stdout
+    #[arg(long)]
+    pub json: bool,
+}
+
 pub fn run(c: CalibrateCommand) -> Result<()> {
     match c {
+        CalibrateCommand::Stereo(a) => stereo(a),
         CalibrateCommand::Robot(a) => robot(a),
     }
 }
@@ -92,5 +125,202 @@ fn robot(a: RobotArgs) -> Result<()> {
     }
     std::fs::write(&a.output, robot_yaml(&f.transform))
         .with_context(|| format!("{}: cannot write", a.output.display()))?;
+    Ok(())
+}
+
+fn camera_json(c: &surfgrasp::camera::Camera, std: &[f64; 9]) -> serde_json::Value {
+    json!({
+        "fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy, "distortion": c.distortion,
+        "std": {"fx": std[0], "fy": std[1], "cx": std[2], "cy": std[3], "distortion": &std[4..]},
+    })
+}
+
+fn row_major(m: &[f64], rows: usize, cols: usize) -> Vec<f64> {
+    // nalgebra stores column-major; OpenCV files are row-major.
+    (0..rows)
+        .flat_map(|i| (0..cols).map(move |j| m[j * rows + i]))
+        .collect()
+}
+
+fn stereo(a: StereoArgs) -> Result<()> {
+    use surfgrasp::calibration::{chessboard::BoardSize, rectify, stereo_fit, views};
+    let board = BoardSize::parse(&a.board).map_err(anyhow::Error::msg)?;
+    if !(a.square.is_finite() && a.square > 0.0) {
+        bail!(
+            "--square must be a positive length in metres, got {}",
+            a.square
+        );
+    }
+    let found = views::find_stereo_views(&a.left, &a.right, board)?;
+    let rejected: Vec<serde_json::Value> = found
+        .rejected
+        .iter()
+        .map(|r| json!({"left": r.left, "right": r.right, "reason": r.reason}))
+        .collect();
+    for r in &found.rejected {
+        eprintln!(
+            "warning: view {} / {} left out: {}",
+            r.left.display(),
+            r.right.display(),
+            r.reason
+        );
+    }
+    if found.used.len() < 3 {
+        let why = if found.used.is_empty() {
+            format!(
+                "the {}x{} board was not found whole in both images of any view",
+                board.cols, board.rows
+            )
+        } else {
+            format!(
+                "only {} view(s) show the whole {}x{} board in both images",
+                found.used.len(),
+                board.cols,
+                board.rows
+            )
+        };
+        bail!("{why}; calibration needs at least 3 (see the warnings above for each view); {} was not written", a.output.display());
+    }
+    let object = board.object_points(a.square);
+    let left: Vec<_> = found.used.iter().map(|v| v.left_corners.clone()).collect();
+    let right: Vec<_> = found.used.iter().map(|v| v.right_corners.clone()).collect();
+    let cal = stereo_fit::calibrate_stereo(&object, &left, &right, found.width, found.height)
+        .map_err(|e| anyhow::anyhow!("{e}; {} was not written", a.output.display()))?;
+    let rect = rectify::stereo_rectify(&cal.rig, a.alpha).map_err(anyhow::Error::msg)?;
+    let extra = [
+        ("R1", 3, 3, row_major(rect.r1.as_slice(), 3, 3)),
+        ("R2", 3, 3, row_major(rect.r2.as_slice(), 3, 3)),
+        ("P1", 3, 4, row_major(rect.p1.as_slice(), 3, 4)),
+        ("P2", 3, 4, row_major(rect.p2.as_slice(), 3, 4)),
+        ("Q", 4, 4, row_major(rect.q.as_slice(), 4, 4)),
+    ];
+    std::fs::write(
+        &a.output,
+        surfgrasp::calib_io::opencv::rig_yaml(&cal.rig, &extra),
+    )
+    .with_context(|| format!("{}: cannot write", a.output.display()))?;
+    let rig = &cal.rig;
+    let per_view: Vec<serde_json::Value> = found
+        .used
+        .iter()
+        .zip(&cal.per_view_rms_px)
+        .map(|(v, e)| json!({"left": v.left, "right": v.right, "rms_px": {"left": e[0], "right": e[1]}}))
+        .collect();
+    let m = rig.rotation.matrix();
+    let v = json!({
+        "views_used": found.used.len(),
+        "views_rejected": rejected,
+        "rms_px": {"left": cal.left_alone.rms_px, "right": cal.right_alone.rms_px, "stereo": cal.rms_px},
+        "left": camera_json(&rig.left, &cal.std_left),
+        "right": camera_json(&rig.right, &cal.std_right),
+        "baseline_m": rig.baseline_m(),
+        "baseline_std_m": cal.std_baseline_m,
+        "rotation_deg": rig.rotation.angle().to_degrees(),
+        "R": (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect::<Vec<_>>(),
+        "T": rig.translation.as_slice(),
+        "image_size": [found.width, found.height],
+        "per_view": per_view,
+        "rectification": {
+            "alpha": a.alpha, "P1": extra[2].3, "P2": extra[3].3, "Q": extra[4].3,
+        },
+        "output": a.output,
+    });
+    if let Some(dir) = &a.report {
+        write_report(dir, board, &found, &cal, &v)?;
+    }
+    if a.json {
+        println!("{v}");
+    } else {
+        println!(
+            "{} views used, {} rejected; RMS left {:.3} px, right {:.3} px, stereo {:.3} px",
+            found.used.len(),
+            found.rejected.len(),
+            cal.left_alone.rms_px,
+            cal.right_alone.rms_px,
+            cal.rms_px
+        );
+        for (name, c) in [("left", &rig.left), ("right", &rig.right)] {
+            println!(
+                "{name}: fx {:.2} fy {:.2} cx {:.2} cy {:.2} k1 {:.4} k2 {:.4} p1 {:.5} p2 {:.5} k3 {:.4}",
+                c.fx, c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2],
+                c.distortion[3], c.distortion[4]
+            );
+        }
+        println!(
+            "baseline {:.2} mm, rotation {:.3} deg; wrote {}",
+            rig.baseline_m() * 1e3,
+            rig.rotation.angle().to_degrees(),
+            a.output.display()
+        );
+    }
+    Ok(())
+}
+
+fn write_report(
+    dir: &std::path::Path,
+    board: surfgrasp::calibration::chessboard::BoardSize,
+    found: &surfgrasp::calibration::views::StereoViews,
+    cal: &surfgrasp::calibration::stereo_fit::StereoCalibration,
+    summary: &serde_json::Value,
+) -> Result<()> {
+    use surfgrasp::calibration::report;
+    use surfgrasp::image_io::load_gray;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let save = |name: String, img: image::RgbImage| -> Result<()> {
+        let p = dir.join(name);
+        img.save(&p)
+            .with_context(|| format!("{}: cannot write", p.display()))
+    };
+    let stem = |p: &std::path::Path| {
+        p.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "view".into())
+    };
+    for (k, (v, e)) in found.used.iter().zip(&cal.per_view_rms_px).enumerate() {
+        for (path, corners, err) in [
+            (&v.left, &v.left_corners, e[0]),
+            (&v.right, &v.right_corners, e[1]),
+        ] {
+            let img = load_gray(path)?;
+            let caption = format!("view {}: RMS {:.3} px", k + 1, err);
+            save(
+                format!("corners_{:02}_{}.png", k + 1, stem(path)),
+                report::draw_corners(&img, board, Some(corners), &caption),
+            )?;
+        }
+    }
+    for r in &found.rejected {
+        for path in [&r.left, &r.right] {
+            let img = load_gray(path)?;
+            save(
+                format!("rejected_{}.png", stem(path)),
+                report::draw_corners(&img, board, None, &r.reason),
+            )?;
+        }
+    }
+    save(
+        "per_view_error.png".into(),
+        report::per_view_error(&cal.per_view_rms_px),
+    )?;
+    for (side, pick) in [("left", 0usize), ("right", 1)] {
+        let pts: Vec<&[[f64; 2]]> = found
+            .used
+            .iter()
+            .map(|v| {
+                if pick == 0 {
+                    v.left_corners.as_slice()
+                } else {
+                    v.right_corners.as_slice()
+                }
+            })
+            .collect();
+        save(
+            format!("coverage_{side}.png"),
+            report::coverage(found.width, found.height, board, &pts),
+        )?;
+    }
+    let p = dir.join("report.json");
+    std::fs::write(&p, serde_json::to_string_pretty(summary)?)
+        .with_context(|| format!("{}: cannot write", p.display()))?;
     Ok(())
 }

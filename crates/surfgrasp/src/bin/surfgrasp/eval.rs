@@ -20,6 +20,10 @@ pub struct EvalArgs {
     pub method: MethodArg,
     #[arg(long, value_enum, default_value = "local")]
     pub centre: CentreArg,
+    /// Use this rig instead of the manifest's (e.g. one from `calibrate stereo` on the set's
+    /// own calibration views); the truth stays the manifest's. Repeatable as `locate --rig`.
+    #[arg(long, value_name = "FILE")]
+    pub rig: Vec<PathBuf>,
     /// Write report.json and plots (PNG) into DIR
     #[arg(long, value_name = "DIR")]
     pub report: Option<PathBuf>,
@@ -61,13 +65,15 @@ pub fn run(a: EvalArgs) -> Result<()> {
         )
         .expect("a valid template"),
     );
-    let (_, rows) = evaluate(&a.manifest, &params, &a.surf.params(), &|| bar.inc(1))?;
+    let rig = (!a.rig.is_empty()).then_some(a.rig.as_slice());
+    let (_, rows) = evaluate(&a.manifest, rig, &params, &a.surf.params(), &|| bar.inc(1))?;
     bar.finish_and_clear();
     let secs = t0.elapsed().as_secs_f64();
     let subs = subsets(&rows);
     let report = json!({
         "manifest": a.manifest.display().to_string(),
         "method": params.method.name(),
+        "rig": if a.rig.is_empty() { Value::Null } else { json!(a.rig) },
         "summary": summary_json(&subs[0].1),
         "subsets": subs.iter().map(|(k, s)| (k.clone(), summary_json(s))).collect::<serde_json::Map<_, _>>(),
         "time_s": secs,

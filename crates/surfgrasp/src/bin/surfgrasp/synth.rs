@@ -6,7 +6,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use serde_json::json;
 use surfgrasp::image_io;
-use surfgrasp::synth::manifest::write_set;
+use surfgrasp::synth::calibration_views::render_board_views;
+use surfgrasp::synth::manifest::{write_calibration_views, write_set};
 use surfgrasp::synth::render::Texture;
 use surfgrasp::synth::workspace::{
     face_texture, render_set, scene_count, validate, Preset, SynthParams,
@@ -71,6 +72,14 @@ pub struct SynthArgs {
     /// Box depth, metres [default: 0.06]
     #[arg(long, value_name = "M")]
     pub box_depth: Option<f64>,
+    /// Turn the right camera by this many degrees (about an axis mostly along y), for a rig
+    /// that is not rectified [default: 0]
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub right_rotation: Option<f64>,
+    /// Also render this many chessboard views of the rig (9x6 inner corners, 2 cm squares)
+    /// into calibration/, for `calibrate stereo` [default: 0]
+    #[arg(long, value_name = "N")]
+    pub calibration_views: Option<usize>,
     /// Print the manifest's summary as JSON
     #[arg(long)]
     pub json: bool,
@@ -112,6 +121,8 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
         blur: a.blur.unwrap_or(d.blur),
         face_width_m: a.face_width.unwrap_or(d.face_width_m),
         box_depth_m: a.box_depth.unwrap_or(d.box_depth_m),
+        right_rotation_deg: a.right_rotation.unwrap_or(d.right_rotation_deg),
+        calibration_views: a.calibration_views.unwrap_or(d.calibration_views),
         ..d
     };
     if let Some(t) = &a.texture {
@@ -144,25 +155,30 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
 pub fn run(a: SynthArgs) -> Result<()> {
     let p = params(&a)?;
     let n = scene_count(&p);
-    let bar = indicatif::ProgressBar::new(n as u64);
+    let bar = indicatif::ProgressBar::new((n + p.calibration_views) as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "rendering {bar:30} {pos}/{len} scenes, {eta} left",
+            "rendering {bar:30} {pos}/{len} image pairs, {eta} left",
         )
         .expect("a valid template"),
     );
     let scenes = render_set(&p, &|| bar.inc(1));
+    let boards = render_board_views(&p, &|| bar.inc(1));
     bar.finish_and_clear();
     let generator = json!({
         "preset": match p.preset { Preset::Paper => "paper", Preset::Random => "random" },
         "seed": p.seed, "count": n, "distance_m": p.distance_m, "max_tilt_deg": p.max_tilt_deg,
         "max_occlusion": p.max_occlusion, "absent_fraction": p.absent_fraction, "distortion": p.distortion,
         "noise": p.noise, "blur": p.blur, "supersample": p.supersample,
+        "right_rotation_deg": p.right_rotation_deg, "calibration_views": p.calibration_views,
         "texture": a.texture.as_ref().map(|t| t.display().to_string()),
         "tool": concat!("surfgrasp ", env!("CARGO_PKG_VERSION")),
     });
     let face = face_texture(&p);
-    let m = write_set(&a.out, &p, &face, &scenes, generator)?;
+    let calibration = (!boards.is_empty())
+        .then(|| write_calibration_views(&a.out, &boards))
+        .transpose()?;
+    let m = write_set(&a.out, &p, &face, &scenes, calibration, generator)?;
     let present = m.scenes.iter().filter(|s| s.present).count();
     let mp = a.out.join("manifest.json");
     if a.json {
