@@ -104,7 +104,8 @@ fn random_sheet_pose(
         [0.5, 1.0],
     ];
     let central = index.is_multiple_of(3);
-    let anchor = ANCHORS[(index - index / 3 - 1) % 8];
+    // The border views in turn (views 1, 2, 4, 5, 7, ... are border views 0, 1, 2, 3, ...).
+    let anchor = ANCHORS[(index - index / 3).saturating_sub(1) % 8];
     let anchor_px = [anchor[0] * w, anchor[1] * h];
     let mut best: Option<(f64, Vector3<f64>, Rotation3<f64>)> = None;
     let mut last = None;
