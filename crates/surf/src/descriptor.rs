@@ -14,7 +14,7 @@
 //! Layout: sub-region `(r, c)` (row `r` along `v`, column `c` along `u`) occupies entries
 //! `(4r + c) * 4 ..` (or `* 8` extended), in the order given above.
 
-use crate::haar::{haar_xy, wavelet_size};
+use crate::haar::{haar_xy, round_half_away, wavelet_size};
 use crate::integral::IntegralImage;
 
 /// Samples per side of the descriptor window.
@@ -39,7 +39,7 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
     out.iter_mut().for_each(|v| *v = 0.0);
     let size = wavelet_size(DESC_WAVELET, s);
     let (sin_t, cos_t) = theta.sin_cos();
-    let inv_two_sigma2 = 1.0 / (2.0 * (DESC_SIGMA * DESC_SIGMA));
+    let weights = sample_weights();
     let per = DESC_SAMPLES / DESC_REGIONS;
     for kv in 0..DESC_SAMPLES {
         let v = kv as f32 - 9.5;
@@ -50,13 +50,13 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
             let py = y + s * (u * sin_t + v * cos_t);
             let Some((dx, dy)) = haar_xy(
                 ii,
-                (px + 0.5).round() as i64,
-                (py + 0.5).round() as i64,
+                round_half_away(px + 0.5),
+                round_half_away(py + 0.5),
                 size,
             ) else {
                 continue;
             };
-            let w = (-(u * u + v * v) * inv_two_sigma2).exp();
+            let w = weights[kv * DESC_SAMPLES + ku];
             let du = w * (dx * cos_t + dy * sin_t);
             let dv = w * (-dx * sin_t + dy * cos_t);
             let region = (kv / per) * DESC_REGIONS + ku / per;
@@ -85,6 +85,28 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
             }
         }
     }
+    normalise(out);
+}
+
+/// The Gaussian weights `exp(-(u^2 + v^2) / (2 sigma^2))` of the 20 x 20 samples (in units of
+/// `s`, so the same for every keypoint), computed once.
+fn sample_weights() -> &'static [f32; DESC_SAMPLES * DESC_SAMPLES] {
+    use std::sync::OnceLock;
+    static W: OnceLock<[f32; DESC_SAMPLES * DESC_SAMPLES]> = OnceLock::new();
+    W.get_or_init(|| {
+        let inv_two_sigma2 = 1.0 / (2.0 * (DESC_SIGMA * DESC_SIGMA));
+        std::array::from_fn(|k| {
+            let (v, u) = (
+                (k / DESC_SAMPLES) as f32 - 9.5,
+                (k % DESC_SAMPLES) as f32 - 9.5,
+            );
+            (-(u * u + v * v) * inv_two_sigma2).exp()
+        })
+    })
+}
+
+/// Scales `out` to unit length (in `f64`); the zero vector stays zero.
+fn normalise(out: &mut [f32]) {
     let norm = out
         .iter()
         .map(|v| (*v as f64) * (*v as f64))
@@ -99,6 +121,73 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The descriptor written straight from the definition (a Gaussian weight computed per
+    /// sample, `f32::round`): the optimised [`describe`] must give the same bits.
+    fn reference(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mut [f32]) {
+        let extended = out.len() == 128;
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let size = wavelet_size(DESC_WAVELET, s);
+        let (sin_t, cos_t) = theta.sin_cos();
+        let inv_two_sigma2 = 1.0 / (2.0 * (DESC_SIGMA * DESC_SIGMA));
+        for kv in 0..DESC_SAMPLES {
+            let v = kv as f32 - 9.5;
+            for ku in 0..DESC_SAMPLES {
+                let u = ku as f32 - 9.5;
+                let px = x + s * (u * cos_t - v * sin_t);
+                let py = y + s * (u * sin_t + v * cos_t);
+                let Some((dx, dy)) = haar_xy(
+                    ii,
+                    (px + 0.5).round() as i64,
+                    (py + 0.5).round() as i64,
+                    size,
+                ) else {
+                    continue;
+                };
+                let w = (-(u * u + v * v) * inv_two_sigma2).exp();
+                let du = w * (dx * cos_t + dy * sin_t);
+                let dv = w * (-dx * sin_t + dy * cos_t);
+                let region = (kv / 5) * DESC_REGIONS + ku / 5;
+                if extended {
+                    let o = &mut out[region * 8..region * 8 + 8];
+                    let (a, b) = if dv < 0.0 { (0, 1) } else { (2, 3) };
+                    o[a] += du;
+                    o[b] += du.abs();
+                    let (a, b) = if du < 0.0 { (4, 5) } else { (6, 7) };
+                    o[a] += dv;
+                    o[b] += dv.abs();
+                } else {
+                    let o = &mut out[region * 4..region * 4 + 4];
+                    o[0] += du;
+                    o[1] += dv;
+                    o[2] += du.abs();
+                    o[3] += dv.abs();
+                }
+            }
+        }
+        normalise(out);
+    }
+
+    #[test]
+    fn optimised_descriptor_equals_the_definition_bit_for_bit() {
+        let (w, h) = (90usize, 70usize);
+        let px = textured(w, h);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for &(x, y, s, t) in &[
+            (45.0f32, 35.0f32, 1.6f32, 0.7f32),
+            (44.3, 33.8, 2.4, 5.9),
+            (10.2, 12.7, 1.2, 3.1),
+            (80.0, 60.5, 3.3, 1.0),
+            (45.5, 35.5, 1.2, 0.0),
+        ] {
+            for n in [64usize, 128] {
+                let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+                describe(&ii, x, y, s, t, &mut a);
+                reference(&ii, x, y, s, t, &mut b);
+                assert_eq!(a, b, "({x}, {y}, {s}, {t}) n={n}");
+            }
+        }
+    }
 
     fn textured(w: usize, h: usize) -> Vec<u8> {
         (0..w * h)

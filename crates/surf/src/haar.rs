@@ -20,22 +20,121 @@ pub fn haar_xy(ii: &IntegralImage, x: i64, y: i64, size: usize) -> Option<(f32, 
     if x < r || y < r || x + r > ii.width() as i64 || y + r > ii.height() as i64 {
         return None;
     }
+    // The two wavelets share the 3x3 grid of table entries at x-r, x, x+r and y-r, y, y+r;
+    // written out, dx and dy need 8 of its 9 entries (not the centre) instead of 16 lookups:
+    // dx = right - left = (I22 - 2 I12 + I02) - (I20 - 2 I10 + I00), with Iij the entry at
+    // column i, row j, and dy likewise with rows and columns exchanged. Wrapping arithmetic
+    // is exact for the same reason as the box sums, so the values equal the four-box form's.
+    let s = ii.stride();
+    let t = ii.data();
     let (x0, x1, x2) = ((x - r) as usize, x as usize, (x + r) as usize);
     let (y0, y1, y2) = ((y - r) as usize, y as usize, (y + r) as usize);
-    let left = ii.sum_unchecked_bounds(x0, y0, x1, y2);
-    let right = ii.sum_unchecked_bounds(x1, y0, x2, y2);
-    let top = ii.sum_unchecked_bounds(x0, y0, x2, y1);
-    let bottom = ii.sum_unchecked_bounds(x0, y1, x2, y2);
+    let (r0, r1, r2) = (&t[y0 * s..], &t[y1 * s..], &t[y2 * s..]);
+    let (i00, i10, i20) = (r0[x0], r0[x1], r0[x2]);
+    let (i01, i21) = (r1[x0], r1[x2]);
+    let (i02, i12, i22) = (r2[x0], r2[x1], r2[x2]);
+    let dx = i22
+        .wrapping_sub(i12.wrapping_mul(2))
+        .wrapping_add(i02)
+        .wrapping_sub(i20)
+        .wrapping_add(i10.wrapping_mul(2))
+        .wrapping_sub(i00);
+    let dy = i22
+        .wrapping_sub(i21.wrapping_mul(2))
+        .wrapping_add(i20)
+        .wrapping_sub(i02)
+        .wrapping_add(i01.wrapping_mul(2))
+        .wrapping_sub(i00);
     let scale = ii.intensity_scale();
-    Some((
-        right.wrapping_sub(left) as i32 as f32 * scale,
-        bottom.wrapping_sub(top) as i32 as f32 * scale,
-    ))
+    Some((dx as i32 as f32 * scale, dy as i32 as f32 * scale))
+}
+
+/// `x` rounded half away from zero, as `f32::round` (which compiles to a library call on
+/// baseline x86-64), from a truncating conversion: for `|x| < 2^23` the fractional part
+/// `x - trunc(x)` is exact, so the result is bit-for-bit `x.round() as i64`. Larger values
+/// fall back to `round`.
+#[inline]
+pub fn round_half_away(x: f32) -> i64 {
+    if x.abs() < 8_388_608.0 {
+        let t = x as i64;
+        let frac = x - t as f32;
+        if frac >= 0.5 {
+            t + 1
+        } else if frac <= -0.5 {
+            t - 1
+        } else {
+            t
+        }
+    } else {
+        x.round() as i64
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The four-box form, straight from the definition.
+    fn four_boxes(ii: &IntegralImage, x: i64, y: i64, size: usize) -> Option<(f32, f32)> {
+        let r = (size / 2) as i64;
+        if x < r || y < r || x + r > ii.width() as i64 || y + r > ii.height() as i64 {
+            return None;
+        }
+        let (x0, x1, x2) = ((x - r) as usize, x as usize, (x + r) as usize);
+        let (y0, y1, y2) = ((y - r) as usize, y as usize, (y + r) as usize);
+        let left = ii.sum_unchecked_bounds(x0, y0, x1, y2);
+        let right = ii.sum_unchecked_bounds(x1, y0, x2, y2);
+        let top = ii.sum_unchecked_bounds(x0, y0, x2, y1);
+        let bottom = ii.sum_unchecked_bounds(x0, y1, x2, y2);
+        let scale = ii.intensity_scale();
+        Some((
+            right.wrapping_sub(left) as i32 as f32 * scale,
+            bottom.wrapping_sub(top) as i32 as f32 * scale,
+        ))
+    }
+
+    #[test]
+    fn eight_lookups_equal_four_boxes_everywhere() {
+        let (w, h) = (37usize, 29usize);
+        let mut s = 12345u32;
+        let px: Vec<u16> = (0..w * h)
+            .map(|_| {
+                s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                (s >> 8) as u16
+            })
+            .collect();
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for size in [2usize, 4, 6, 10, 28] {
+            for y in -2..h as i64 + 2 {
+                for x in -2..w as i64 + 2 {
+                    assert_eq!(haar_xy(&ii, x, y, size), four_boxes(&ii, x, y, size));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rounding_matches_the_standard_library() {
+        let mut v = vec![
+            0.5f32,
+            1.5,
+            2.5,
+            -0.5,
+            -1.5,
+            0.49999997,
+            -0.49999997,
+            8_388_607.5,
+            1e9,
+        ];
+        let mut s = 7u32;
+        for _ in 0..100_000 {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            v.push((s as f32 / u32::MAX as f32 - 0.3) * 3000.0);
+        }
+        for x in v {
+            assert_eq!(round_half_away(x), x.round() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn haar_on_a_ramp_and_at_the_border() {

@@ -10,7 +10,7 @@
 
 use std::f32::consts::PI;
 
-use crate::haar::{haar_xy, wavelet_size};
+use crate::haar::{haar_xy, round_half_away, wavelet_size};
 use crate::integral::IntegralImage;
 
 /// Radius of the sampling disc, in units of the scale `s`.
@@ -49,28 +49,54 @@ fn lattice() -> &'static [(i32, i32, f32)] {
 /// OpenCV's `KeyPoint::angle` for SURF is `(360 - degrees(orientation)) mod 360`.
 pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     let size = wavelet_size(ORI_WAVELET, s);
-    let mut samples: Vec<(f32, f32, f32)> = Vec::with_capacity(113);
+    // The lattice has 113 points; a stack buffer avoids an allocation per keypoint.
+    let mut buf = [(0f32, 0f32, 0f32); 128];
+    let mut n = 0;
     for &(i, j, w) in lattice() {
-        let px = (x + i as f32 * s + 0.5).round() as i64;
-        let py = (y + j as f32 * s + 0.5).round() as i64;
+        let px = round_half_away(x + i as f32 * s + 0.5);
+        let py = round_half_away(y + j as f32 * s + 0.5);
         if let Some((dx, dy)) = haar_xy(ii, px, py, size) {
             let (dx, dy) = (dx * w, dy * w);
             if dx != 0.0 || dy != 0.0 {
-                samples.push((dy.atan2(dx), dx, dy));
+                buf[n] = (dy.atan2(dx), dx, dy);
+                n += 1;
             }
         }
     }
-    dominant_direction(&mut samples)
+    dominant_direction(&mut buf[..n])
+}
+
+/// A `u32` whose unsigned order is `f32::total_cmp`'s order of `x`.
+#[inline]
+fn ordered_bits(x: f32) -> u32 {
+    let b = x.to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
 }
 
 /// The direction of the largest vector sum over all windows of width [`ORI_WINDOW`];
-/// `samples` are `(angle, dx, dy)` and get sorted by angle.
+/// `samples` are `(angle, dx, dy)` and get sorted by angle (stably: equal angles keep their
+/// order, as `sort_by(total_cmp)` would; done as an unstable sort of `(angle bits, index)`
+/// keys, which is the same order and several times faster on 113 entries).
 pub fn dominant_direction(samples: &mut [(f32, f32, f32)]) -> f32 {
     let n = samples.len();
     if n == 0 {
         return 0.0;
     }
-    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut keys: Vec<u64> = samples
+        .iter()
+        .enumerate()
+        .map(|(i, s)| ((ordered_bits(s.0) as u64) << 32) | i as u64)
+        .collect();
+    keys.sort_unstable();
+    let sorted: Vec<(f32, f32, f32)> = keys
+        .iter()
+        .map(|k| samples[(k & 0xffff_ffff) as usize])
+        .collect();
+    samples.copy_from_slice(&sorted);
     // Window [angle(k), angle(k) + pi/3), indices taken cyclically with +2pi past the end.
     let ang = |k: usize| {
         if k < n {
@@ -165,6 +191,34 @@ mod tests {
             );
             s.clear();
         }
+    }
+
+    /// The key sort orders samples exactly as the stable `sort_by(total_cmp)` does, ties and
+    /// signed zeros included.
+    #[test]
+    fn key_sort_is_the_stable_total_order() {
+        let mut state = 99u64;
+        let mut v: Vec<(f32, f32, f32)> = (0..113)
+            .map(|i| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+                let a = [0.0f32, -0.0, 1.0, -3.0, PI][(state >> 60) as usize % 5]
+                    + if i % 3 == 0 {
+                        0.0
+                    } else {
+                        ((state >> 40) as f32) * 1e-7
+                    };
+                (a, i as f32, 0.0)
+            })
+            .collect();
+        let mut want = v.clone();
+        want.sort_by(|a, b| a.0.total_cmp(&b.0));
+        dominant_direction(&mut v);
+        assert_eq!(
+            v.iter().map(|s| (s.0.to_bits(), s.1)).collect::<Vec<_>>(),
+            want.iter()
+                .map(|s| (s.0.to_bits(), s.1))
+                .collect::<Vec<_>>()
+        );
     }
 
     /// On a linear ramp the orientation is the gradient's direction.
