@@ -72,6 +72,14 @@ pub struct LocateParams {
     /// well under a pixel; two views that recognised different things, or a rig file that
     /// belongs to another camera, leave many).
     pub max_epipolar_px: f64,
+    /// Fewest homography inliers in the weaker view when the stronger one has at least
+    /// `detect.min_inliers` and the two outlines agree: every corner on its partner's epipolar
+    /// line within `3 max_epipolar_px`, at a positive disparity (default **5**). Four corners
+    /// agreeing by chance is far less likely than a few extra inliers; far or steep targets
+    /// often give one camera fewer matches than the other.
+    pub weak_min_inliers: usize,
+    /// Smallest inlier share of the weaker view under the same conditions (default **0.06**).
+    pub weak_min_inlier_ratio: f64,
 }
 
 /// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
@@ -80,16 +88,25 @@ pub struct LocateParams {
 /// reach more than 5 inliers once each scene feature counts once.
 pub const STEREO_MIN_INLIERS: usize = 8;
 
+/// Smallest inlier share per view in stereo (default **0.10**, against 0.15 for one image):
+/// target models include simulated tilted views ([`crate::model`]), which multiply the
+/// ratio-test matches of a scene, the outliers among them most; on the synthetic sets no
+/// target-absent scene reaches it together with the other checks.
+pub const STEREO_MIN_INLIER_RATIO: f64 = 0.10;
+
 impl Default for LocateParams {
     fn default() -> Self {
         LocateParams {
             detect: DetectParams {
                 min_inliers: STEREO_MIN_INLIERS,
+                min_inlier_ratio: STEREO_MIN_INLIER_RATIO,
                 ..DetectParams::default()
             },
             method: Method::Default,
             centre: Centre::Local,
             max_epipolar_px: 2.0,
+            weak_min_inliers: 5,
+            weak_min_inlier_ratio: 0.06,
         }
     }
 }
@@ -184,10 +201,18 @@ pub fn locate(
     robot: Option<&RobotTransform>,
     params: &LocateParams,
 ) -> Localisation {
+    let weak = DetectParams {
+        min_inliers: params.weak_min_inliers.min(params.detect.min_inliers),
+        min_inlier_ratio: params
+            .weak_min_inlier_ratio
+            .min(params.detect.min_inlier_ratio),
+        ..params.detect.clone()
+    };
     let (dl, dr) = rayon::join(
-        || detect_target(model, left, &params.detect),
-        || detect_target(model, right, &params.detect),
+        || detect_target(model, left, &weak),
+        || detect_target(model, right, &weak),
     );
+    let (dl, dr) = corroborate(rig, dl, dr, params);
     let mut loc = localise(dl, dr, (left, right), rig, robot, params);
     if loc.found {
         match model.target_size_m {
@@ -217,6 +242,68 @@ pub fn locate(
         }
     }
     loc
+}
+
+/// Keeps a view with fewer than `detect.min_inliers` inliers or a smaller inlier share than
+/// `detect.min_inlier_ratio` (but at least `weak_min_inliers` and `weak_min_inlier_ratio`)
+/// only when the other view is strong and the two outlines agree along
+/// the epipolar lines (see [`LocateParams::weak_min_inliers`]); otherwise it becomes "not
+/// found" with the reason.
+fn corroborate(
+    rig: &StereoRig,
+    mut dl: Detection,
+    mut dr: Detection,
+    params: &LocateParams,
+) -> (Detection, Detection) {
+    let strong = params.detect.min_inliers;
+    let strong_ratio = params.detect.min_inlier_ratio;
+    let n = |d: &Detection| {
+        if d.found && d.inliers.len() as f64 >= strong_ratio * d.matches.len() as f64 {
+            d.inliers.len()
+        } else if d.found {
+            d.inliers.len().min(strong - 1)
+        } else {
+            0
+        }
+    };
+    let (nl, nr) = (n(&dl), n(&dr));
+    let agree = || -> bool {
+        let (Some(a), Some(b)) = (dl.corners, dr.corners) else {
+            return false;
+        };
+        let rect = rig.rectifier();
+        a.iter()
+            .zip(&b)
+            .all(|(&p, &q)| match (rect.left(p), rect.right(q)) {
+                (Some(l), Some(r)) => {
+                    (l[1] - r[1]).abs() <= 3.0 * params.max_epipolar_px && l[0] - r[0] > 0.0
+                }
+                _ => false,
+            })
+    };
+    let weak_ok = |mine: usize, other: usize| mine >= strong || (other >= strong && agree());
+    let (keep_l, keep_r) = (weak_ok(nl, nr), weak_ok(nr, nl));
+    let demote = |d: &mut Detection, k: usize| {
+        *d = Detection {
+            found: false,
+            reason: Some(format!(
+                "{k} homography inliers (need at least {strong}, or {} when the other view finds the target and the outlines agree)",
+                params.weak_min_inliers
+            )),
+            homography: None,
+            corners: None,
+            center: None,
+            corner_mean: None,
+            ..d.clone()
+        };
+    };
+    if dl.found && !keep_l {
+        demote(&mut dl, nl);
+    }
+    if dr.found && !keep_r {
+        demote(&mut dr, nr);
+    }
+    (dl, dr)
 }
 
 /// Localises from the two detections (see [`locate`]).

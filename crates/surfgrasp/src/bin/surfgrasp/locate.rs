@@ -95,6 +95,7 @@ pub fn locate_params(
     if recognise.min_inliers.is_none() {
         detect.min_inliers = surfgrasp::localisation::STEREO_MIN_INLIERS;
     }
+    detect.min_inlier_ratio = surfgrasp::localisation::STEREO_MIN_INLIER_RATIO;
     LocateParams {
         detect,
         method: match method {
