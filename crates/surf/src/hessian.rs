@@ -168,11 +168,6 @@ impl ResponseLayer {
         let valid_rows = valid_range(ii.height(), filter.half, step);
         let mut det = vec![0f32; rows * cols];
         if valid_cols.0 <= valid_cols.1 && valid_rows.0 <= valid_rows.1 {
-            let w2 = DXY_WEIGHT * DXY_WEIGHT;
-            let norm = filter.norm;
-            let l = size / 3;
-            let h = filter.half;
-            let m = (l - 1) / 2;
             let width = ii.stride();
             det.par_chunks_mut(cols)
                 .enumerate()
@@ -181,58 +176,7 @@ impl ResponseLayer {
                 .for_each_init(
                     || vec![0u32; 3 * width],
                     |scratch, (i, row)| {
-                        let (v, rest) = scratch.split_at_mut(width);
-                        let (c, d) = rest.split_at_mut(width);
-                        row_factors(ii, size, i * step, v, c, d);
-                        let (j0, j1) = valid_cols;
-                        let sample = |dxx: u32, dyy: u32, dxy: u32| {
-                            let (dxx, dyy, dxy) = (
-                                dxx as i32 as f32 * norm,
-                                dyy as i32 as f32 * norm,
-                                dxy as i32 as f32 * norm,
-                            );
-                            dxx * dyy - w2 * dxy * dxy
-                        };
-                        if step == 1 {
-                            let n = j1 + 1 - j0;
-                            let (vp, vm, vcp, vcm) = (
-                                &v[j0 + h + 1..][..n],
-                                &v[j0 - h..][..n],
-                                &v[j0 + m + 1..][..n],
-                                &v[j0 - m..][..n],
-                            );
-                            let (cp, cm) = (&c[j0 + l..][..n], &c[j0 + 1 - l..][..n]);
-                            let (d0, dl, dr, d1) = (
-                                &d[j0..][..n],
-                                &d[j0 - l..][..n],
-                                &d[j0 + l + 1..][..n],
-                                &d[j0 + 1..][..n],
-                            );
-                            for (k, out) in row[j0..=j1].iter_mut().enumerate() {
-                                let dxx = vp[k]
-                                    .wrapping_sub(vm[k])
-                                    .wrapping_sub(vcp[k].wrapping_sub(vcm[k]).wrapping_mul(3));
-                                let dyy = cp[k].wrapping_sub(cm[k]);
-                                let dxy = d0[k]
-                                    .wrapping_sub(dl[k])
-                                    .wrapping_sub(dr[k])
-                                    .wrapping_add(d1[k]);
-                                *out = sample(dxx, dyy, dxy);
-                            }
-                        } else {
-                            for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
-                                let x = j * step;
-                                let dxx = v[x + h + 1].wrapping_sub(v[x - h]).wrapping_sub(
-                                    v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3),
-                                );
-                                let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
-                                let dxy = d[x]
-                                    .wrapping_sub(d[x - l])
-                                    .wrapping_sub(d[x + l + 1])
-                                    .wrapping_add(d[x + 1]);
-                                *out = sample(dxx, dyy, dxy);
-                            }
-                        }
+                        layer_row(ii, size, step, filter.norm, valid_cols, i, row, scratch)
                     },
                 );
         }
@@ -254,6 +198,82 @@ impl ResponseLayer {
     }
 }
 
+/// Determinants of grid row `i` of the layer of filter size `size` (step `step`) into `row`,
+/// over the valid columns; `scratch` holds three table-width rows. Compiled for several
+/// instruction sets and chosen at run time (`multiversion`: AVX2 on x86-64 where the CPU has
+/// it, NEON on aarch64, else the baseline); the arithmetic is the same element by element in
+/// every version (integer sums, then one f32 product and difference with no fused
+/// multiply-add), so the results are identical on every CPU.
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn layer_row(
+    ii: &IntegralImage,
+    size: usize,
+    step: usize,
+    norm: f32,
+    (j0, j1): (usize, usize),
+    i: usize,
+    row: &mut [f32],
+    scratch: &mut [u32],
+) {
+    let w2 = DXY_WEIGHT * DXY_WEIGHT;
+    let l = size / 3;
+    let h = (size - 1) / 2;
+    let m = (l - 1) / 2;
+    let width = ii.stride();
+    let (v, rest) = scratch.split_at_mut(width);
+    let (c, d) = rest.split_at_mut(width);
+    row_factors(ii, size, i * step, v, c, d);
+    let sample = |dxx: u32, dyy: u32, dxy: u32| {
+        let (dxx, dyy, dxy) = (
+            dxx as i32 as f32 * norm,
+            dyy as i32 as f32 * norm,
+            dxy as i32 as f32 * norm,
+        );
+        dxx * dyy - w2 * dxy * dxy
+    };
+    if step == 1 {
+        let n = j1 + 1 - j0;
+        let (vp, vm, vcp, vcm) = (
+            &v[j0 + h + 1..][..n],
+            &v[j0 - h..][..n],
+            &v[j0 + m + 1..][..n],
+            &v[j0 - m..][..n],
+        );
+        let (cp, cm) = (&c[j0 + l..][..n], &c[j0 + 1 - l..][..n]);
+        let (d0, dl, dr, d1) = (
+            &d[j0..][..n],
+            &d[j0 - l..][..n],
+            &d[j0 + l + 1..][..n],
+            &d[j0 + 1..][..n],
+        );
+        for (k, out) in row[j0..=j1].iter_mut().enumerate() {
+            let dxx = vp[k]
+                .wrapping_sub(vm[k])
+                .wrapping_sub(vcp[k].wrapping_sub(vcm[k]).wrapping_mul(3));
+            let dyy = cp[k].wrapping_sub(cm[k]);
+            let dxy = d0[k]
+                .wrapping_sub(dl[k])
+                .wrapping_sub(dr[k])
+                .wrapping_add(d1[k]);
+            *out = sample(dxx, dyy, dxy);
+        }
+    } else {
+        for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
+            let x = j * step;
+            let dxx = v[x + h + 1]
+                .wrapping_sub(v[x - h])
+                .wrapping_sub(v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3));
+            let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
+            let dxy = d[x]
+                .wrapping_sub(d[x - l])
+                .wrapping_sub(d[x + l + 1])
+                .wrapping_add(d[x + 1]);
+            *out = sample(dxx, dyy, dxy);
+        }
+    }
+}
+
 /// The three difference rows of the integral table `I` that factor the filters of size `L`
 /// (lobe `l`, half size `h`, middle-lobe half `m = (l-1)/2`) centred on row `y`, over every
 /// table column `x`:
@@ -265,7 +285,9 @@ impl ResponseLayer {
 /// * `d[x] = (I(x, y) - I(x, y-l)) - (I(x, y+l+1) - I(x, y+1))`, so that
 ///   `Dxy = d[x] - d[x-l] - d[x+l+1] + d[x+1]`.
 ///
-/// All in wrapping arithmetic, exact for the same reason as the box sums.
+/// All in wrapping arithmetic, exact for the same reason as the box sums. Always inlined, so
+/// that each instruction-set version of [`layer_row`] gets its own.
+#[inline(always)]
 fn row_factors(
     ii: &IntegralImage,
     size: usize,

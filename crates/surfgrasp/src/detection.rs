@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use surf::Features;
 
 use crate::homography::{ransac, Homography, Point, RansacParams};
-use crate::matching::{match_features, Match, MatchParams};
+use crate::matching::{match_features_preferring, Match, MatchParams};
 use crate::model::TargetModel;
 
 /// Settings of recognition; every default documented.
@@ -150,7 +150,8 @@ fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<String> {
 /// Recognises the target described by `model` among the scene's features:
 /// [`match_features`] then [`verify`].
 pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParams) -> Detection {
-    let matches = match_features(&model.features, scene, &params.matching);
+    let preferred = model.plain_features.unwrap_or(model.features.len());
+    let matches = match_features_preferring(&model.features, scene, &params.matching, preferred);
     verify(model, scene, matches, params)
 }
 
@@ -188,10 +189,11 @@ pub fn verify(
             [k.x as f64, k.y as f64]
         })
         .collect();
-    // SURF localisation error grows with the scale of the scene point.
+    // SURF localisation error grows with the scale of the scene point; features of the
+    // target's simulated tilted views are less precise still (model::TILTED_SIGMA_FACTOR).
     let sigma: Vec<f64> = matches
         .iter()
-        .map(|m| scene.keypoints[m.scene].scale as f64)
+        .map(|m| scene.keypoints[m.scene].scale as f64 * model.sigma_factor(m.target))
         .collect();
     let Some(r) = ransac(&src, &dst, Some(&sigma), &params.ransac) else {
         return Detection::not_found(

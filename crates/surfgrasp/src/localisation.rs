@@ -76,7 +76,8 @@ pub struct LocateParams {
     /// `detect.min_inliers` and the two outlines agree: every corner on its partner's epipolar
     /// line within `3 max_epipolar_px`, at a positive disparity (default **5**). Four corners
     /// agreeing by chance is far less likely than a few extra inliers; far or steep targets
-    /// often give one camera fewer matches than the other.
+    /// often give one camera fewer matches than the other. It is a floor of its own: a larger
+    /// `detect.min_inliers` (`--min-inliers`) raises the bar for the stronger view only.
     pub weak_min_inliers: usize,
     /// Smallest inlier share of the weaker view under the same conditions (default **0.06**).
     pub weak_min_inlier_ratio: f64,
@@ -255,18 +256,11 @@ fn corroborate(
     mut dr: Detection,
     params: &LocateParams,
 ) -> (Detection, Detection) {
-    let strong = params.detect.min_inliers;
+    let strong = params.detect.min_inliers.max(4);
     let strong_ratio = params.detect.min_inlier_ratio;
-    let n = |d: &Detection| {
-        if d.found && d.inliers.len() as f64 >= strong_ratio * d.matches.len() as f64 {
-            d.inliers.len()
-        } else if d.found {
-            d.inliers.len().min(strong - 1)
-        } else {
-            0
-        }
-    };
-    let (nl, nr) = (n(&dl), n(&dr));
+    let share = |d: &Detection| d.inliers.len() as f64 / d.matches.len().max(1) as f64;
+    let is_strong =
+        |d: &Detection| d.found && d.inliers.len() >= strong && share(d) >= strong_ratio;
     let agree = || -> bool {
         let (Some(a), Some(b)) = (dl.corners, dr.corners) else {
             return false;
@@ -281,15 +275,31 @@ fn corroborate(
                 _ => false,
             })
     };
-    let weak_ok = |mine: usize, other: usize| mine >= strong || (other >= strong && agree());
-    let (keep_l, keep_r) = (weak_ok(nl, nr), weak_ok(nr, nl));
-    let demote = |d: &mut Detection, k: usize| {
+    let (sl, sr) = (is_strong(&dl), is_strong(&dr));
+    let outlines_agree = (sl || sr) && agree();
+    let keep_l = sl || (sr && outlines_agree);
+    let keep_r = sr || (sl && outlines_agree);
+    let demote = |d: &mut Detection, other_strong: bool| {
+        let why = if d.inliers.len() < strong {
+            format!(
+                "{} homography inliers (need at least {strong}",
+                d.inliers.len()
+            )
+        } else {
+            format!(
+                "only {:.0} % of the matches are inliers (need {:.0} %",
+                100.0 * share(d),
+                100.0 * strong_ratio
+            )
+        };
+        let tail = if other_strong {
+            ", or the outlines of the two views to agree, which they do not)"
+        } else {
+            ", or the other view to find the target)"
+        };
         *d = Detection {
             found: false,
-            reason: Some(format!(
-                "{k} homography inliers (need at least {strong}, or {} when the other view finds the target and the outlines agree)",
-                params.weak_min_inliers
-            )),
+            reason: Some(why + tail),
             homography: None,
             corners: None,
             center: None,
@@ -298,10 +308,10 @@ fn corroborate(
         };
     };
     if dl.found && !keep_l {
-        demote(&mut dl, nl);
+        demote(&mut dl, sr);
     }
     if dr.found && !keep_r {
-        demote(&mut dr, nr);
+        demote(&mut dr, sl);
     }
     (dl, dr)
 }

@@ -67,6 +67,11 @@ pub fn dist2(a: &[f32], b: &[f32]) -> f32 {
 /// Nearest and second-nearest of `candidates` (indices into `scene`, in increasing order) to
 /// descriptor `q`, as `(index, d2_best, d2_second)`; `None` when there is no candidate. Ties
 /// keep the lower index, so the result does not depend on how the candidates were chosen.
+///
+/// Compiled for several instruction sets and chosen at run time (`multiversion`: AVX2 on
+/// x86-64 where the CPU has it, NEON on aarch64, else the baseline); [`dist2`]'s eight
+/// accumulators make every version add in the same order, so the distances are identical.
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 pub(crate) fn two_nearest_among(
     q: &[f32],
     scene: &Features,
@@ -105,6 +110,19 @@ fn two_nearest(
 /// Matches every target feature to the scene. Results are in target order, so they do not
 /// depend on the thread count. Descriptor lengths must agree (else no matches).
 pub fn match_features(target: &Features, scene: &Features, params: &MatchParams) -> Vec<Match> {
+    match_features_preferring(target, scene, params, target.len())
+}
+
+/// [`match_features`], except that when several target features claim one scene feature,
+/// one of the first `preferred` target features wins over the others whatever the distances
+/// (the target model's own features over its simulated tilted views, whose positions are
+/// less precise: see [`crate::model::TargetModel::plain_features`]).
+pub fn match_features_preferring(
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+    preferred: usize,
+) -> Vec<Match> {
     if target.is_empty() || scene.is_empty() || target.descriptor_len != scene.descriptor_len {
         return Vec::new();
     }
@@ -123,14 +141,16 @@ pub fn match_features(target: &Features, scene: &Features, params: &MatchParams)
         })
         .collect();
     let mut out: Vec<Match> = forward.into_iter().flatten().collect();
-    // One match per scene feature, the closest: several target features (the same blob seen
-    // at two levels of the target pyramid, say) must not count one scene point twice as
-    // evidence. Ties go to the lower target index, so the result is deterministic.
+    // One match per scene feature, the closest (among the preferred target features first):
+    // several target features (the same blob seen at two levels of the target pyramid, say)
+    // must not count one scene point twice as evidence. Ties go to the lower target index,
+    // so the result is deterministic.
     let mut best: std::collections::HashMap<usize, Match> = std::collections::HashMap::new();
+    let rank = |m: &Match| (m.target >= preferred, m.distance);
     for m in &out {
         best.entry(m.scene)
             .and_modify(|b| {
-                if m.distance < b.distance {
+                if rank(m) < rank(b) {
                     *b = *m;
                 }
             })

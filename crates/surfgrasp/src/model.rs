@@ -40,6 +40,28 @@ pub struct TargetModel {
     /// Width and height of the target face in metres, when known.
     #[serde(default)]
     pub target_size_m: Option<[f64; 2]>,
+    /// How many of the features (the first ones) come from the image and its reductions; the
+    /// rest come from the simulated tilted views, whose positions mapped back are less precise
+    /// (errors stretch by `t` along the compressed axis). `None` (models without tilted views):
+    /// all.
+    #[serde(default)]
+    pub plain_features: Option<usize>,
+}
+
+/// How much less precise, as a factor on the localisation sigma, a tilted-view feature's
+/// position is taken to be when homographies are refined (weights `1 / sigma^2`): they widen
+/// the consensus but hardly pull the fit when the image's own features are there.
+pub const TILTED_SIGMA_FACTOR: f64 = 4.0;
+
+impl TargetModel {
+    /// The localisation-sigma factor of target feature `i` ([`TILTED_SIGMA_FACTOR`] for
+    /// tilted-view features, else 1).
+    pub fn sigma_factor(&self, i: usize) -> f64 {
+        match self.plain_features {
+            Some(n) if i >= n => TILTED_SIGMA_FACTOR,
+            _ => 1.0,
+        }
+    }
 }
 
 impl TargetModel {
@@ -92,6 +114,7 @@ impl TargetModel {
                 f.descriptors.extend_from_slice(g.descriptor(i));
             }
         }
+        let plain = f.keypoints.len();
         for &(t, n) in &TILTED_VIEWS {
             for k in 0..n {
                 let phi = k as f32 * std::f32::consts::PI / n as f32;
@@ -104,6 +127,7 @@ impl TargetModel {
             params: params.clone(),
             features: f,
             target_size_m: None,
+            plain_features: Some(plain),
         })
     }
 
@@ -164,6 +188,13 @@ impl TargetModel {
             })
         {
             return Err(bad("non-finite values".into()));
+        }
+        if m.plain_features.is_some_and(|n| n > f.keypoints.len()) {
+            return Err(bad(format!(
+                "plain_features {:?} exceeds the {} keypoints",
+                m.plain_features,
+                f.keypoints.len()
+            )));
         }
         if let Some([w, h]) = m.target_size_m {
             if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) {

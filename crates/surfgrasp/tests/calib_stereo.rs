@@ -533,7 +533,7 @@ fn bad_calibration_input_is_a_clear_error() {
     for (board, square, file, want) in [
         ("9x6", "0.025", &trunc, "t.png"),
         ("9by6", "0.025", &a, "COLSxROWS"),
-        ("1x6", "0.025", &a, "at least 2"),
+        ("2x6", "0.025", &a, "at least 3"),
         ("9x6", "-1", &a, "--square"),
     ] {
         let r = run(&[

@@ -131,7 +131,17 @@ pub fn reprojection_rms(
 pub fn parameter_std(normal: &nalgebra::DMatrix<f64>, cost: f64, dof: usize, n: usize) -> Vec<f64> {
     let s2 = cost / dof.max(1) as f64;
     match normal.clone().try_inverse() {
-        Some(inv) => (0..n).map(|i| (s2 * inv[(i, i)]).max(0.0).sqrt()).collect(),
+        // A non-positive variance means J^T J is numerically singular there: unknown, not 0.
+        Some(inv) => (0..n)
+            .map(|i| {
+                let v = s2 * inv[(i, i)];
+                if v > 0.0 {
+                    v.sqrt()
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect(),
         None => vec![f64::NAN; n],
     }
 }
@@ -147,6 +157,14 @@ pub fn calibrate_camera(
     if views.len() < 3 {
         return Err(format!(
             "{} usable view(s): calibration needs at least 3",
+            views.len()
+        ));
+    }
+    let unknowns = N_INTRINSICS + 6 * views.len();
+    if 2 * views.len() * object.len() <= unknowns {
+        return Err(format!(
+            "{} corners in {} views give fewer equations than the {unknowns} unknowns: use a larger board",
+            object.len(),
             views.len()
         ));
     }

@@ -21,8 +21,10 @@
 //!    cross column direction points into the scene), and starting at the end whose first
 //!    square is dark. For a board with an even number of squares along one side and odd along
 //!    the other (OpenCV's 9x6 inner corners: 10x7 squares) this is a physical labelling, the
-//!    same in the left and right views and in every view. For boards whose two ends look
-//!    alike, the corner nearer the image's top-left comes first.
+//!    same in the left and right views and in every view. For boards whose ends look alike
+//!    (and square boards, which can also be read turned by 90 degrees) the corner nearer the
+//!    image's top-left comes first, and a stereo pair is labelled alike by
+//!    [`super::views`], which turns the right view's labels to agree with the left's.
 
 use image::{ImageBuffer, Luma};
 use imageproc::filter::gaussian_blur_f32;
@@ -38,16 +40,17 @@ pub struct BoardSize {
 }
 
 impl BoardSize {
-    /// Parses `COLSxROWS`, e.g. `9x6`; both at least 2.
+    /// Parses `COLSxROWS`, e.g. `9x6`; both at least 3 (the detector grows the grid from a
+    /// corner with neighbours on every side, as OpenCV's needs at least 3 too).
     pub fn parse(s: &str) -> Result<Self, String> {
         let (a, b) = s
             .split_once(['x', 'X'])
             .ok_or_else(|| format!("board size '{s}' is not COLSxROWS (e.g. 9x6)"))?;
-        let parse = |t: &str| t.trim().parse::<usize>().ok().filter(|&n| n >= 2);
+        let parse = |t: &str| t.trim().parse::<usize>().ok().filter(|&n| n >= 3);
         match (parse(a), parse(b)) {
             (Some(cols), Some(rows)) => Ok(BoardSize { cols, rows }),
             _ => Err(format!(
-                "board size '{s}' needs two counts of inner corners, each at least 2"
+                "board size '{s}' needs two counts of inner corners, each at least 3"
             )),
         }
     }
@@ -100,7 +103,12 @@ impl Plane {
         let (w, h) = (img.width(), img.height());
         let v = match img {
             GrayImage::U8 { pixels, .. } => pixels.iter().map(|&p| p as f32 / 255.0).collect(),
-            GrayImage::U16 { pixels, .. } => pixels.iter().map(|&p| p as f32 / 65535.0).collect(),
+            // 16-bit files often hold 10- or 12-bit sensor data unshifted: scale by the
+            // brightest pixel, so that the contrast thresholds mean the same as for 8 bits.
+            GrayImage::U16 { pixels, .. } => {
+                let top = pixels.iter().copied().max().unwrap_or(0).max(1) as f32;
+                pixels.iter().map(|&p| p as f32 / top).collect()
+            }
         };
         Plane { w, h, v }
     }
@@ -145,6 +153,7 @@ pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, 
     let plane = Plane::from_gray(img);
     let fine = plane.blurred(0.8);
     let mut best = (0, 0);
+    let mut ambiguous = false;
     for &sigma in &SCALES {
         let smooth = plane.blurred(sigma);
         let candidates = candidates(&smooth, &fine, sigma);
@@ -153,13 +162,7 @@ pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, 
                 let ordered = order(grid, board, &smooth);
                 return Ok(refine_final(&fine, ordered, board));
             }
-            Err((usize::MAX, _)) => {
-                return Err(format!(
-                    "a {}x{} grid of corners was found but it extends beyond the board \
-                     (corner-like patterns at its edge, or a wrong --board size)",
-                    board.cols, board.rows
-                ))
-            }
+            Err((usize::MAX, _)) => ambiguous = true,
             Err(size) => {
                 if size.0 * size.1 > best.0 * best.1 {
                     best = size;
@@ -167,7 +170,13 @@ pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, 
             }
         }
     }
-    Err(if best.0 * best.1 == 0 {
+    Err(if ambiguous {
+        format!(
+            "a {}x{} grid of corners was found but it extends beyond the board \
+             (corner-like patterns at its edge, or a wrong --board size)",
+            board.cols, board.rows
+        )
+    } else if best.0 * best.1 == 0 {
         "no chessboard corners found".into()
     } else {
         format!(
@@ -466,6 +475,10 @@ fn seed_grid(cands: &[Candidate], seed: usize) -> Option<Grid> {
         }
     }
     let mut used = vec![seed, right, left, down, up];
+    // Under extreme perspective one candidate could answer two directions.
+    if (1..used.len()).any(|i| used[..i].contains(&used[i])) {
+        return None;
+    }
     let diag = |a: usize, b: usize, used: &mut Vec<usize>| -> Option<usize> {
         let pa = cands[a].p;
         let pb = cands[b].p;
@@ -675,6 +688,7 @@ mod tests {
         assert_eq!(BoardSize::parse("7X5"), Ok(BoardSize { cols: 7, rows: 5 }));
         assert!(BoardSize::parse("9").is_err());
         assert!(BoardSize::parse("1x6").is_err());
+        assert!(BoardSize::parse("2x6").is_err());
         assert!(BoardSize::parse("ax6").is_err());
     }
 

@@ -102,6 +102,12 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
     let half = Rotation3::new(-0.5 * rig.rotation.scaled_axis());
     let t = half * rig.translation;
     // Only horizontal rigs are supported (OpenCV also handles vertical ones).
+    if t.y.abs() > t.x.abs() {
+        return Err(format!(
+            "the baseline runs mostly along y (T = {:?}): rectification of vertical rigs is not supported",
+            rig.translation.as_slice()
+        ));
+    }
     let c = t.x;
     let uu = Vector3::new(c.signum(), 0.0, 0.0);
     let ww = t.cross(&uu);

@@ -36,8 +36,8 @@ pub struct StereoCalibration {
     pub per_view_rms_px: Vec<[f64; 2]>,
     /// The board's pose in the left camera per view.
     pub poses: Vec<ViewPose>,
-    /// One-sigma uncertainties: left and right intrinsics (`fx fy cx cy k1 k2 p1 p2 k3`), the
-    /// baseline `|T|` (metres) and the rotation angle (radians).
+    /// One-sigma uncertainties: left and right intrinsics (`fx fy cx cy k1 k2 p1 p2 k3`) and
+    /// the baseline `|T|` (metres); NaN where the fit does not determine them.
     pub std_left: [f64; N_INTRINSICS],
     pub std_right: [f64; N_INTRINSICS],
     pub std_baseline_m: f64,
@@ -210,7 +210,11 @@ pub fn calibrate_stereo(
                         v += u[i] * u[j] * inv[(EXTRINSICS + 3 + i, EXTRINSICS + 3 + j)];
                     }
                 }
-                (s2 * v).max(0.0).sqrt()
+                if s2 * v > 0.0 {
+                    (s2 * v).sqrt()
+                } else {
+                    f64::NAN
+                }
             }
             None => f64::NAN,
         }

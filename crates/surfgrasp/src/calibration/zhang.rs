@@ -55,7 +55,14 @@ pub fn intrinsics(hs: &[Homography], width: usize, height: usize) -> Option<Pinh
         0.0,
         1.0,
     );
-    let hn: Vec<Matrix3<f64>> = hs.iter().map(|h| t * h.0).collect();
+    // Each homography at unit norm, so that every view's constraints weigh alike.
+    let hn: Vec<Matrix3<f64>> = hs
+        .iter()
+        .map(|h| {
+            let m = t * h.0;
+            m / m.norm()
+        })
+        .collect();
     let full = (hs.len() >= 3).then(|| full_zhang(&hn)).flatten();
     let k = full
         .filter(|k| k[2].abs() < 0.5 && k[3].abs() < 0.5 && k[0] > 0.0 && k[1] > 0.0)

@@ -151,11 +151,16 @@ fn stereo(a: StereoArgs) -> Result<()> {
             a.square
         );
     }
+    if let Some(alpha) = a.alpha {
+        if !(0.0..=1.0).contains(&alpha) {
+            bail!("--alpha must be in [0, 1], got {alpha}");
+        }
+    }
     let found = views::find_stereo_views(&a.left, &a.right, board)?;
     let rejected: Vec<serde_json::Value> = found
         .rejected
         .iter()
-        .map(|r| json!({"left": r.left, "right": r.right, "reason": r.reason}))
+        .map(|r| json!({"left": text(&r.left), "right": text(&r.right), "reason": r.reason}))
         .collect();
     for r in &found.rejected {
         eprintln!(
@@ -204,7 +209,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         .used
         .iter()
         .zip(&cal.per_view_rms_px)
-        .map(|(v, e)| json!({"left": v.left, "right": v.right, "rms_px": {"left": e[0], "right": e[1]}}))
+        .map(|(v, e)| json!({"left": text(&v.left), "right": text(&v.right), "rms_px": {"left": e[0], "right": e[1]}}))
         .collect();
     let m = rig.rotation.matrix();
     let v = json!({
@@ -223,7 +228,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         "rectification": {
             "alpha": a.alpha, "P1": extra[2].3, "P2": extra[3].3, "Q": extra[4].3,
         },
-        "output": a.output,
+        "output": text(&a.output),
     });
     if let Some(dir) = &a.report {
         write_report(dir, board, &found, &cal, &v)?;
@@ -277,23 +282,23 @@ fn write_report(
             .unwrap_or_else(|| "view".into())
     };
     for (k, (v, e)) in found.used.iter().zip(&cal.per_view_rms_px).enumerate() {
-        for (path, corners, err) in [
-            (&v.left, &v.left_corners, e[0]),
-            (&v.right, &v.right_corners, e[1]),
+        for (side, path, corners, err) in [
+            ("left", &v.left, &v.left_corners, e[0]),
+            ("right", &v.right, &v.right_corners, e[1]),
         ] {
             let img = load_gray(path)?;
             let caption = format!("view {}: RMS {:.3} px", k + 1, err);
             save(
-                format!("corners_{:02}_{}.png", k + 1, stem(path)),
+                format!("corners_{:02}_{side}_{}.png", k + 1, stem(path)),
                 report::draw_corners(&img, board, Some(corners), &caption),
             )?;
         }
     }
-    for r in &found.rejected {
-        for path in [&r.left, &r.right] {
+    for (k, r) in found.rejected.iter().enumerate() {
+        for (side, path) in [("left", &r.left), ("right", &r.right)] {
             let img = load_gray(path)?;
             save(
-                format!("rejected_{}.png", stem(path)),
+                format!("rejected_{:02}_{side}_{}.png", k + 1, stem(path)),
                 report::draw_corners(&img, board, None, &r.reason),
             )?;
         }
@@ -323,4 +328,9 @@ fn write_report(
     std::fs::write(&p, serde_json::to_string_pretty(summary)?)
         .with_context(|| format!("{}: cannot write", p.display()))?;
     Ok(())
+}
+
+/// A path as JSON text (lossy for names that are not UTF-8, rather than an error).
+fn text(p: &std::path::Path) -> String {
+    p.display().to_string()
 }

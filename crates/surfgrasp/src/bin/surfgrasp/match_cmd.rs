@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
 use surfgrasp::detection::{verify, Detection};
-use surfgrasp::matching::match_features;
+use surfgrasp::matching::match_features_preferring;
 use surfgrasp::model::TargetModel;
 use surfgrasp::{draw, features, image_io};
 
@@ -62,7 +62,8 @@ pub fn run(a: MatchArgs) -> Result<()> {
     let features_ms = ms(t1);
     let dp = a.recognise.params();
     let t2 = Instant::now();
-    let matches = match_features(&model.features, &sf, &dp.matching);
+    let preferred = model.plain_features.unwrap_or(model.features.len());
+    let matches = match_features_preferring(&model.features, &sf, &dp.matching, preferred);
     let match_ms = ms(t2);
     let t3 = Instant::now();
     let det = verify(&model, &sf, matches, &dp);
