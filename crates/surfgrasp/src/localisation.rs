@@ -381,16 +381,29 @@ pub fn localise(
     // The local centre lies on the epipolar line by construction, so the consistency of the
     // two views is judged on the two independent homography centres above.
     if params.method == Method::Default && params.centre == Centre::Local {
-        if let Some(cr_local) =
-            local_right_centre(rig, &out.left, &out.right, features, &out.surface_pairs, cl)
-        {
-            if let Ok(q) = triangulate(rig, cl, cr_local) {
-                out.image_points = Some([cl, cr_local]);
-                p = StereoPoint {
-                    epipolar_error_px: p.epipolar_error_px,
-                    ..q
-                };
+        match local_right_centre(rig, &out.left, &out.right, features, &out.surface_pairs, cl) {
+            LocalCentre::Found(cr_local) => {
+                if let Ok(q) = triangulate(rig, cl, cr_local) {
+                    out.image_points = Some([cl, cr_local]);
+                    p = StereoPoint {
+                        epipolar_error_px: p.epipolar_error_px,
+                        ..q
+                    };
+                }
             }
+            // Two independent measures of the disparity at the centre that disagree: one of
+            // them is wrong and nothing says which, so the position is not sure.
+            LocalCentre::Disagrees {
+                surface,
+                homographies,
+            } => {
+                out.reason = Some(format!(
+                    "the target's surface gives a disparity of {surface:.1} px at the centre and the two homographies {homographies:.1} px: they disagree by more than {LOCAL_AGREEMENT_PX} px"
+                ));
+                out.point = Some(p);
+                return out;
+            }
+            LocalCentre::TooFew => {}
         }
     }
     if p.epipolar_error_px > params.max_epipolar_px {
@@ -419,15 +432,60 @@ pub fn localise(
 /// compromise (a tilted target seen by few matches, a curved target, a real scene). Weights:
 /// Gaussian in the distance to the centre (sigma an eighth of the target's size in the left
 /// image) times Tukey's biweight of the residual (scale 1.4826 MAD, at least 0.1 px), five
-/// reweightings. `None` with fewer than 6 pairs.
+/// reweightings. With fewer than 6 pairs the homography centre stands alone; a fit that
+/// disagrees with the homographies' disparity at the centre by more than
+/// [`LOCAL_AGREEMENT_PX`] makes the position unsure, and the target is reported not found.
 fn local_right_centre(
+    rig: &StereoRig,
+    dl: &Detection,
+    dr: &Detection,
+    features: (&Features, &Features),
+    pairs: &[(usize, usize)],
+    cl: Point,
+) -> LocalCentre {
+    match surface_disparity(rig, dl, dr, features, pairs, cl) {
+        None => LocalCentre::TooFew,
+        Some((d, dh, c)) => {
+            if (d - dh).abs() <= LOCAL_AGREEMENT_PX {
+                match rig.unrectify_right([c[0] - d, c[1]]) {
+                    Some(px) => LocalCentre::Found(px),
+                    None => LocalCentre::TooFew,
+                }
+            } else {
+                LocalCentre::Disagrees {
+                    surface: d,
+                    homographies: dh,
+                }
+            }
+        }
+    }
+}
+
+/// What the target's surface says about the right centre.
+enum LocalCentre {
+    /// The surface fit, which agrees with the homographies.
+    Found(Point),
+    /// Fewer than 6 surface pairs, or a fit that cannot be evaluated: the homography centre
+    /// stands alone.
+    TooFew,
+    /// The surface's and the homographies' disparities at the centre, which disagree.
+    Disagrees { surface: f64, homographies: f64 },
+}
+
+/// Largest disagreement (px) between the surface's and the homographies' disparity at the
+/// centre: the same 3 px that admitted the surface pairs.
+const LOCAL_AGREEMENT_PX: f64 = 3.0;
+
+/// The surface fit of [`local_right_centre`]: `(surface disparity, homography disparity,
+/// rectified left centre)`, or `None` with fewer than 6 pairs.
+fn surface_disparity(
     rig: &StereoRig,
     dl: &Detection,
     dr: &Detection,
     (fl, fr): (&Features, &Features),
     pairs: &[(usize, usize)],
     cl: Point,
-) -> Option<Point> {
+) -> Option<(f64, f64, [f64; 2])> {
     let rect = rig.rectifier();
     // (rectified left x, y, disparity)
     let pts: Vec<[f64; 3]> = pairs
@@ -481,10 +539,6 @@ fn local_right_centre(
         }
     }
     let d = sol[2];
-    // The fit must agree with the two homographies at the centre within the same 3 px that
-    // admitted its points; otherwise (points far from the centre, an ill-conditioned slope)
-    // it extrapolates, and the homography centre is the safer answer.
     let dh = c[0] - rect.right(dr.center?)?[0];
-    (d.is_finite() && d > 0.0 && (d - dh).abs() <= 3.0)
-        .then(|| rig.unrectify_right([c[0] - d, c[1]]))?
+    (d.is_finite() && d > 0.0 && dh.is_finite()).then_some((d, dh, c))
 }
