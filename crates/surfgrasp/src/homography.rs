@@ -138,6 +138,15 @@ pub fn dlt(src: &[Point], dst: &[Point]) -> Option<Homography> {
         a.row_mut(r + 1)
             .copy_from_slice(&[0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
     }
+    let h = null_vector(a)?;
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+    let m = td.try_inverse()? * hn * ts;
+    m.iter().all(|v| v.is_finite()).then(|| Homography::new(m))
+}
+
+/// The unit vector `x` minimising `|a x|`: the right singular vector of the smallest singular
+/// value (the homogeneous least-squares solution of `a x = 0`); `None` when the SVD fails.
+pub(crate) fn null_vector(a: DMatrix<f64>) -> Option<Vec<f64>> {
     let svd = a.svd(false, true);
     let vt = svd.v_t?;
     let (k, _) = svd
@@ -148,10 +157,7 @@ pub fn dlt(src: &[Point], dst: &[Point]) -> Option<Homography> {
             (0, f64::INFINITY),
             |b, (i, &s)| if s < b.1 { (i, s) } else { b },
         );
-    let h = vt.row(k);
-    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    let m = td.try_inverse()? * hn * ts;
-    m.iter().all(|v| v.is_finite()).then(|| Homography::new(m))
+    Some(vt.row(k).iter().copied().collect())
 }
 
 /// The exact homography through 4 correspondences, solving the 8x8 system with `h33 = 1` in

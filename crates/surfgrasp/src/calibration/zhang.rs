@@ -12,7 +12,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
-use crate::homography::{dlt, refine, Homography, Point};
+use crate::homography::{dlt, null_vector, refine, Homography, Point};
 
 /// Pinhole intrinsics `(fx, fy, cx, cy)`.
 pub type Pinhole = [f64; 4];
@@ -84,17 +84,7 @@ fn full_zhang(hn: &[Matrix3<f64>]) -> Option<Pinhole> {
     }
     // Zero skew: B12 = 0 (weighted like the other rows).
     a[(2 * hn.len(), 1)] = 1.0;
-    let svd = a.svd(false, true);
-    let vt = svd.v_t?;
-    let (k, _) = svd
-        .singular_values
-        .iter()
-        .enumerate()
-        .fold(
-            (0, f64::INFINITY),
-            |b, (i, &s)| if s < b.1 { (i, s) } else { b },
-        );
-    let b: Vec<f64> = vt.row(k).iter().copied().collect();
+    let b = null_vector(a)?;
     let (b11, b12, b22, b13, b23, b33) = (b[0], b[1], b[2], b[3], b[4], b[5]);
     let den = b11 * b22 - b12 * b12;
     let v0 = (b12 * b13 - b11 * b23) / den;
