@@ -605,3 +605,54 @@ fn fewer_than_three_usable_views_is_an_error() {
     );
     assert!(!o.exists());
 }
+
+/// The same views give the same JSON and rig file at one and at two threads; a rig that
+/// cannot be rectified is still written, with a warning.
+#[test]
+fn calibration_is_the_same_at_any_thread_count() {
+    let Some(dir) = require("opencv-stereo-chessboard") else {
+        return;
+    };
+    let out = tmp("threads");
+    let run_with = |threads: &str| -> (Vec<u8>, String) {
+        let rig = out.join(format!("rig-{threads}.yml"));
+        let mut args: Vec<String> = vec!["--threads".into(), threads.into()];
+        args.extend(["calibrate", "stereo", "--left"].map(String::from));
+        args.extend(
+            images(&dir, "left")
+                .iter()
+                .take(6)
+                .map(|p| p.display().to_string()),
+        );
+        args.push("--right".into());
+        args.extend(
+            images(&dir, "right")
+                .iter()
+                .take(6)
+                .map(|p| p.display().to_string()),
+        );
+        args.extend(["--board", "9x6", "--square", "0.025", "--json", "-o"].map(String::from));
+        args.push(rig.display().to_string());
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = run(&refs);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let json: Value = serde_json::from_slice(&o.stdout).unwrap();
+        // Six views leave the image corners uncovered here: the distortion estimated does not
+        // invert there, so the rig is written without rectification and says why.
+        let text = std::fs::read_to_string(&rig).unwrap();
+        let warned = !json["warnings"].as_array().unwrap().is_empty();
+        assert_eq!(warned, json["rectification"].is_null());
+        assert_eq!(warned, !text.contains("R1:"));
+        assert!(load_rig(std::slice::from_ref(&rig)).is_ok());
+        let mut v = json;
+        v["output"] = Value::Null;
+        (
+            serde_json::to_vec(&v).unwrap(),
+            std::fs::read_to_string(&rig).unwrap(),
+        )
+    };
+    let (j1, r1) = run_with("1");
+    let (j2, r2) = run_with("2");
+    assert_eq!(j1, j2);
+    assert_eq!(r1, r2);
+}

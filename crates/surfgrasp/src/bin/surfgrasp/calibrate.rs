@@ -191,14 +191,30 @@ fn stereo(a: StereoArgs) -> Result<()> {
     let right: Vec<_> = found.used.iter().map(|v| v.right_corners.clone()).collect();
     let cal = stereo_fit::calibrate_stereo(&object, &left, &right, found.width, found.height)
         .map_err(|e| anyhow::anyhow!("{e}; {} was not written", a.output.display()))?;
-    let rect = rectify::stereo_rectify(&cal.rig, a.alpha).map_err(anyhow::Error::msg)?;
-    let extra = [
-        ("R1", 3, 3, row_major(rect.r1.as_slice(), 3, 3)),
-        ("R2", 3, 3, row_major(rect.r2.as_slice(), 3, 3)),
-        ("P1", 3, 4, row_major(rect.p1.as_slice(), 3, 4)),
-        ("P2", 3, 4, row_major(rect.p2.as_slice(), 3, 4)),
-        ("Q", 4, 4, row_major(rect.q.as_slice(), 4, 4)),
-    ];
+    // A calibration whose distortion folds over before the image corners (views that never
+    // reached them) cannot be rectified over the whole image; the rig is still written, with
+    // the warning, and without R1 R2 P1 P2 Q.
+    let mut warnings: Vec<String> = Vec::new();
+    let extra: Vec<(&str, usize, usize, Vec<f64>)> = match rectify::stereo_rectify(
+        &cal.rig, a.alpha,
+    ) {
+        Ok(rect) => vec![
+            ("R1", 3, 3, row_major(rect.r1.as_slice(), 3, 3)),
+            ("R2", 3, 3, row_major(rect.r2.as_slice(), 3, 3)),
+            ("P1", 3, 4, row_major(rect.p1.as_slice(), 3, 4)),
+            ("P2", 3, 4, row_major(rect.p2.as_slice(), 3, 4)),
+            ("Q", 4, 4, row_major(rect.q.as_slice(), 4, 4)),
+        ],
+        Err(why) => {
+            warnings.push(format!(
+                "no rectification written: {why} (the estimated distortion does not invert at the image corners; add views whose boards reach the corners of the image)"
+            ));
+            Vec::new()
+        }
+    };
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     std::fs::write(
         &a.output,
         surfgrasp::calib_io::opencv::rig_yaml(&cal.rig, &extra),
@@ -225,9 +241,10 @@ fn stereo(a: StereoArgs) -> Result<()> {
         "T": rig.translation.as_slice(),
         "image_size": [found.width, found.height],
         "per_view": per_view,
-        "rectification": {
+        "rectification": if extra.is_empty() { serde_json::Value::Null } else { json!({
             "alpha": a.alpha, "P1": extra[2].3, "P2": extra[3].3, "Q": extra[4].3,
-        },
+        }) },
+        "warnings": warnings,
         "output": text(&a.output),
     });
     if let Some(dir) = &a.report {
