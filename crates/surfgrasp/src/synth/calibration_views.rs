@@ -5,13 +5,13 @@
 //! like the scenes (ray cast through the distorted cameras, supersampled, then the sensor
 //! model).
 
-use nalgebra::{Rotation3, Unit, Vector3};
+use nalgebra::{Rotation3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::render::{render, BoxObject, Surface, Texture, World};
 use super::rng::Rng;
-use super::workspace::{clutter, facing, sensor, set_rig, SynthParams};
+use super::workspace::{clutter, face_inside_both, sensor, set_rig, tilted_facing, SynthParams};
 use crate::calibration::chessboard::BoardSize;
 use crate::rig::StereoRig;
 
@@ -128,22 +128,8 @@ fn random_sheet_pose(
         let tilt = rng.range(5.0, 40.0).to_radians();
         let az = rng.range(0.0, std::f64::consts::TAU);
         let spin = rng.range(-30.0, 30.0).to_radians();
-        let base = facing(&c);
-        let axis = Unit::new_normalize(base * Vector3::new(az.cos(), az.sin(), 0.0));
-        let r = Rotation3::from_axis_angle(&axis, tilt)
-            * base
-            * Rotation3::from_axis_angle(&Vector3::z_axis(), spin);
-        let inside = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]
-            .iter()
-            .all(|&[a, b]| {
-                let q = c + r * Vector3::new(a * fw, b * fh, 0.0);
-                let ok = |px: Option<[f64; 2]>| {
-                    px.is_some_and(|px| {
-                        px[0] > 8.0 && px[0] < w - 9.0 && px[1] > 8.0 && px[1] < h - 9.0
-                    })
-                };
-                ok(rig.left.project(&q)) && ok(rig.right.project(&rig.to_right(&q)))
-            });
+        let r = tilted_facing(&c, tilt, az, spin);
+        let inside = face_inside_both(rig, &c, &r, [fw, fh], 8.0);
         last = Some((c, r));
         if !inside {
             continue;

@@ -230,6 +230,42 @@ pub(crate) fn facing(dir: &Vector3<f64>) -> Rotation3<f64> {
     Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[ex, ey, ez]))
 }
 
+/// A face frame at `c` turned to face the camera ([`facing`]), spun by `spin` about its
+/// normal, then tilted by `tilt` about the in-face axis at angle `az` (radians).
+pub(crate) fn tilted_facing(c: &Vector3<f64>, tilt: f64, az: f64, spin: f64) -> Rotation3<f64> {
+    let base = facing(c);
+    let axis_in_face = base * Vector3::new(az.cos(), az.sin(), 0.0);
+    Rotation3::from_axis_angle(&Unit::new_normalize(axis_in_face), tilt)
+        * base
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), spin)
+}
+
+/// Whether the four corners of a `w x h` face centred at `c` with axes `r` project at least
+/// `margin` px inside both images of the rig.
+pub(crate) fn face_inside_both(
+    rig: &StereoRig,
+    c: &Vector3<f64>,
+    r: &Rotation3<f64>,
+    [w, h]: [f64; 2],
+    margin: f64,
+) -> bool {
+    let (iw, ih) = (rig.left.width as f64, rig.left.height as f64);
+    let ok = |px: Option<[f64; 2]>| {
+        px.is_some_and(|px| {
+            px[0] > margin
+                && px[0] < iw - 1.0 - margin
+                && px[1] > margin
+                && px[1] < ih - 1.0 - margin
+        })
+    };
+    [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]
+        .iter()
+        .all(|&[sx, sy]| {
+            let q = c + r * Vector3::new(sx * w, sy * h, 0.0);
+            ok(rig.left.project(&q)) && ok(rig.right.project(&rig.to_right(&q)))
+        })
+}
+
 pub(crate) fn clutter(seed: u64, w: usize, h: usize) -> Texture {
     Texture {
         width: w,
@@ -459,22 +495,8 @@ fn random_pose(
         let spin = rng.range(0.0, std::f64::consts::TAU);
         let tilt = rng.range(0.0, p.max_tilt_deg).to_radians();
         let az = rng.range(0.0, std::f64::consts::TAU);
-        let base = facing(&c);
-        let axis_in_face = base * Vector3::new(az.cos(), az.sin(), 0.0);
-        let r = Rotation3::from_axis_angle(&Unit::new_normalize(axis_in_face), tilt)
-            * base
-            * Rotation3::from_axis_angle(&Vector3::z_axis(), spin);
-        let inside = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]
-            .iter()
-            .all(|&[sx, sy]| {
-                let q = c + r * Vector3::new(sx * fw, sy * fh, 0.0);
-                let ok = |px: Option<[f64; 2]>| {
-                    px.is_some_and(|px| {
-                        px[0] > 6.0 && px[0] < 633.0 && px[1] > 6.0 && px[1] < 473.0
-                    })
-                };
-                ok(rig.left.project(&q)) && ok(rig.right.project(&rig.to_right(&q)))
-            });
+        let r = tilted_facing(&c, tilt, az, spin);
+        let inside = face_inside_both(rig, &c, &r, [fw, fh], 6.0);
         last = Some((c, r));
         if inside {
             return (c, r);
