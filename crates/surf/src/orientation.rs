@@ -86,17 +86,31 @@ pub fn dominant_direction(samples: &mut [(f32, f32, f32)]) -> f32 {
     if n == 0 {
         return 0.0;
     }
-    let mut keys: Vec<u64> = samples
-        .iter()
-        .enumerate()
-        .map(|(i, s)| ((ordered_bits(s.0) as u64) << 32) | i as u64)
-        .collect();
+    // Stack buffers for the lattice's 113 samples (this runs once per keypoint); longer
+    // inputs from other callers use the heap.
+    const STACK: usize = 128;
+    let (mut key_stack, mut key_heap) = ([0u64; STACK], Vec::new());
+    let keys: &mut [u64] = if n <= STACK {
+        &mut key_stack[..n]
+    } else {
+        key_heap.resize(n, 0);
+        &mut key_heap
+    };
+    for (k, (i, s)) in keys.iter_mut().zip(samples.iter().enumerate()) {
+        *k = ((ordered_bits(s.0) as u64) << 32) | i as u64;
+    }
     keys.sort_unstable();
-    let sorted: Vec<(f32, f32, f32)> = keys
-        .iter()
-        .map(|k| samples[(k & 0xffff_ffff) as usize])
-        .collect();
-    samples.copy_from_slice(&sorted);
+    let (mut copy_stack, mut copy_heap) = ([(0f32, 0f32, 0f32); STACK], Vec::new());
+    let copy: &mut [(f32, f32, f32)] = if n <= STACK {
+        &mut copy_stack[..n]
+    } else {
+        copy_heap.resize(n, (0.0, 0.0, 0.0));
+        &mut copy_heap
+    };
+    copy.copy_from_slice(samples);
+    for (s, k) in samples.iter_mut().zip(keys.iter()) {
+        *s = copy[(k & 0xffff_ffff) as usize];
+    }
     // Window [angle(k), angle(k) + pi/3), indices taken cyclically with +2pi past the end.
     let ang = |k: usize| {
         if k < n {

@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 
 use super::render::{render, BoxObject, Surface, Texture, World};
 use super::rng::Rng;
-use super::workspace::{clutter, face_inside_both, sensor, set_rig, tilted_facing, SynthParams};
+use super::workspace::{
+    clutter, face_inside_both, sensor, set_rig, tilted_facing, to_u8, SynthParams,
+};
 use crate::calibration::chessboard::BoardSize;
 use crate::rig::StereoRig;
 
@@ -199,11 +201,6 @@ pub fn render_board_view(p: &SynthParams, sheet: &Texture, index: usize) -> Boar
     let w = rig.left.width;
     sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
     sensor(&mut right, w, p.blur, p.noise, 0.96, 4.0, &mut rng);
-    let to_u8 = |v: Vec<f32>| -> Vec<u8> {
-        v.into_iter()
-            .map(|x| x.round().clamp(0.0, 255.0) as u8)
-            .collect()
-    };
     BoardView {
         width: w,
         height: rig.left.height,

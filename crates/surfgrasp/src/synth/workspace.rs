@@ -266,6 +266,13 @@ pub(crate) fn face_inside_both(
         })
 }
 
+/// Rendered grey values as 8-bit pixels (rounded, clamped to 0-255).
+pub(crate) fn to_u8(v: Vec<f32>) -> Vec<u8> {
+    v.into_iter()
+        .map(|x| x.round().clamp(0.0, 255.0) as u8)
+        .collect()
+}
+
 pub(crate) fn clutter(seed: u64, w: usize, h: usize) -> Texture {
     Texture {
         width: w,
@@ -412,11 +419,6 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
     let w = rig.left.width;
     sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
     sensor(&mut right, w, p.blur, p.noise, rg, ro, &mut rng);
-    let to_u8 = |v: Vec<f32>| {
-        v.iter()
-            .map(|x| x.round().clamp(0.0, 255.0) as u8)
-            .collect()
-    };
     let line_of_sight = centre.normalize();
     let normal_in = axes.matrix().column(2).into_owned();
     let tilt = normal_in
