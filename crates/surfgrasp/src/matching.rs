@@ -64,6 +64,56 @@ pub fn dist2(a: &[f32], b: &[f32]) -> f32 {
     s
 }
 
+/// Accumulates `(a_k - b_k)^2` over whole chunks of 8 into the lanes of `acc` (lane `k`
+/// takes elements `k, k + 8, ...`): the order [`dist2`] and [`dist2_bounded`] share.
+#[inline(always)]
+fn add_lanes(acc: &mut [f32; 8], a: &[f32], b: &[f32]) {
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for k in 0..8 {
+            let d = x[k] - y[k];
+            acc[k] += d * d;
+        }
+    }
+}
+
+/// [`dist2`] with early abandonment: exactly `dist2(a, b)` when that is below `bound`, and
+/// some value `>= bound` (infinity) otherwise. After half of the 8-wide chunks the lanes are
+/// summed; every term is non-negative and float addition is monotone in each operand, so
+/// that partial sum cannot exceed the final one, and when it already reaches `bound` the
+/// distance cannot be below it. The nearest-neighbour scans only need distances below their
+/// current second best, so this skips half the arithmetic for most candidates while every
+/// result stays bit-identical.
+#[inline(always)]
+pub fn dist2_bounded(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    let n = a.len().min(b.len());
+    let full = n / 8 * 8;
+    let split = full / 16 * 8;
+    let mut acc = [0f32; 8];
+    add_lanes(&mut acc, &a[..split], &b[..split]);
+    if split > 0 && acc.iter().sum::<f32>() >= bound {
+        return f32::INFINITY;
+    }
+    add_lanes(&mut acc, &a[split..full], &b[split..full]);
+    let mut s: f32 = acc.iter().sum();
+    for (x, y) in a[full..n].iter().zip(&b[full..n]) {
+        s += (x - y) * (x - y);
+    }
+    s
+}
+
+/// Keeps the nearest and second-nearest distances: `(index, d2_best, d2_second)` updated
+/// with candidate `j` at squared distance `d` (ties keep the earlier candidate).
+#[inline(always)]
+fn keep_two(best: &mut (usize, f32, f32), j: usize, d: f32) {
+    if d < best.1 {
+        best.2 = best.1;
+        best.1 = d;
+        best.0 = j;
+    } else if d < best.2 {
+        best.2 = d;
+    }
+}
+
 /// Nearest and second-nearest of `candidates` (indices into `scene`, in increasing order) to
 /// descriptor `q`, as `(index, d2_best, d2_second)`; `None` when there is no candidate. Ties
 /// keep the lower index, so the result does not depend on how the candidates were chosen.
@@ -77,18 +127,105 @@ pub(crate) fn two_nearest_among(
     scene: &Features,
     candidates: impl Iterator<Item = usize>,
 ) -> Option<(usize, f32, f32)> {
-    let (mut bi, mut b1, mut b2) = (usize::MAX, f32::INFINITY, f32::INFINITY);
+    let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
     for j in candidates {
-        let d = dist2(q, scene.descriptor(j));
-        if d < b1 {
-            b2 = b1;
-            b1 = d;
-            bi = j;
-        } else if d < b2 {
-            b2 = d;
-        }
+        let d = dist2_bounded(q, scene.descriptor(j), best.2);
+        keep_two(&mut best, j, d);
     }
-    (bi != usize::MAX).then_some((bi, b1, b2))
+    (best.0 != usize::MAX).then_some(best)
+}
+
+/// The descriptors of one Laplacian sign (or all of them, ungated), copied into one
+/// contiguous block in increasing index order: the scan of [`two_nearest_in`] then streams
+/// through memory with no per-candidate test, and visits the candidates in the same order
+/// as filtering the whole set would.
+struct SignGroup {
+    sign: i8,
+    index: Vec<usize>,
+    descriptors: Vec<f32>,
+}
+
+/// Splits `f` into [`SignGroup`]s (one group of everything when `gate` is off).
+fn sign_groups(f: &Features, gate: bool) -> Vec<SignGroup> {
+    let mut groups: Vec<SignGroup> = Vec::new();
+    for (j, kp) in f.keypoints.iter().enumerate() {
+        let sign = if gate { kp.laplacian_sign } else { 0 };
+        let g = match groups.iter().position(|g| g.sign == sign) {
+            Some(g) => g,
+            None => {
+                groups.push(SignGroup {
+                    sign,
+                    index: Vec::new(),
+                    descriptors: Vec::new(),
+                });
+                groups.len() - 1
+            }
+        };
+        groups[g].index.push(j);
+        groups[g].descriptors.extend_from_slice(f.descriptor(j));
+    }
+    groups
+}
+
+/// [`dist2_bounded`] for descriptors of a length fixed at compile time (a multiple of 8), in
+/// portable 8-lane vectors (`wide`; LLVM splits the array form into scalar and 2-lane pieces).
+/// Vector lane `k` adds exactly what `acc[k]` adds there, in the same order, with separate
+/// multiply and add (no fused multiply-add), and the lanes are summed in the same order, so
+/// the value is the same to the bit.
+#[inline(always)]
+fn dist2_bounded_fixed<const N: usize>(a: &[f32; N], b: &[f32; N], bound: f32) -> f32 {
+    use wide::f32x8;
+    let chunk = |v: &[f32; N], c: usize| -> f32x8 {
+        let x: [f32; 8] = v[c * 8..c * 8 + 8].try_into().expect("8 values");
+        f32x8::from(x)
+    };
+    let (chunks, split) = (N / 8, N / 16);
+    let mut acc = f32x8::ZERO;
+    for c in 0..split {
+        let d = chunk(a, c) - chunk(b, c);
+        acc += d * d;
+    }
+    if split > 0 && acc.to_array().iter().sum::<f32>() >= bound {
+        return f32::INFINITY;
+    }
+    for c in split..chunks {
+        let d = chunk(a, c) - chunk(b, c);
+        acc += d * d;
+    }
+    acc.to_array().iter().sum()
+}
+
+/// The scan of [`two_nearest_in`] for descriptors of length `N`.
+#[inline(always)]
+fn scan_fixed<const N: usize>(q: &[f32; N], rows: &[f32]) -> (usize, f32, f32) {
+    let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
+    for (k, row) in rows.chunks_exact(N).enumerate() {
+        let d = dist2_bounded_fixed(q, row.try_into().expect("N values"), best.2);
+        keep_two(&mut best, k, d);
+    }
+    best
+}
+
+/// [`two_nearest_among`] over one [`SignGroup`]: the same result as over the filtered
+/// scene, indices mapped back to the scene's. SURF's two descriptor lengths get unrolled
+/// scans; any other length the general one.
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn two_nearest_in(q: &[f32], group: &SignGroup, len: usize) -> Option<(usize, f32, f32)> {
+    let best = match (len, q.len()) {
+        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), &group.descriptors),
+        (128, 128) => {
+            scan_fixed::<128>(q.try_into().expect("length checked"), &group.descriptors)
+        }
+        _ => {
+            let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
+            for (k, row) in group.descriptors.chunks_exact(len).enumerate() {
+                let d = dist2_bounded(q, row, best.2);
+                keep_two(&mut best, k, d);
+            }
+            best
+        }
+    };
+    (best.0 != usize::MAX).then(|| (group.index[best.0], best.1, best.2))
 }
 
 /// Nearest and second-nearest scene features of target feature `i` as
@@ -123,15 +260,26 @@ pub fn match_features_preferring(
     params: &MatchParams,
     preferred: usize,
 ) -> Vec<Match> {
-    if target.is_empty() || scene.is_empty() || target.descriptor_len != scene.descriptor_len {
+    if target.is_empty()
+        || scene.is_empty()
+        || target.descriptor_len != scene.descriptor_len
+        || scene.descriptor_len == 0
+    {
         return Vec::new();
     }
     let r2 = params.ratio * params.ratio;
+    let groups = sign_groups(scene, params.laplacian_gate);
     let forward: Vec<Option<Match>> = (0..target.len())
         .into_par_iter()
         .with_min_len(16)
         .map(|i| {
-            let (j, d1, d2) = two_nearest(target, scene, i, params.laplacian_gate)?;
+            let sign = if params.laplacian_gate {
+                target.keypoints[i].laplacian_sign
+            } else {
+                0
+            };
+            let group = groups.iter().find(|g| g.sign == sign)?;
+            let (j, d1, d2) = two_nearest_in(target.descriptor(i), group, scene.descriptor_len)?;
             // With a single comparable scene point there is no second neighbour: no test.
             (d2.is_finite() && d1 < r2 * d2).then(|| Match {
                 target: i,
@@ -195,6 +343,107 @@ mod tests {
         let b: Vec<f32> = (0..67).map(|i| (i as f32 * 0.11).cos()).collect();
         let naive: f32 = a.iter().zip(&b).map(|(x, y)| (x - y) * (x - y)).sum();
         assert!((dist2(&a, &b) - naive).abs() < 1e-4);
+    }
+
+    /// A small deterministic generator for the property tests below.
+    fn lcg(state: &mut u64) -> f32 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 40) as f32) / (1u64 << 24) as f32
+    }
+
+    #[test]
+    fn bounded_distance_is_exact_below_the_bound() {
+        let mut st = 5u64;
+        for n in [4usize, 8, 16, 20, 64, 67, 128] {
+            for _ in 0..400 {
+                let a: Vec<f32> = (0..n).map(|_| lcg(&mut st) - 0.5).collect();
+                let b: Vec<f32> = (0..n).map(|_| lcg(&mut st) - 0.5).collect();
+                let d = dist2(&a, &b);
+                let bound = lcg(&mut st) * 2.0 * d.max(1e-3);
+                let got = dist2_bounded(&a, &b, bound);
+                if d < bound {
+                    assert_eq!(got.to_bits(), d.to_bits(), "n={n}");
+                } else {
+                    assert!(got >= bound, "n={n}: {got} < {bound} but dist2 = {d}");
+                }
+                assert_eq!(dist2_bounded(&a, &b, f32::INFINITY).to_bits(), d.to_bits());
+            }
+        }
+    }
+
+    /// The grouped, early-abandoning matcher gives exactly what the definition gives: for each
+    /// target feature, the two nearest same-sign scene features by [`dist2`], ties to the lower
+    /// index, then the ratio test.
+    #[test]
+    fn grouped_scan_equals_the_filtered_brute_force() {
+        let mut st = 11u64;
+        let n = 64;
+        let mk = |st: &mut u64, count: usize| {
+            let mut f = Features {
+                descriptor_len: n,
+                ..Default::default()
+            };
+            for _ in 0..count {
+                let sign = if lcg(st) < 0.5 { 1 } else { -1 };
+                f.keypoints.push(Keypoint {
+                    x: 0.0,
+                    y: 0.0,
+                    scale: 2.0,
+                    orientation: 0.0,
+                    response: 1.0,
+                    laplacian_sign: sign,
+                });
+                // Coarse values make exact ties between candidates likely.
+                f.descriptors
+                    .extend((0..n).map(|_| (lcg(st) * 4.0).floor() * 0.25));
+            }
+            f
+        };
+        for gate in [true, false] {
+            let (t, s) = (mk(&mut st, 60), mk(&mut st, 150));
+            let p = MatchParams {
+                ratio: 0.95,
+                laplacian_gate: gate,
+                ..Default::default()
+            };
+            let got = match_features(&t, &s, &p);
+            let mut want = Vec::new();
+            for i in 0..t.len() {
+                let (mut bi, mut b1, mut b2) = (usize::MAX, f32::INFINITY, f32::INFINITY);
+                for j in 0..s.len() {
+                    if gate && s.keypoints[j].laplacian_sign != t.keypoints[i].laplacian_sign {
+                        continue;
+                    }
+                    let d = dist2(t.descriptor(i), s.descriptor(j));
+                    if d < b1 {
+                        (b2, b1, bi) = (b1, d, j);
+                    } else if d < b2 {
+                        b2 = d;
+                    }
+                }
+                if bi != usize::MAX && b2.is_finite() && b1 < 0.95 * 0.95 * b2 {
+                    want.push((i, bi, b1.sqrt()));
+                }
+            }
+            // The one-match-per-scene-feature rule, applied to the definition's matches.
+            let keep: Vec<(usize, usize, f32)> = want
+                .iter()
+                .filter(|m| !want.iter().any(|o| o.1 == m.1 && (o.2, o.0) < (m.2, m.0)))
+                .cloned()
+                .collect();
+            assert!(!keep.is_empty());
+            assert_eq!(
+                got.iter()
+                    .map(|m| (m.target, m.scene, m.distance.to_bits()))
+                    .collect::<Vec<_>>(),
+                keep.iter()
+                    .map(|m| (m.0, m.1, m.2.to_bits()))
+                    .collect::<Vec<_>>(),
+                "gate {gate}"
+            );
+        }
     }
 
     #[test]
