@@ -30,6 +30,11 @@ pub const DESC_WAVELET: f32 = 2.0;
 /// (radians, see [`crate::orientation::orientation`]) into `out` (64 or 128 values). Samples
 /// whose wavelet does not fit inside the image contribute nothing. An all-zero window (a
 /// constant patch) gives the zero vector.
+///
+/// Compiled for several instruction sets and chosen at run time (`multiversion`); Rust
+/// never contracts `a * b + c` into a fused multiply-add, so every version computes the
+/// same bits.
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mut [f32]) {
     let extended = match out.len() {
         64 => false,

@@ -49,25 +49,19 @@ pub fn haar_xy(ii: &IntegralImage, x: i64, y: i64, size: usize) -> Option<(f32, 
     Some((dx as i32 as f32 * scale, dy as i32 as f32 * scale))
 }
 
-/// `x` rounded half away from zero, as `f32::round` (which compiles to a library call on
-/// baseline x86-64), from a truncating conversion: for `|x| < 2^23` the fractional part
-/// `x - trunc(x)` is exact, so the result is bit-for-bit `x.round() as i64`. Larger values
-/// fall back to `round`.
+/// `x` rounded half away from zero, bit-for-bit `x.round() as i64` (which compiles to a
+/// library call on baseline x86-64), without a call or a branch: the truncation `t` and
+/// the fractional part `x - t` are exact for `|x| < 2^23`, and adding one when the fraction
+/// is at least one half (subtracting one at most minus one half) rounds half away from
+/// zero. Larger floats are integers, so the fraction is 0 and `t` is already the answer,
+/// and the saturating steps reproduce the saturating cast for values beyond `i64` (NaN
+/// gives 0 in both).
 #[inline]
 pub fn round_half_away(x: f32) -> i64 {
-    if x.abs() < 8_388_608.0 {
-        let t = x as i64;
-        let frac = x - t as f32;
-        if frac >= 0.5 {
-            t + 1
-        } else if frac <= -0.5 {
-            t - 1
-        } else {
-            t
-        }
-    } else {
-        x.round() as i64
-    }
+    let t = x as i64;
+    let frac = x - t as f32;
+    t.saturating_add((frac >= 0.5) as i64)
+        .saturating_sub((frac <= -0.5) as i64)
 }
 
 #[cfg(test)]
@@ -124,7 +118,18 @@ mod tests {
             0.49999997,
             -0.49999997,
             8_388_607.5,
+            8_388_608.0,
+            -8_388_609.0,
             1e9,
+            -1e9,
+            1e20,
+            -1e20,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MAX,
+            f32::MIN,
+            -0.0,
         ];
         let mut s = 7u32;
         for _ in 0..100_000 {

@@ -47,6 +47,10 @@ fn lattice() -> &'static [(i32, i32, f32)] {
 /// image or all responses vanish.
 ///
 /// OpenCV's `KeyPoint::angle` for SURF is `(360 - degrees(orientation)) mod 360`.
+///
+/// Compiled for several instruction sets and chosen at run time, with the same arithmetic
+/// in each (see [`crate::descriptor::describe`]).
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     let size = wavelet_size(ORI_WAVELET, s);
     // The lattice has 113 points; a stack buffer avoids an allocation per keypoint.
