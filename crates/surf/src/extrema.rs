@@ -48,9 +48,15 @@ pub fn find_maxima(
         .into_par_iter()
         .flat_map_iter(|i| {
             let mut found = Vec::new();
+            let row = mid.row(i);
             for j in c0 + 1..c1 {
-                let v = mid.at(i, j);
-                if v <= threshold || !is_strict_max(&layers, i, j, v) {
+                let v = row[j];
+                // The threshold and the two row neighbours reject almost every sample; the
+                // full test below repeats them, so the result is the same.
+                if v <= threshold || row[j - 1] >= v || row[j + 1] >= v {
+                    continue;
+                }
+                if !is_strict_max(&layers, i, j, v) {
                     continue;
                 }
                 if let Some(e) = interpolate(&layers, i, j, max_offset) {
@@ -62,17 +68,18 @@ pub fn find_maxima(
         .collect()
 }
 
+/// Whether `v`, the middle layer's value at `(i, j)`, exceeds all 26 neighbours. The middle
+/// layer is compared first (its neighbours are the likeliest to be larger); the answer does
+/// not depend on the order.
 #[inline]
 fn is_strict_max(layers: &[&ResponseLayer; 3], i: usize, j: usize, v: f32) -> bool {
-    for (k, layer) in layers.iter().enumerate() {
+    for k in [1usize, 0, 2] {
+        let layer = layers[k];
         for ii in i - 1..=i + 1 {
-            for jj in j - 1..=j + 1 {
-                if k == 1 && ii == i && jj == j {
-                    continue;
-                }
-                if layer.at(ii, jj) >= v {
-                    return false;
-                }
+            let r = &layer.row(ii)[j - 1..=j + 1];
+            let centre = k == 1 && ii == i;
+            if r[0] >= v || (!centre && r[1] >= v) || r[2] >= v {
+                return false;
             }
         }
     }

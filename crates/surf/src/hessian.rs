@@ -196,6 +196,12 @@ impl ResponseLayer {
     pub fn at(&self, i: usize, j: usize) -> f32 {
         self.det[i * self.cols + j]
     }
+
+    /// Grid row `i`.
+    #[inline]
+    pub fn row(&self, i: usize) -> &[f32] {
+        &self.det[i * self.cols..(i + 1) * self.cols]
+    }
 }
 
 /// Determinants of grid row `i` of the layer of filter size `size` (step `step`) into `row`,
