@@ -14,7 +14,9 @@
 //! Layout: sub-region `(r, c)` (row `r` along `v`, column `c` along `u`) occupies entries
 //! `(4r + c) * 4 ..` (or `* 8` extended), in the order given above.
 
-use crate::haar::{haar_xy, round_half_away, wavelet_size};
+#[cfg(test)]
+use crate::haar::haar_xy;
+use crate::haar::{round_half_away, wavelet_size, Haar};
 use crate::integral::IntegralImage;
 
 /// Samples per side of the descriptor window.
@@ -42,7 +44,7 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
         n => panic!("descriptor length must be 64 or 128, got {n}"),
     };
     out.iter_mut().for_each(|v| *v = 0.0);
-    let size = wavelet_size(DESC_WAVELET, s);
+    let haar = Haar::new(ii, wavelet_size(DESC_WAVELET, s));
     let (sin_t, cos_t) = theta.sin_cos();
     let weights = sample_weights();
     let per = DESC_SAMPLES / DESC_REGIONS;
@@ -53,12 +55,8 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
             // Window axes in the image: u along (cos t, sin t), v along (-sin t, cos t).
             let px = x + s * (u * cos_t - v * sin_t);
             let py = y + s * (u * sin_t + v * cos_t);
-            let Some((dx, dy)) = haar_xy(
-                ii,
-                round_half_away(px + 0.5),
-                round_half_away(py + 0.5),
-                size,
-            ) else {
+            let Some((dx, dy)) = haar.at(round_half_away(px + 0.5), round_half_away(py + 0.5))
+            else {
                 continue;
             };
             let w = weights[kv * DESC_SAMPLES + ku];

@@ -16,37 +16,69 @@ pub fn wavelet_size(k: f32, s: f32) -> usize {
 /// and are skipped (zero-padding would invent a strong edge at the border).
 #[inline]
 pub fn haar_xy(ii: &IntegralImage, x: i64, y: i64, size: usize) -> Option<(f32, f32)> {
-    let r = (size / 2) as i64;
-    if x < r || y < r || x + r > ii.width() as i64 || y + r > ii.height() as i64 {
-        return None;
+    Haar::new(ii, size).at(x, y)
+}
+
+/// [`haar_xy`] for many samples of one wavelet size: the table, its bounds and the intensity
+/// scale are looked up once (per keypoint) instead of once per sample.
+#[derive(Clone, Copy, Debug)]
+pub struct Haar<'a> {
+    table: &'a [u32],
+    stride: usize,
+    width: i64,
+    height: i64,
+    half: i64,
+    scale: f32,
+}
+
+impl<'a> Haar<'a> {
+    /// Wavelets of side `size` (even) on `ii`.
+    #[inline]
+    pub fn new(ii: &'a IntegralImage, size: usize) -> Self {
+        Haar {
+            table: ii.data(),
+            stride: ii.stride(),
+            width: ii.width() as i64,
+            height: ii.height() as i64,
+            half: (size / 2) as i64,
+            scale: ii.intensity_scale(),
+        }
     }
-    // The two wavelets share the 3x3 grid of table entries at x-r, x, x+r and y-r, y, y+r;
-    // written out, dx and dy need 8 of its 9 entries (not the centre) instead of 16 lookups:
-    // dx = right - left = (I22 - 2 I12 + I02) - (I20 - 2 I10 + I00), with Iij the entry at
-    // column i, row j, and dy likewise with rows and columns exchanged. Wrapping arithmetic
-    // is exact for the same reason as the box sums, so the values equal the four-box form's.
-    let s = ii.stride();
-    let t = ii.data();
-    let (x0, x1, x2) = ((x - r) as usize, x as usize, (x + r) as usize);
-    let (y0, y1, y2) = ((y - r) as usize, y as usize, (y + r) as usize);
-    let (r0, r1, r2) = (&t[y0 * s..], &t[y1 * s..], &t[y2 * s..]);
-    let (i00, i10, i20) = (r0[x0], r0[x1], r0[x2]);
-    let (i01, i21) = (r1[x0], r1[x2]);
-    let (i02, i12, i22) = (r2[x0], r2[x1], r2[x2]);
-    let dx = i22
-        .wrapping_sub(i12.wrapping_mul(2))
-        .wrapping_add(i02)
-        .wrapping_sub(i20)
-        .wrapping_add(i10.wrapping_mul(2))
-        .wrapping_sub(i00);
-    let dy = i22
-        .wrapping_sub(i21.wrapping_mul(2))
-        .wrapping_add(i20)
-        .wrapping_sub(i02)
-        .wrapping_add(i01.wrapping_mul(2))
-        .wrapping_sub(i00);
-    let scale = ii.intensity_scale();
-    Some((dx as i32 as f32 * scale, dy as i32 as f32 * scale))
+
+    /// The responses at pixel corner `(x, y)`, as [`haar_xy`].
+    #[inline(always)]
+    pub fn at(&self, x: i64, y: i64) -> Option<(f32, f32)> {
+        let r = self.half;
+        if x < r || y < r || x + r > self.width || y + r > self.height {
+            return None;
+        }
+        // The two wavelets share the 3x3 grid of table entries at x-r, x, x+r and y-r, y,
+        // y+r; written out, dx and dy need 8 of its 9 entries (not the centre) instead of 16
+        // lookups: dx = right - left = (I22 - 2 I12 + I02) - (I20 - 2 I10 + I00), with Iij the
+        // entry at column i, row j, and dy likewise with rows and columns exchanged. Wrapping
+        // arithmetic is exact for the same reason as the box sums, so the values equal the
+        // four-box form's.
+        let (s, t) = (self.stride, self.table);
+        let (x0, x1, x2) = ((x - r) as usize, x as usize, (x + r) as usize);
+        let (y0, y1, y2) = ((y - r) as usize, y as usize, (y + r) as usize);
+        let (r0, r1, r2) = (&t[y0 * s..], &t[y1 * s..], &t[y2 * s..]);
+        let (i00, i10, i20) = (r0[x0], r0[x1], r0[x2]);
+        let (i01, i21) = (r1[x0], r1[x2]);
+        let (i02, i12, i22) = (r2[x0], r2[x1], r2[x2]);
+        let dx = i22
+            .wrapping_sub(i12.wrapping_mul(2))
+            .wrapping_add(i02)
+            .wrapping_sub(i20)
+            .wrapping_add(i10.wrapping_mul(2))
+            .wrapping_sub(i00);
+        let dy = i22
+            .wrapping_sub(i21.wrapping_mul(2))
+            .wrapping_add(i20)
+            .wrapping_sub(i02)
+            .wrapping_add(i01.wrapping_mul(2))
+            .wrapping_sub(i00);
+        Some((dx as i32 as f32 * self.scale, dy as i32 as f32 * self.scale))
+    }
 }
 
 /// `x` rounded half away from zero, bit-for-bit `x.round() as i64` (which compiles to a

@@ -26,6 +26,7 @@
 //! assert_eq!(f.descriptors.len(), f.keypoints.len() * 64);
 //! ```
 
+pub mod atan;
 pub mod descriptor;
 pub mod extrema;
 pub mod haar;

@@ -10,7 +10,8 @@
 
 use std::f32::consts::PI;
 
-use crate::haar::{haar_xy, round_half_away, wavelet_size};
+use crate::atan::atan2;
+use crate::haar::{round_half_away, wavelet_size, Haar};
 use crate::integral::IntegralImage;
 
 /// Radius of the sampling disc, in units of the scale `s`.
@@ -52,22 +53,34 @@ fn lattice() -> &'static [(i32, i32, f32)] {
 /// in each (see [`crate::descriptor::describe`]).
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
-    let size = wavelet_size(ORI_WAVELET, s);
-    // The lattice has 113 points; a stack buffer avoids an allocation per keypoint.
-    let mut buf = [(0f32, 0f32, 0f32); 128];
-    let mut n = 0;
-    for &(i, j, w) in lattice() {
+    let haar = Haar::new(ii, wavelet_size(ORI_WAVELET, s));
+    // In three passes over stack buffers (the lattice has 113 points): the responses, then
+    // every angle in a branch-free loop the compiler vectorises, then the usable samples.
+    const CAP: usize = 128;
+    let lattice = lattice();
+    let (mut dxs, mut dys, mut usable) = ([0f32; CAP], [0f32; CAP], [false; CAP]);
+    for (k, &(i, j, w)) in lattice.iter().enumerate() {
         let px = round_half_away(x + i as f32 * s + 0.5);
         let py = round_half_away(y + j as f32 * s + 0.5);
-        if let Some((dx, dy)) = haar_xy(ii, px, py, size) {
+        if let Some((dx, dy)) = haar.at(px, py) {
             let (dx, dy) = (dx * w, dy * w);
-            if dx != 0.0 || dy != 0.0 {
-                buf[n] = (dy.atan2(dx), dx, dy);
-                n += 1;
-            }
+            (dxs[k], dys[k], usable[k]) = (dx, dy, dx != 0.0 || dy != 0.0);
         }
     }
-    dominant_direction(&mut buf[..n])
+    let n = lattice.len();
+    let mut angles = [0f32; CAP];
+    for ((a, &dy), &dx) in angles[..n].iter_mut().zip(&dys[..n]).zip(&dxs[..n]) {
+        *a = atan2(dy, dx);
+    }
+    let mut buf = [(0f32, 0f32, 0f32); CAP];
+    let mut m = 0;
+    for k in 0..n {
+        if usable[k] {
+            buf[m] = (angles[k], dxs[k], dys[k]);
+            m += 1;
+        }
+    }
+    dominant_direction(&mut buf[..m])
 }
 
 /// A `u32` whose unsigned order is `f32::total_cmp`'s order of `x`.

@@ -213,9 +213,7 @@ fn scan_fixed<const N: usize>(q: &[f32; N], rows: &[f32]) -> (usize, f32, f32) {
 fn two_nearest_in(q: &[f32], group: &SignGroup, len: usize) -> Option<(usize, f32, f32)> {
     let best = match (len, q.len()) {
         (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), &group.descriptors),
-        (128, 128) => {
-            scan_fixed::<128>(q.try_into().expect("length checked"), &group.descriptors)
-        }
+        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), &group.descriptors),
         _ => {
             let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
             for (k, row) in group.descriptors.chunks_exact(len).enumerate() {
