@@ -210,21 +210,41 @@ pub fn detect(
 /// descriptor (64 or 128 values per [`SurfParams::extended`]). Keypoints are processed in
 /// parallel; each result depends only on its own keypoint, so the output is the same at any
 /// thread count.
+///
+/// They are processed in raster order of their positions (and written back in their own
+/// order): neighbouring keypoints read the same rows of the integral table, which then stay
+/// in cache, where the strength order of `detect` would jump across the image at every step
+/// (on a 12-megapixel image the table is 50 MB).
 pub fn describe(ii: &IntegralImage, mut keypoints: Vec<Keypoint>, params: &SurfParams) -> Features {
     let len = params.descriptor_len();
-    let mut descriptors = vec![0f32; keypoints.len() * len];
-    descriptors
+    let mut order: Vec<usize> = (0..keypoints.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (&keypoints[a], &keypoints[b]);
+        ka.y.total_cmp(&kb.y)
+            .then(ka.x.total_cmp(&kb.x))
+            .then(a.cmp(&b))
+    });
+    let mut sorted_desc = vec![0f32; keypoints.len() * len];
+    let mut sorted_ori = vec![0f32; keypoints.len()];
+    sorted_desc
         .par_chunks_mut(len.max(1))
-        .zip(keypoints.par_iter_mut())
+        .zip(sorted_ori.par_iter_mut())
+        .zip(order.par_iter())
         .with_min_len(8)
-        .for_each(|(d, k)| {
-            k.orientation = if params.upright {
+        .for_each(|((d, o), &i)| {
+            let k = &keypoints[i];
+            *o = if params.upright {
                 0.0
             } else {
                 orientation::orientation(ii, k.x, k.y, k.scale)
             };
-            descriptor::describe(ii, k.x, k.y, k.scale, k.orientation, d);
+            descriptor::describe(ii, k.x, k.y, k.scale, *o, d);
         });
+    let mut descriptors = vec![0f32; keypoints.len() * len];
+    for (r, &i) in order.iter().enumerate() {
+        keypoints[i].orientation = sorted_ori[r];
+        descriptors[i * len..(i + 1) * len].copy_from_slice(&sorted_desc[r * len..(r + 1) * len]);
+    }
     Features {
         keypoints,
         descriptor_len: len,
