@@ -37,6 +37,7 @@ pub mod robot;
 pub mod rotation;
 pub mod stereo_match;
 pub mod synth;
+pub mod transfer;
 pub mod triangulation;
 
 pub use error::Error;

@@ -22,6 +22,7 @@ use crate::pose::{self, face_points, PoseEstimate, SurfacePoint};
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
 use crate::stereo_match::{epipolar_matches, EpipolarParams};
+use crate::transfer::{self, inside_convex};
 use crate::triangulation::{triangulate, triangulate_paper, StereoPoint};
 
 /// How the 3D point is computed.
@@ -136,6 +137,9 @@ pub struct Localisation {
     /// Left-right keypoint pairs on the target's surface ([`surface_pairs`]), when both views
     /// found it: the local centre and the pose both use them.
     pub surface_pairs: Vec<(usize, usize)>,
+    /// When one view's outline was carried over from the other by stereo transfer
+    /// ([`crate::transfer`]), the evidence for it.
+    pub transferred: Option<String>,
 }
 
 /// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
@@ -186,13 +190,6 @@ pub fn surface_pairs(
         .collect()
 }
 
-/// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
-fn inside_convex(q: &[Point; 4], p: Point) -> bool {
-    let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-    let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
-    s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
-}
-
 /// Recognises the target in both views (in parallel) and localises it.
 pub fn locate(
     model: &TargetModel,
@@ -213,8 +210,49 @@ pub fn locate(
         || detect_target(model, left, &weak),
         || detect_target(model, right, &weak),
     );
-    let (dl, dr) = corroborate(rig, dl, dr, params);
+    let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
+    // One view firm, the other without an outline: carry the outline over (see
+    // [`crate::transfer`]), or say why not.
+    let mut transferred = None;
+    if params.method == Method::Default && dl.found != dr.found {
+        let (found, other, found_is_left) = if dl.found {
+            (&dl, &mut dr, true)
+        } else {
+            (&dr, &mut dl, false)
+        };
+        let features = if found_is_left {
+            (left, right)
+        } else {
+            (right, left)
+        };
+        match transfer::transfer(model, rig, found, found_is_left, other, features, params) {
+            Ok((d, note)) => {
+                *other = d;
+                transferred = Some(note);
+            }
+            Err(why) => {
+                other.reason = Some(format!(
+                    "{}; stereo transfer: {why}",
+                    other.reason.as_deref().unwrap_or("?")
+                ));
+            }
+        }
+    }
+    // A transferred outline's centre already comes from a fit of the surface's disparity,
+    // over the whole face; the local fit near the centre would repeat it with the pairs
+    // that an occluder over the centre can dominate.
+    let local_params;
+    let params = if transferred.is_some() && params.centre == Centre::Local {
+        local_params = LocateParams {
+            centre: Centre::Homography,
+            ..params.clone()
+        };
+        &local_params
+    } else {
+        params
+    };
     let mut loc = localise(dl, dr, (left, right), rig, robot, params);
+    loc.transferred = transferred;
     if loc.found {
         match model.target_size_m {
             Some(size) => {
@@ -338,6 +376,7 @@ pub fn localise(
         pose: None,
         pose_reason: None,
         surface_pairs: Vec::new(),
+        transferred: None,
     };
     let missing = match (out.left.found, out.right.found) {
         (true, true) => None,

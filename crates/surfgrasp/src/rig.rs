@@ -166,6 +166,15 @@ impl StereoRig {
         (d.z > 0.0).then(|| self.right.pixel_of_normalised([d.x / d.z, d.y / d.z]))
     }
 
+    /// The left image pixel of a rectified-frame point (the inverse of
+    /// [`StereoRig::rectify_left`]).
+    pub fn unrectify_left(&self, p: [f64; 2]) -> Option<Point> {
+        let f = self.left.fx;
+        let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
+        let d = self.rectifying_rotation().inverse() * v;
+        (d.z > 0.0).then(|| self.left.pixel_of_normalised([d.x / d.z, d.y / d.z]))
+    }
+
     /// Checks that the images have the calibrated sizes (adopting them where the calibration
     /// does not record its size); the error names the image file.
     pub fn fit_image_sizes(

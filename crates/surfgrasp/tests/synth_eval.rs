@@ -251,6 +251,33 @@ fn random_preset_small_set_meets_the_targets() {
     assert!(om < 1.0 && op < 3.0, "{om} {op}");
 }
 
+/// Stereo transfer (`transfer.rs`): on the first 40 scenes of the 300-scene set (seed 1),
+/// where several far or tilted targets give one camera no usable homography, every target
+/// found by carrying the outline over from the other view lies within 3 mm of the truth, and
+/// no target-absent scene is found.
+#[test]
+fn stereo_transfer_finds_one_view_targets_accurately() {
+    let d = dir("transfer");
+    ok(&["synth", "--out", s(&d), "--count", "40", "--seed", "1"]);
+    let v: Value =
+        serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
+    let scenes = v["scenes"].as_array().unwrap();
+    let transferred: Vec<&Value> = scenes
+        .iter()
+        .filter(|s| s["transferred"].is_string())
+        .collect();
+    for s in &transferred {
+        let e = s["error_mm"].as_f64().unwrap();
+        println!("{}: {e:.2} mm, {}", s["name"], s["transferred"]);
+        assert!(s["found"].as_bool().unwrap() && s["present"].as_bool().unwrap());
+        assert!(e < 3.0, "{}: {e} mm", s["name"]);
+    }
+    assert!(transferred.len() >= 3, "{} transferred", transferred.len());
+    assert!(scenes
+        .iter()
+        .all(|s| s["present"].as_bool().unwrap() || !s["found"].as_bool().unwrap()));
+}
+
 #[test]
 fn synth_is_deterministic_at_any_thread_count() {
     let (a, b) = (dir("det1"), dir("det2"));

@@ -42,6 +42,9 @@ pub struct SceneResult {
     pub orientation_error_deg: Option<f64>,
     /// Why there is no pose, when found without one.
     pub pose_reason: Option<String>,
+    /// When one view's outline was carried over from the other (stereo transfer), the
+    /// evidence for it.
+    pub transferred: Option<String>,
     pub inliers: [usize; 2],
     /// Features + recognition + triangulation, decoding excluded.
     pub time_ms: f64,
@@ -252,6 +255,7 @@ fn one(
             _ => None,
         },
         pose_reason: loc.pose_reason.clone(),
+        transferred: loc.transferred.clone(),
         inliers: [loc.left.inliers.len(), loc.right.inliers.len()],
         time_ms,
     })

@@ -329,6 +329,7 @@ fn result_json(
         "centre": match params.centre { Centre::Local => "local", Centre::Homography => "homography" },
         "left": side_json(&loc.left, ip.map(|p| p[0]), &inp.names[1], &inp.left, keypoints[0]),
         "right": side_json(&loc.right, ip.map(|p| p[1]), &inp.names[2], &inp.right, keypoints[1]),
+        "transferred": loc.transferred,
         "disparity_px": p.map(|p| p.disparity_px),
         "epipolar_error_px": p.map(|p| p.epipolar_error_px),
         "reprojection_px": p.map(|p| p.reprojection_px),

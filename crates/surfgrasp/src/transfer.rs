@@ -1,0 +1,335 @@
+//! Stage 3a': stereo transfer of a detection from the view that found the target to the view
+//! that did not.
+//!
+//! When one view recognised the target firmly and the other's model matches did not yield a
+//! usable homography (too few, or a degenerate fit: typical of far, tilted or partly
+//! occluded targets), the second view's outline can still be measured, and checked, without
+//! the model: the two views see the same face. Every keypoint of the found view inside its
+//! outline is matched along its epipolar line into the other view (the two views are alike,
+//! so such pairs are many and precise, see [`epipolar_matches`]). In the rig's rectified
+//! frame a plane has a disparity affine in position, `d = a x + b y + c`; a plane fitted by
+//! RANSAC to those pairs (1 px threshold, then least squares on its inliers) carries the
+//! found outline, point by point, into the other view. The other view's model matches then
+//! corroborate it: enough of them must agree with the transferred homography.
+//!
+//! Accepted only when all of these hold (otherwise the view stays "not found", with the
+//! reason): at least [`MIN_PLANE_INLIERS`] pairs on the plane and at least
+//! [`MIN_PLANE_SHARE`] of all pairs; at least [`MIN_ANCHORS`] and [`MIN_ANCHOR_SHARE`] of the
+//! pairs that start at the found view's homography inliers (a plane carried by an occluder
+//! in front of the target would not hold them: they matched the model in its pose); a
+//! positive disparity at every corner;
+//! and at least `weak_min_inliers` of the view's own model matches within the RANSAC
+//! threshold of the transferred homography.
+
+use crate::detection::{target_corners, Detection};
+use crate::homography::{dlt, error2, Point};
+use crate::localisation::LocateParams;
+use crate::model::TargetModel;
+use crate::rig::StereoRig;
+use crate::stereo_match::{epipolar_matches, EpipolarParams};
+use surf::Features;
+
+/// Fewest epipolar pairs on the fitted plane.
+pub const MIN_PLANE_INLIERS: usize = 8;
+/// Smallest share of the pairs inside the outline that lie on the plane (many pairs of a
+/// finely textured face are wrong: similar details along one epipolar line).
+pub const MIN_PLANE_SHARE: f64 = 0.3;
+/// Fewest of the pairs that start at one of the found view's homography inliers (points
+/// known to be on the target, not on an occluder) that must lie on the plane, and their
+/// smallest share.
+pub const MIN_ANCHORS: usize = 4;
+pub const MIN_ANCHOR_SHARE: f64 = 0.5;
+/// Plane inlier threshold, rectified pixels of disparity.
+const PLANE_THRESHOLD_PX: f64 = 1.0;
+/// RANSAC samples of three pairs (deterministic: a fixed linear congruential sequence).
+const PLANE_SAMPLES: usize = 300;
+
+/// The other view's detection carried over from `found`, with a note of the evidence, (which is the left view when
+/// `found_is_left`), or why it cannot be. `other` is the other view's failed detection: its
+/// ratio-test matches are the corroborating evidence.
+pub fn transfer(
+    model: &TargetModel,
+    rig: &StereoRig,
+    found: &Detection,
+    found_is_left: bool,
+    other: &Detection,
+    (f_found, f_other): (&Features, &Features),
+    params: &LocateParams,
+) -> Result<(Detection, String), String> {
+    let (Some(h), Some(corners)) = (found.homography, found.corners) else {
+        return Err("the other view has no outline".into());
+    };
+    let inside: Vec<usize> = f_found
+        .keypoints
+        .iter()
+        .enumerate()
+        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
+        .map(|(i, _)| i)
+        .collect();
+    let ep = EpipolarParams {
+        band_px: params.max_epipolar_px,
+        ..EpipolarParams::default()
+    };
+    let rect = rig.rectifier();
+    let to_rect = |p: Point, left: bool| if left { rect.left(p) } else { rect.right(p) };
+    let anchor_kps: std::collections::HashSet<usize> = found
+        .inliers
+        .iter()
+        .map(|&k| found.matches[k].scene)
+        .collect();
+    // (rectified x, y of the found view, disparity x_left - x_right), and whether the pair
+    // starts at a homography inlier
+    let (pts, anchors): (Vec<[f64; 3]>, Vec<bool>) =
+        epipolar_matches(rig, f_found, found_is_left, &inside, f_other, &ep)
+            .into_iter()
+            .filter_map(|(i, j, _)| {
+                let (a, b) = (f_found.keypoints[i], f_other.keypoints[j]);
+                let p = to_rect([a.x as f64, a.y as f64], found_is_left)?;
+                let q = to_rect([b.x as f64, b.y as f64], !found_is_left)?;
+                let d = if found_is_left {
+                    p[0] - q[0]
+                } else {
+                    q[0] - p[0]
+                };
+                Some(([p[0], p[1], d], anchor_kps.contains(&i)))
+            })
+            .unzip();
+    let plane = fit_plane(&pts, &anchors).ok_or_else(|| {
+        format!(
+            "{} epipolar pairs inside the other view's outline: no plane through {MIN_PLANE_INLIERS}",
+            pts.len()
+        )
+    })?;
+    let is_on = |p: &[f64; 3]| (plane_at(&plane, p[0], p[1]) - p[2]).abs() <= PLANE_THRESHOLD_PX;
+    let on_plane = pts.iter().filter(|p| is_on(p)).count();
+    let n_anchors = anchors.iter().filter(|&&a| a).count();
+    let anchors_on = pts
+        .iter()
+        .zip(&anchors)
+        .filter(|(p, &a)| a && is_on(p))
+        .count();
+    if anchors_on < MIN_ANCHORS || (anchors_on as f64) < MIN_ANCHOR_SHARE * n_anchors as f64 {
+        return Err(format!(
+            "{anchors_on} of the {n_anchors} epipolar pairs at the other view's homography inliers lie on the fitted plane (need {MIN_ANCHORS} and {:.0} %)",
+            100.0 * MIN_ANCHOR_SHARE
+        ));
+    }
+    if on_plane < MIN_PLANE_INLIERS || (on_plane as f64) < MIN_PLANE_SHARE * pts.len() as f64 {
+        return Err(format!(
+            "only {on_plane} of {} epipolar pairs inside the other view's outline lie on one plane (need {MIN_PLANE_INLIERS} and {:.0} %)",
+            pts.len(),
+            100.0 * MIN_PLANE_SHARE
+        ));
+    }
+    // Carries a point of the target image into this view: target -> found view (its
+    // homography) -> rectified -> shifted by the plane's disparity -> this view's pixels.
+    let carry = |t: Point| -> Option<Point> {
+        let p = to_rect(h.apply(t)?, found_is_left)?;
+        let d = plane_at(&plane, p[0], p[1]);
+        // NaN fails too.
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        if found_is_left {
+            rig.unrectify_right([p[0] - d, p[1]])
+        } else {
+            rig.unrectify_left([p[0] + d, p[1]])
+        }
+    };
+    let (w, hgt) = (model.width as f64, model.height as f64);
+    let tc = target_corners(model.width, model.height);
+    let new_corners = [carry(tc[0]), carry(tc[1]), carry(tc[2]), carry(tc[3])];
+    let [Some(c0), Some(c1), Some(c2), Some(c3)] = new_corners else {
+        return Err("the fitted plane does not give a positive disparity at every corner".into());
+    };
+    // A 5 x 5 grid over the target fixes the transferred homography (lens distortion makes
+    // the carried map only nearly projective).
+    let mut src = Vec::with_capacity(25);
+    let mut dst = Vec::with_capacity(25);
+    for i in 0..5 {
+        for j in 0..5 {
+            let t = [-0.5 + w * i as f64 / 4.0, -0.5 + hgt * j as f64 / 4.0];
+            if let Some(q) = carry(t) {
+                src.push(t);
+                dst.push(q);
+            }
+        }
+    }
+    let h_other = dlt(&src, &dst).ok_or("the transferred outline is degenerate")?;
+    let t2 = params.detect.ransac.threshold_px.powi(2);
+    let agree: Vec<usize> = other
+        .matches
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| {
+            let (t, s) = (
+                model.features.keypoints[m.target],
+                f_other.keypoints[m.scene],
+            );
+            error2(&h_other, [t.x as f64, t.y as f64], [s.x as f64, s.y as f64]) <= t2
+        })
+        .map(|(k, _)| k)
+        .collect();
+    if agree.len() < params.weak_min_inliers {
+        return Err(format!(
+            "{} of this view's {} model matches agree with the outline carried over from the other view (need {})",
+            agree.len(),
+            other.matches.len(),
+            params.weak_min_inliers
+        ));
+    }
+    let centre = [(w - 1.0) / 2.0, (hgt - 1.0) / 2.0];
+    let corners = [c0, c1, c2, c3];
+    Ok(Detection {
+        found: true,
+        reason: None,
+        matches: other.matches.clone(),
+        inliers: agree,
+        inlier_rms_px: None,
+        homography: Some(h_other),
+        corners: Some(corners),
+        center: carry(centre),
+        corner_mean: Some([
+            corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
+            corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
+        ]),
+    })
+    .and_then(|d| {
+        if d.center.is_some() {
+            let note = format!(
+                "outline carried over from the {} view: {on_plane} of {} epipolar pairs on one plane ({anchors_on} of {n_anchors} at its homography inliers), {} of this view's {} model matches agree",
+                if found_is_left { "left" } else { "right" },
+                pts.len(),
+                d.inliers.len(),
+                d.matches.len()
+            );
+            Ok((d, note))
+        } else {
+            Err("the fitted plane does not give a positive disparity at the centre".into())
+        }
+    })
+}
+
+/// Disparity of plane `[a, b, c]` at rectified `(x, y)`.
+fn plane_at(p: &[f64; 3], x: f64, y: f64) -> f64 {
+    p[0] * x + p[1] * y + p[2]
+}
+
+/// The plane `d = a x + b y + c` with the best support within [`PLANE_THRESHOLD_PX`] over
+/// [`PLANE_SAMPLES`] deterministic samples of three points, refitted by least squares on its
+/// inliers; `None` with fewer than [`MIN_PLANE_INLIERS`] points or no non-degenerate sample.
+/// Support counts every point, and each point flagged in `anchors` (known to lie on the
+/// target in the found view) three times more: among the wrong pairs of a finely textured
+/// face, a few can line up by chance, while the anchors' partners rarely do.
+fn fit_plane(pts: &[[f64; 3]], anchors: &[bool]) -> Option<[f64; 3]> {
+    let n = pts.len();
+    if n < MIN_PLANE_INLIERS {
+        return None;
+    }
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut pick = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 33) % n as u64) as usize
+    };
+    let count = |p: &[f64; 3]| {
+        pts.iter()
+            .zip(anchors)
+            .filter(|(q, _)| (plane_at(p, q[0], q[1]) - q[2]).abs() <= PLANE_THRESHOLD_PX)
+            .map(|(_, &a)| if a { 4 } else { 1 })
+            .sum::<usize>()
+    };
+    let mut best: Option<([f64; 3], usize)> = None;
+    for _ in 0..PLANE_SAMPLES {
+        let (i, j, k) = (pick(), pick(), pick());
+        if i == j || j == k || i == k {
+            continue;
+        }
+        let Some(p) = least_squares_plane(&[pts[i], pts[j], pts[k]]) else {
+            continue;
+        };
+        let c = count(&p);
+        if best.is_none_or(|(_, b)| c > b) {
+            best = Some((p, c));
+        }
+    }
+    let (p, _) = best?;
+    let inliers: Vec<[f64; 3]> = pts
+        .iter()
+        .filter(|q| (plane_at(&p, q[0], q[1]) - q[2]).abs() <= PLANE_THRESHOLD_PX)
+        .copied()
+        .collect();
+    least_squares_plane(&inliers).or(Some(p))
+}
+
+/// Least-squares plane `d = a x + b y + c` (coordinates centred for conditioning); through
+/// three points, the plane they span. `None` when the points are (nearly) collinear in
+/// `(x, y)`.
+fn least_squares_plane(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let (mx, my) = (
+        pts.iter().map(|p| p[0]).sum::<f64>() / n,
+        pts.iter().map(|p| p[1]).sum::<f64>() / n,
+    );
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = nalgebra::Vector3::<f64>::zeros();
+    for p in pts {
+        let a = nalgebra::Vector3::new(p[0] - mx, p[1] - my, 1.0);
+        ata += a * a.transpose();
+        atb += p[2] * a;
+    }
+    // Collinear points leave the 2x2 block of x, y singular.
+    let spread = ata[(0, 0)] * ata[(1, 1)] - ata[(0, 1)] * ata[(1, 0)];
+    let floor = 1e-6 * (ata[(0, 0)] + ata[(1, 1)]).powi(2);
+    if spread.is_nan() || spread <= floor {
+        return None;
+    }
+    let s = ata.lu().solve(&atb)?;
+    let plane = [s[0], s[1], s[2] - s[0] * mx - s[1] * my];
+    plane.iter().all(|v| v.is_finite()).then_some(plane)
+}
+
+/// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
+pub(crate) fn inside_convex(q: &[Point; 4], p: Point) -> bool {
+    let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+    let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
+    s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plane_fit_recovers_a_plane_among_outliers() {
+        let truth = [0.02, -0.01, 35.0];
+        let mut pts = Vec::new();
+        for i in 0..10 {
+            for j in 0..6 {
+                let (x, y) = (i as f64 * 17.0 - 80.0, j as f64 * 23.0 - 60.0);
+                pts.push([
+                    x,
+                    y,
+                    plane_at(&truth, x, y) + 0.05 * ((i + j) % 3) as f64 - 0.05,
+                ]);
+            }
+        }
+        // An occluder in front: a quarter of the points, 8 px more disparity.
+        for k in 0..20 {
+            let (x, y) = (k as f64 * 3.0, 10.0);
+            pts.push([x, y, plane_at(&truth, x, y) + 8.0]);
+        }
+        let none = vec![false; pts.len()];
+        let p = fit_plane(&pts, &none).unwrap();
+        for (x, y) in [(0.0, 0.0), (-80.0, -60.0), (73.0, 55.0)] {
+            assert!((plane_at(&p, x, y) - plane_at(&truth, x, y)).abs() < 0.05);
+        }
+        assert!(fit_plane(&pts[..5], &none[..5]).is_none());
+        let line: Vec<[f64; 3]> = (0..12).map(|k| [k as f64, 2.0 * k as f64, 30.0]).collect();
+        assert!(fit_plane(&line, &vec![true; line.len()]).is_none());
+    }
+}
