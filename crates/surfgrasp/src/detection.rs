@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use surf::Features;
 
-use crate::homography::{ransac, Homography, Point, RansacParams};
+use crate::homography::{ransac_within, Homography, Point, RansacParams};
 use crate::matching::{match_features_preferring, Match, MatchParams};
 use crate::model::TargetModel;
 
@@ -195,7 +195,8 @@ pub fn verify(
         .iter()
         .map(|m| scene.keypoints[m.scene].scale as f64 * model.sigma_factor(m.target))
         .collect();
-    let Some(r) = ransac(&src, &dst, Some(&sigma), &params.ransac) else {
+    let outline = target_corners(model.width, model.height);
+    let Some(r) = ransac_within(&src, &dst, Some(&sigma), &params.ransac, &outline) else {
         return Detection::not_found(
             "no consistent homography among the matches".into(),
             matches,

@@ -277,6 +277,21 @@ pub fn ransac(
     sigma: Option<&[f64]>,
     params: &RansacParams,
 ) -> Option<RansacResult> {
+    ransac_within(src, dst, sigma, params, &[])
+}
+
+/// [`ransac`] for a plane whose whole extent is seen: every hypothesis must also keep each
+/// point of `domain` (in the first image; for a target, its outline's corners) in front of
+/// the line at infinity and unmirrored, as it keeps the sample's own points. A hypothesis
+/// that folds the target's outline over is not a view of it, however many matches it
+/// gathers; skipping it lets the search find the best consensus among possible views.
+pub fn ransac_within(
+    src: &[Point],
+    dst: &[Point],
+    sigma: Option<&[f64]>,
+    params: &RansacParams,
+    domain: &[Point],
+) -> Option<RansacResult> {
     let n = src.len();
     if n < 4
         || dst.len() != n
@@ -309,7 +324,10 @@ pub fn ransac(
             continue;
         }
         let Some(h) = from_four(&s, &d) else { continue };
-        if s.iter().any(|&p| h.w(p) <= 0.0 || h.jacobian_det(p) <= 0.0) {
+        if s.iter()
+            .chain(domain)
+            .any(|&p| h.w(p) <= 0.0 || h.jacobian_det(p) <= 0.0)
+        {
             continue;
         }
         let count = (0..n)

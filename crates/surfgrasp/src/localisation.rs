@@ -82,6 +82,12 @@ pub struct LocateParams {
     pub weak_min_inliers: usize,
     /// Smallest inlier share of the weaker view under the same conditions (default **0.06**).
     pub weak_min_inlier_ratio: f64,
+    /// Fewest homography inliers of a view too weak to stand alone from which the other
+    /// view's outline may still be carried over by stereo transfer ([`crate::transfer`])
+    /// (default **6**: on the synthetic sets target-absent scenes never reach more than 5;
+    /// the transfer itself then needs a plane of epipolar pairs through the view's inliers
+    /// and `weak_min_inliers` of the other view's model matches agreeing).
+    pub transfer_min_inliers: usize,
 }
 
 /// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
@@ -109,6 +115,7 @@ impl Default for LocateParams {
             max_epipolar_px: 2.0,
             weak_min_inliers: 5,
             weak_min_inlier_ratio: 0.06,
+            transfer_min_inliers: 6,
         }
     }
 }
@@ -140,6 +147,9 @@ pub struct Localisation {
     /// When one view's outline was carried over from the other by stereo transfer
     /// ([`crate::transfer`]), the evidence for it.
     pub transferred: Option<String>,
+    /// When the target's surface and the two homographies disagree on the disparity at the
+    /// centre (see [`Centre::Local`]): `(surface, homographies)`, pixels.
+    pub surface_disagreement: Option<(f64, f64)>,
 }
 
 /// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
@@ -210,49 +220,85 @@ pub fn locate(
         || detect_target(model, left, &weak),
         || detect_target(model, right, &weak),
     );
+    let (pre_l, pre_r) = (dl.clone(), dr.clone());
     let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
-    // One view firm, the other without an outline: carry the outline over (see
-    // [`crate::transfer`]), or say why not.
+    // A view without an outline: carry the other's over (see [`crate::transfer`]), or say why
+    // not. The source is a view found after corroboration or, failing that, a view that
+    // found the target with at least `transfer_min_inliers` inliers but was too weak to
+    // stand alone (the transfer then brings the other view's evidence).
     let mut transferred = None;
-    if params.method == Method::Default && dl.found != dr.found {
-        let (found, other, found_is_left) = if dl.found {
-            (&dl, &mut dr, true)
-        } else {
-            (&dr, &mut dl, false)
-        };
-        let features = if found_is_left {
-            (left, right)
-        } else {
-            (right, left)
-        };
-        match transfer::transfer(model, rig, found, found_is_left, other, features, params) {
-            Ok((d, note)) => {
-                *other = d;
-                transferred = Some(note);
+    if params.method == Method::Default && !(dl.found && dr.found) {
+        let source = |post: &Detection, pre: &Detection| {
+            if post.found {
+                Some((post.clone(), true))
+            } else if pre.found && pre.inliers.len() >= params.transfer_min_inliers {
+                Some((pre.clone(), false))
+            } else {
+                None
             }
-            Err(why) => {
-                other.reason = Some(format!(
-                    "{}; stereo transfer: {why}",
-                    other.reason.as_deref().unwrap_or("?")
-                ));
+        };
+        let pick = match (source(&dl, &pre_l), source(&dr, &pre_r)) {
+            // A firm view over a demoted one, then the one with more inliers.
+            (Some(a), Some(b)) if (a.1, a.0.inliers.len()) >= (b.1, b.0.inliers.len()) => {
+                Some((a.0, true))
+            }
+            (Some(_), Some(b)) | (None, Some(b)) => Some((b.0, false)),
+            (Some(a), None) => Some((a.0, true)),
+            (None, None) => None,
+        };
+        if let Some((found, found_is_left)) = pick {
+            match carry_over(
+                model,
+                rig,
+                found,
+                found_is_left,
+                (&dl, &dr),
+                (left, right),
+                params,
+            ) {
+                Ok((l, r, note)) => {
+                    (dl, dr) = (l, r);
+                    transferred = Some(note);
+                }
+                Err(why) => {
+                    let other = if found_is_left { &mut dr } else { &mut dl };
+                    other.reason = Some(format!(
+                        "{}; stereo transfer: {why}",
+                        other.reason.as_deref().unwrap_or("?")
+                    ));
+                }
             }
         }
     }
-    // A transferred outline's centre already comes from a fit of the surface's disparity,
-    // over the whole face; the local fit near the centre would repeat it with the pairs
-    // that an occluder over the centre can dominate.
-    let local_params;
-    let params = if transferred.is_some() && params.centre == Centre::Local {
-        local_params = LocateParams {
-            centre: Centre::Homography,
-            ..params.clone()
-        };
-        &local_params
-    } else {
-        params
-    };
-    let mut loc = localise(dl, dr, (left, right), rig, robot, params);
-    loc.transferred = transferred;
+    let mut loc = localise_transferred(dl, dr, transferred, (left, right), rig, robot, params);
+    // Both views found the target but the surface's disparity contradicts the homographies:
+    // one homography is wrong. The view with more inliers keeps its outline and the other
+    // view's is carried over from it; accepted only if that passes every check of the
+    // transfer and of localisation.
+    if let (false, Some((surface, homographies)), None) =
+        (loc.found, loc.surface_disagreement, &loc.transferred)
+    {
+        let found_is_left = loc.left.inliers.len() >= loc.right.inliers.len();
+        let found = if found_is_left { &loc.left } else { &loc.right };
+        if let Ok((l, r, note)) = carry_over(
+            model,
+            rig,
+            found.clone(),
+            found_is_left,
+            (&loc.left, &loc.right),
+            (left, right),
+            params,
+        ) {
+            let note = format!(
+                "{note}; the {} view's own homography gave a disparity of {homographies:.1} px at the centre, the surface {surface:.1} px",
+                if found_is_left { "right" } else { "left" }
+            );
+            let retry = localise_transferred(l, r, Some(note), (left, right), rig, robot, params);
+            if retry.found {
+                loc = retry;
+            }
+        }
+    }
     if loc.found {
         match model.target_size_m {
             Some(size) => {
@@ -280,6 +326,60 @@ pub fn locate(
             }
         }
     }
+    loc
+}
+
+/// The two detections after carrying `found`'s outline over to the other view
+/// ([`transfer::transfer`]), with the note of the evidence; `views` are the current left and
+/// right detections (the other view's matches are its corroborating evidence).
+fn carry_over(
+    model: &TargetModel,
+    rig: &StereoRig,
+    found: Detection,
+    found_is_left: bool,
+    views: (&Detection, &Detection),
+    (left, right): (&Features, &Features),
+    params: &LocateParams,
+) -> Result<(Detection, Detection, String), String> {
+    let (other, features) = if found_is_left {
+        (views.1, (left, right))
+    } else {
+        (views.0, (right, left))
+    };
+    let (d, note) = transfer::transfer(model, rig, &found, found_is_left, other, features, params)?;
+    let note = format!(
+        "{note} ({} inliers in the source view)",
+        found.inliers.len()
+    );
+    Ok(if found_is_left {
+        (found, d, note)
+    } else {
+        (d, found, note)
+    })
+}
+
+/// [`localise`], noting a transfer. A transferred outline's centre already comes from a fit
+/// of the surface's disparity over the whole face, so the local fit near the centre
+/// ([`Centre::Local`]) is not repeated: an occluder over the centre could dominate its pairs.
+fn localise_transferred(
+    dl: Detection,
+    dr: Detection,
+    transferred: Option<String>,
+    features: (&Features, &Features),
+    rig: &StereoRig,
+    robot: Option<&RobotTransform>,
+    params: &LocateParams,
+) -> Localisation {
+    let mut loc = if transferred.is_some() && params.centre == Centre::Local {
+        let p = LocateParams {
+            centre: Centre::Homography,
+            ..params.clone()
+        };
+        localise(dl, dr, features, rig, robot, &p)
+    } else {
+        localise(dl, dr, features, rig, robot, params)
+    };
+    loc.transferred = transferred;
     loc
 }
 
@@ -377,6 +477,7 @@ pub fn localise(
         pose_reason: None,
         surface_pairs: Vec::new(),
         transferred: None,
+        surface_disagreement: None,
     };
     let missing = match (out.left.found, out.right.found) {
         (true, true) => None,
@@ -436,6 +537,7 @@ pub fn localise(
                 surface,
                 homographies,
             } => {
+                out.surface_disagreement = Some((surface, homographies));
                 out.reason = Some(format!(
                     "the target's surface gives a disparity of {surface:.1} px at the centre and the two homographies {homographies:.1} px: they disagree by more than {LOCAL_AGREEMENT_PX} px"
                 ));
