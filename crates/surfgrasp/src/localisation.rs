@@ -539,7 +539,7 @@ pub fn localise(
             } => {
                 out.surface_disagreement = Some((surface, homographies));
                 out.reason = Some(format!(
-                    "the target's surface gives a disparity of {surface:.1} px at the centre and the two homographies {homographies:.1} px: they disagree by more than {LOCAL_AGREEMENT_PX} px"
+                    "the target's surface gives a disparity of {surface:.1} px at the centre and the two homographies {homographies:.1} px: they disagree by more than {:.1} px", local_agreement_px(homographies)
                 ));
                 out.point = Some(p);
                 return out;
@@ -575,7 +575,7 @@ pub fn localise(
 /// image) times Tukey's biweight of the residual (scale 1.4826 MAD, at least 0.1 px), five
 /// reweightings. With fewer than 6 pairs the homography centre stands alone; a fit that
 /// disagrees with the homographies' disparity at the centre by more than
-/// [`LOCAL_AGREEMENT_PX`] makes the position unsure, and the target is reported not found.
+/// [`local_agreement_px`] makes the position unsure, and the target is reported not found.
 fn local_right_centre(
     rig: &StereoRig,
     dl: &Detection,
@@ -587,7 +587,7 @@ fn local_right_centre(
     match surface_disparity(rig, dl, dr, features, pairs, cl) {
         None => LocalCentre::TooFew,
         Some((d, dh, c)) => {
-            if (d - dh).abs() <= LOCAL_AGREEMENT_PX {
+            if (d - dh).abs() <= local_agreement_px(dh) {
                 match rig.unrectify_right([c[0] - d, c[1]]) {
                     Some(px) => LocalCentre::Found(px),
                     None => LocalCentre::TooFew,
@@ -613,9 +613,20 @@ enum LocalCentre {
     Disagrees { surface: f64, homographies: f64 },
 }
 
-/// Largest disagreement (px) between the surface's and the homographies' disparity at the
-/// centre: the same 3 px that admitted the surface pairs.
-const LOCAL_AGREEMENT_PX: f64 = 3.0;
+/// Largest disagreement between the surface's and the homographies' disparity `d` at the
+/// centre: [`LOCAL_AGREEMENT_PX`] or [`LOCAL_AGREEMENT_SHARE`] of `d`, whichever is larger.
+/// A fixed 3 px (the band that admits the surface pairs) let a 1.1 px disagreement at 60 px
+/// of disparity (0.8 m) through as a 17 mm depth error; the share keeps the depth
+/// disagreement below about 1.5 % at every distance, while near targets, whose surface a
+/// single homography fits less well, keep the 1 px floor's slack.
+fn local_agreement_px(d: f64) -> f64 {
+    LOCAL_AGREEMENT_PX.max(LOCAL_AGREEMENT_SHARE * d.abs())
+}
+
+/// The floor of [`local_agreement_px`], pixels.
+const LOCAL_AGREEMENT_PX: f64 = 1.0;
+/// The share of the disparity in [`local_agreement_px`].
+const LOCAL_AGREEMENT_SHARE: f64 = 0.015;
 
 /// The surface fit of [`local_right_centre`]: `(surface disparity, homography disparity,
 /// rectified left centre)`, or `None` with fewer than 6 pairs.
