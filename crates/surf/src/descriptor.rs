@@ -16,7 +16,7 @@
 
 #[cfg(test)]
 use crate::haar::haar_xy;
-use crate::haar::{round_half_away, wavelet_size, Haar};
+use crate::haar::{round_half_away, round_half_away_small, wavelet_size, Haar};
 use crate::integral::IntegralImage;
 
 /// Samples per side of the descriptor window.
@@ -48,15 +48,35 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
     let (sin_t, cos_t) = theta.sin_cos();
     let weights = sample_weights();
     let per = DESC_SAMPLES / DESC_REGIONS;
+    // The sample positions first, in a loop of their own that the compiler vectorises (the
+    // 32-bit rounding is exact wherever every sample stays below 2^30 px from the origin,
+    // i.e. for any real image), then the wavelets. Window axes in the image: u along
+    // (cos t, sin t), v along (-sin t, cos t).
+    const N: usize = DESC_SAMPLES * DESC_SAMPLES;
+    let (uv_u, uv_v) = sample_offsets();
+    let (mut gx, mut gy) = ([0i64; N], [0i64; N]);
+    let reach = 14.0 * s + 1.0;
+    if x.abs() + reach < 1.0e9 && y.abs() + reach < 1.0e9 {
+        let (mut ix, mut iy) = ([0i32; N], [0i32; N]);
+        for k in 0..N {
+            let (u, v) = (uv_u[k], uv_v[k]);
+            ix[k] = round_half_away_small(x + s * (u * cos_t - v * sin_t) + 0.5);
+            iy[k] = round_half_away_small(y + s * (u * sin_t + v * cos_t) + 0.5);
+        }
+        for k in 0..N {
+            (gx[k], gy[k]) = (ix[k] as i64, iy[k] as i64);
+        }
+    } else {
+        for k in 0..N {
+            let (u, v) = (uv_u[k], uv_v[k]);
+            gx[k] = round_half_away(x + s * (u * cos_t - v * sin_t) + 0.5);
+            gy[k] = round_half_away(y + s * (u * sin_t + v * cos_t) + 0.5);
+        }
+    }
     for kv in 0..DESC_SAMPLES {
-        let v = kv as f32 - 9.5;
         for ku in 0..DESC_SAMPLES {
-            let u = ku as f32 - 9.5;
-            // Window axes in the image: u along (cos t, sin t), v along (-sin t, cos t).
-            let px = x + s * (u * cos_t - v * sin_t);
-            let py = y + s * (u * sin_t + v * cos_t);
-            let Some((dx, dy)) = haar.at(round_half_away(px + 0.5), round_half_away(py + 0.5))
-            else {
+            let k = kv * DESC_SAMPLES + ku;
+            let Some((dx, dy)) = haar.at(gx[k], gy[k]) else {
                 continue;
             };
             let w = weights[kv * DESC_SAMPLES + ku];
@@ -89,6 +109,25 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
         }
     }
     normalise(out);
+}
+
+/// The window offsets `(u, v)` of the 20 x 20 samples, `(k - 9.5)` along each axis, row by
+/// row (in units of `s`).
+#[allow(clippy::type_complexity)]
+fn sample_offsets() -> (
+    &'static [f32; DESC_SAMPLES * DESC_SAMPLES],
+    &'static [f32; DESC_SAMPLES * DESC_SAMPLES],
+) {
+    use std::sync::OnceLock;
+    type Table = [f32; DESC_SAMPLES * DESC_SAMPLES];
+    static UV: OnceLock<(Table, Table)> = OnceLock::new();
+    let t = UV.get_or_init(|| {
+        (
+            std::array::from_fn(|k| (k % DESC_SAMPLES) as f32 - 9.5),
+            std::array::from_fn(|k| (k / DESC_SAMPLES) as f32 - 9.5),
+        )
+    });
+    (&t.0, &t.1)
 }
 
 /// The Gaussian weights `exp(-(u^2 + v^2) / (2 sigma^2))` of the 20 x 20 samples (in units of

@@ -96,6 +96,16 @@ pub fn round_half_away(x: f32) -> i64 {
         .saturating_sub((frac <= -0.5) as i64)
 }
 
+/// [`round_half_away`] for `|x| < 2^30`, as `i32`: the same value (for `|x| < 2^23` the same
+/// steps; above, `x` is an integer and the truncation is exact), and without the saturating
+/// steps, so that a loop of them vectorises.
+#[inline(always)]
+pub fn round_half_away_small(x: f32) -> i32 {
+    let t = x as i32;
+    let frac = x - t as f32;
+    t + (frac >= 0.5) as i32 - (frac <= -0.5) as i32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,6 +180,9 @@ mod tests {
         }
         for x in v {
             assert_eq!(round_half_away(x), x.round() as i64, "{x}");
+            if x.abs() < 1.0e9 {
+                assert_eq!(round_half_away_small(x) as i64, x.round() as i64, "{x}");
+            }
         }
     }
 
