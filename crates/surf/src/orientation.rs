@@ -59,9 +59,16 @@ pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     const CAP: usize = 128;
     let lattice = lattice();
     let (mut dxs, mut dys, mut usable) = ([0f32; CAP], [0f32; CAP], [false; CAP]);
+    // The lattice has 13 distinct columns and rows: round each once.
+    const SIDE: usize = 2 * ORI_RADIUS as usize + 1;
+    let at = |c: f32, k: usize| round_half_away(c + (k as i32 - ORI_RADIUS) as f32 * s + 0.5);
+    let cols: [i64; SIDE] = std::array::from_fn(|k| at(x, k));
+    let rows: [i64; SIDE] = std::array::from_fn(|k| at(y, k));
     for (k, &(i, j, w)) in lattice.iter().enumerate() {
-        let px = round_half_away(x + i as f32 * s + 0.5);
-        let py = round_half_away(y + j as f32 * s + 0.5);
+        let (px, py) = (
+            cols[(i + ORI_RADIUS) as usize],
+            rows[(j + ORI_RADIUS) as usize],
+        );
         if let Some((dx, dy)) = haar.at(px, py) {
             let (dx, dy) = (dx * w, dy * w);
             (dxs[k], dys[k], usable[k]) = (dx, dy, dx != 0.0 || dy != 0.0);
