@@ -116,7 +116,7 @@ pub fn target_corners(w: usize, h: usize) -> [Point; 4] {
 }
 
 /// Signed area of a polygon (positive when clockwise on screen, y down).
-fn signed_area(p: &[Point]) -> f64 {
+pub(crate) fn signed_area(p: &[Point]) -> f64 {
     let n = p.len();
     (0..n)
         .map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1])
@@ -126,7 +126,7 @@ fn signed_area(p: &[Point]) -> f64 {
 
 /// Why an outline is unusable, if it is: not strictly convex with the target's orientation
 /// (which also rules out a folded, self-intersecting quadrilateral), or with a too sharp angle.
-fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<String> {
+pub(crate) fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<String> {
     for i in 0..4 {
         let (a, b, d) = (c[(i + 3) % 4], c[i], c[(i + 1) % 4]);
         let (e1, e2) = ([a[0] - b[0], a[1] - b[1]], [d[0] - b[0], d[1] - b[1]]);

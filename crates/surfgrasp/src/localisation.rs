@@ -247,6 +247,14 @@ pub fn locate(
             (None, None) => None,
         };
         if let Some((found, found_is_left)) = pick {
+            // A source that could not stand alone needs the other view's full bar of
+            // agreeing matches: its own few inliers may sit on clutter that both views see.
+            let firm = if found_is_left { dl.found } else { dr.found };
+            let min_agree = if firm {
+                params.weak_min_inliers
+            } else {
+                params.detect.min_inliers.max(params.weak_min_inliers)
+            };
             match carry_over(
                 model,
                 rig,
@@ -255,6 +263,7 @@ pub fn locate(
                 (&dl, &dr),
                 (left, right),
                 params,
+                min_agree,
             ) {
                 Ok((l, r, note)) => {
                     (dl, dr) = (l, r);
@@ -288,13 +297,20 @@ pub fn locate(
             (&loc.left, &loc.right),
             (left, right),
             params,
+            params.weak_min_inliers,
         ) {
             let note = format!(
                 "{note}; the {} view's own homography gave a disparity of {homographies:.1} px at the centre, the surface {surface:.1} px",
                 if found_is_left { "right" } else { "left" }
             );
             let retry = localise_transferred(l, r, Some(note), (left, right), rig, robot, params);
-            if retry.found {
+            // The carried outline must settle the disagreement: its disparity at the centre
+            // agrees with the surface's.
+            let settles = retry
+                .point
+                .as_ref()
+                .is_some_and(|p| (p.disparity_px - surface).abs() <= local_agreement_px(surface));
+            if retry.found && settles {
                 loc = retry;
             }
         }
@@ -331,7 +347,9 @@ pub fn locate(
 
 /// The two detections after carrying `found`'s outline over to the other view
 /// ([`transfer::transfer`]), with the note of the evidence; `views` are the current left and
-/// right detections (the other view's matches are its corroborating evidence).
+/// right detections (the other view's matches are its corroborating evidence, `min_agree` of
+/// them needed).
+#[allow(clippy::too_many_arguments)]
 fn carry_over(
     model: &TargetModel,
     rig: &StereoRig,
@@ -340,13 +358,23 @@ fn carry_over(
     views: (&Detection, &Detection),
     (left, right): (&Features, &Features),
     params: &LocateParams,
+    min_agree: usize,
 ) -> Result<(Detection, Detection, String), String> {
     let (other, features) = if found_is_left {
         (views.1, (left, right))
     } else {
         (views.0, (right, left))
     };
-    let (d, note) = transfer::transfer(model, rig, &found, found_is_left, other, features, params)?;
+    let (d, note) = transfer::transfer(
+        model,
+        rig,
+        &found,
+        found_is_left,
+        other,
+        features,
+        params,
+        min_agree,
+    )?;
     let note = format!(
         "{note} ({} inliers in the source view)",
         found.inliers.len()

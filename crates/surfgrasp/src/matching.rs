@@ -85,6 +85,7 @@ fn add_lanes(acc: &mut [f32; 8], a: &[f32], b: &[f32]) {
 /// result stays bit-identical.
 #[inline(always)]
 pub fn dist2_bounded(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    debug_assert_eq!(a.len(), b.len(), "descriptors of different lengths");
     let n = a.len().min(b.len());
     let full = n / 8 * 8;
     let split = full / 16 * 8;

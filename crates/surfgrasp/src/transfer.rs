@@ -18,10 +18,12 @@
 //! pairs that start at the found view's homography inliers (a plane carried by an occluder
 //! in front of the target would not hold them: they matched the model in its pose); a
 //! positive disparity at every corner;
-//! and at least `weak_min_inliers` of the view's own model matches within the RANSAC
-//! threshold of the transferred homography.
+//! a carried outline that passes the checks of every detection (in front, unmirrored, convex,
+//! no too sharp corner, a plausible scale); and enough of the view's own model matches within
+//! the RANSAC threshold of the transferred homography (`weak_min_inliers` when the source view
+//! stands on its own, `detect.min_inliers` when it was too weak to).
 
-use crate::detection::{target_corners, Detection};
+use crate::detection::{outline_problem, signed_area, target_corners, Detection};
 use crate::homography::{dlt, error2, Point};
 use crate::localisation::LocateParams;
 use crate::model::TargetModel;
@@ -39,6 +41,11 @@ pub const MIN_PLANE_SHARE: f64 = 0.3;
 /// smallest share.
 pub const MIN_ANCHORS: usize = 4;
 pub const MIN_ANCHOR_SHARE: f64 = 0.5;
+/// Smallest factor by which the carried map may shrink the rows (`1 - a` for a plane
+/// `d = a x + b y + c` seen from the left): a face seen by both cameras at less than about 80
+/// degrees from its normal keeps well above it, and a plane fitted to wrong pairs that would
+/// mirror or crush the outline does not.
+const MIN_STRETCH: f64 = 0.2;
 /// Plane inlier threshold, rectified pixels of disparity.
 const PLANE_THRESHOLD_PX: f64 = 1.0;
 /// RANSAC samples of three pairs (deterministic: a fixed linear congruential sequence).
@@ -46,7 +53,9 @@ const PLANE_SAMPLES: usize = 300;
 
 /// The other view's detection carried over from `found`, with a note of the evidence, (which is the left view when
 /// `found_is_left`), or why it cannot be. `other` is the other view's failed detection: its
-/// ratio-test matches are the corroborating evidence.
+/// ratio-test matches are the corroborating evidence, of which at least `min_agree` must
+/// agree with the carried outline.
+#[allow(clippy::too_many_arguments)]
 pub fn transfer(
     model: &TargetModel,
     rig: &StereoRig,
@@ -55,6 +64,7 @@ pub fn transfer(
     other: &Detection,
     (f_found, f_other): (&Features, &Features),
     params: &LocateParams,
+    min_agree: usize,
 ) -> Result<(Detection, String), String> {
     let (Some(h), Some(corners)) = (found.homography, found.corners) else {
         return Err("the other view has no outline".into());
@@ -121,6 +131,19 @@ pub fn transfer(
             100.0 * MIN_PLANE_SHARE
         ));
     }
+    // The carried map is x -> (1 - a) x - b y - c (found view left) or (1 + a) x + ... (right):
+    // a plane that reverses the rows' direction would mirror the outline.
+    let stretch = if found_is_left {
+        1.0 - plane[0]
+    } else {
+        1.0 + plane[0]
+    };
+    if stretch.is_nan() || stretch <= MIN_STRETCH {
+        return Err(format!(
+            "the fitted plane's disparity changes by {:.2} px per px along the rows: not a surface both cameras see",
+            plane[0]
+        ));
+    }
     // Carries a point of the target image into this view: target -> found view (its
     // homography) -> rectified -> shifted by the plane's disparity -> this view's pixels.
     let carry = |t: Point| -> Option<Point> {
@@ -156,6 +179,25 @@ pub fn transfer(
         }
     }
     let h_other = dlt(&src, &dst).ok_or("the transferred outline is degenerate")?;
+    // The checks every detection's outline passes ([`crate::detection::verify`]).
+    let corners = [c0, c1, c2, c3];
+    if tc
+        .iter()
+        .any(|&p| h_other.w(p) <= 0.0 || h_other.jacobian_det(p) <= 0.0)
+    {
+        return Err("the carried outline crosses the line at infinity or is mirrored".into());
+    }
+    if let Some(why) = outline_problem(&corners, params.detect.min_corner_angle_deg) {
+        return Err(format!("carried outline: {why}"));
+    }
+    let scale = (signed_area(&corners) / (w * hgt)).sqrt();
+    let range = params.detect.scale_range;
+    if !(range[0]..=range[1]).contains(&scale) {
+        return Err(format!(
+            "carried outline: implausible scale change {scale:.3} (accepted {} to {})",
+            range[0], range[1]
+        ));
+    }
     let t2 = params.detect.ransac.threshold_px.powi(2);
     let agree: Vec<usize> = other
         .matches
@@ -170,16 +212,14 @@ pub fn transfer(
         })
         .map(|(k, _)| k)
         .collect();
-    if agree.len() < params.weak_min_inliers {
+    if agree.len() < min_agree {
         return Err(format!(
-            "{} of this view's {} model matches agree with the outline carried over from the other view (need {})",
+            "{} of this view's {} model matches agree with the outline carried over from the other view (need {min_agree})",
             agree.len(),
             other.matches.len(),
-            params.weak_min_inliers
         ));
     }
     let centre = [(w - 1.0) / 2.0, (hgt - 1.0) / 2.0];
-    let corners = [c0, c1, c2, c3];
     Ok(Detection {
         found: true,
         reason: None,
