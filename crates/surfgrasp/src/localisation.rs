@@ -22,7 +22,7 @@ use crate::pose::{self, face_points, PoseEstimate, SurfacePoint};
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
 use crate::stereo_match::{epipolar_matches, EpipolarParams};
-use crate::transfer::{self, inside_convex};
+use crate::transfer::{self, keypoints_inside};
 use crate::triangulation::{triangulate, triangulate_paper, StereoPoint};
 
 /// How the 3D point is computed.
@@ -171,13 +171,7 @@ pub fn surface_pairs(
     ) else {
         return Vec::new();
     };
-    let inside: Vec<usize> = fl
-        .keypoints
-        .iter()
-        .enumerate()
-        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
-        .map(|(i, _)| i)
-        .collect();
+    let inside = keypoints_inside(fl, &corners);
     let ep = EpipolarParams {
         band_px: max_epipolar_px,
         ..EpipolarParams::default()

@@ -69,13 +69,7 @@ pub fn transfer(
     let (Some(h), Some(corners)) = (found.homography, found.corners) else {
         return Err("the other view has no outline".into());
     };
-    let inside: Vec<usize> = f_found
-        .keypoints
-        .iter()
-        .enumerate()
-        .filter(|(_, k)| inside_convex(&corners, [k.x as f64, k.y as f64]))
-        .map(|(i, _)| i)
-        .collect();
+    let inside = keypoints_inside(f_found, &corners);
     let ep = EpipolarParams {
         band_px: params.max_epipolar_px,
         ..EpipolarParams::default()
@@ -333,8 +327,18 @@ fn least_squares_plane(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
     plane.iter().all(|v| v.is_finite()).then_some(plane)
 }
 
+/// Indices of the keypoints of `f` inside the convex outline `corners`.
+pub(crate) fn keypoints_inside(f: &Features, corners: &[Point; 4]) -> Vec<usize> {
+    f.keypoints
+        .iter()
+        .enumerate()
+        .filter(|(_, k)| inside_convex(corners, [k.x as f64, k.y as f64]))
+        .map(|(i, _)| i)
+        .collect()
+}
+
 /// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
-pub(crate) fn inside_convex(q: &[Point; 4], p: Point) -> bool {
+fn inside_convex(q: &[Point; 4], p: Point) -> bool {
     let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
     let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
     s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
