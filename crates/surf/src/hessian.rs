@@ -157,7 +157,7 @@ impl ResponseLayer {
     /// the same at any thread count.
     ///
     /// Per output row the filters are factored into three difference rows of the integral
-    /// image, each computed once across the full width (see [`row_factors`]); a sample then
+    /// image, each computed once across the full width (see `row_factors`); a sample then
     /// costs 10 contiguous loads instead of 32 scattered ones, and with step 1 the sample loop
     /// runs over plain slices, which the compiler vectorises. [`hessian_at`] evaluates the same
     /// filters directly and the tests hold the two to each other.

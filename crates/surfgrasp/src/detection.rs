@@ -148,7 +148,7 @@ pub(crate) fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<Stri
 }
 
 /// Recognises the target described by `model` among the scene's features:
-/// [`match_features`] then [`verify`].
+/// [`crate::matching::match_features_preferring`] then [`verify`].
 pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParams) -> Detection {
     let preferred = model.plain_features.unwrap_or(model.features.len());
     let matches = match_features_preferring(&model.features, scene, &params.matching, preferred);

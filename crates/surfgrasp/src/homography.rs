@@ -119,8 +119,8 @@ fn transform(t: &Matrix3<f64>, p: Point) -> Point {
 
 /// The normalised DLT from `n >= 4` correspondences `src[i] -> dst[i]`: the right singular
 /// vector of the smallest singular value of the stacked constraint matrix, in coordinates
-/// normalised by [`normaliser`], then de-normalised. `None` for fewer than 4 points or a
-/// degenerate configuration.
+/// normalised (Hartley: centroid at the origin, mean distance sqrt 2), then de-normalised.
+/// `None` for fewer than 4 points or a degenerate configuration.
 pub fn dlt(src: &[Point], dst: &[Point]) -> Option<Homography> {
     let n = src.len();
     if n < 4 || dst.len() != n {

@@ -8,7 +8,8 @@
 //! outline is matched along its epipolar line into the other view (the two views are alike,
 //! so such pairs are many and precise, see [`epipolar_matches`]). In the rig's rectified
 //! frame a plane has a disparity affine in position, `d = a x + b y + c`; a plane fitted by
-//! RANSAC to those pairs (1 px threshold, then least squares on its inliers) carries the
+//! RANSAC to those pairs (1 px threshold, the pairs anchored at the found view's homography
+//! inliers weighing four times, then least squares on its inliers) carries the
 //! found outline, point by point, into the other view. The other view's model matches then
 //! corroborate it: enough of them must agree with the transferred homography.
 //!
@@ -37,9 +38,9 @@ pub const MIN_PLANE_INLIERS: usize = 8;
 /// finely textured face are wrong: similar details along one epipolar line).
 pub const MIN_PLANE_SHARE: f64 = 0.3;
 /// Fewest of the pairs that start at one of the found view's homography inliers (points
-/// known to be on the target, not on an occluder) that must lie on the plane, and their
-/// smallest share.
+/// known to be on the target, not on an occluder) that must lie on the plane.
 pub const MIN_ANCHORS: usize = 4;
+/// Smallest share of those anchored pairs that must lie on the plane.
 pub const MIN_ANCHOR_SHARE: f64 = 0.5;
 /// Smallest factor by which the carried map may shrink the rows (`1 - a` for a plane
 /// `d = a x + b y + c` seen from the left): a face seen by both cameras at less than about 80
@@ -51,10 +52,10 @@ const PLANE_THRESHOLD_PX: f64 = 1.0;
 /// RANSAC samples of three pairs (deterministic: a fixed linear congruential sequence).
 const PLANE_SAMPLES: usize = 300;
 
-/// The other view's detection carried over from `found`, with a note of the evidence, (which is the left view when
-/// `found_is_left`), or why it cannot be. `other` is the other view's failed detection: its
-/// ratio-test matches are the corroborating evidence, of which at least `min_agree` must
-/// agree with the carried outline.
+/// The other view's detection carried over from `found` (the left view when `found_is_left`)
+/// with a note of the evidence, or why it cannot be. `other` is the other view's failed
+/// detection: its ratio-test matches are the corroborating evidence, of which at least
+/// `min_agree` must agree with the carried outline.
 #[allow(clippy::too_many_arguments)]
 pub fn transfer(
     model: &TargetModel,
@@ -253,7 +254,7 @@ fn plane_at(p: &[f64; 3], x: f64, y: f64) -> f64 {
 /// [`PLANE_SAMPLES`] deterministic samples of three points, refitted by least squares on its
 /// inliers; `None` with fewer than [`MIN_PLANE_INLIERS`] points or no non-degenerate sample.
 /// Support counts every point, and each point flagged in `anchors` (known to lie on the
-/// target in the found view) three times more: among the wrong pairs of a finely textured
+/// target in the found view) four times as much: among the wrong pairs of a finely textured
 /// face, a few can line up by chance, while the anchors' partners rarely do.
 fn fit_plane(pts: &[[f64; 3]], anchors: &[bool]) -> Option<[f64; 3]> {
     let n = pts.len();
