@@ -273,7 +273,7 @@ pub fn locate(
             }
         }
     }
-    let mut loc = localise_transferred(dl, dr, transferred, (left, right), rig, robot, params);
+    let mut loc = localise(dl, dr, transferred, (left, right), rig, robot, params);
     // Both views found the target but the surface's disparity contradicts the homographies:
     // one homography is wrong. The view with more inliers keeps its outline and the other
     // view's is carried over from it; accepted only if that passes every check of the
@@ -297,7 +297,7 @@ pub fn locate(
                 "{note}; the {} view's own homography gave a disparity of {homographies:.1} px at the centre, the surface {surface:.1} px",
                 if found_is_left { "right" } else { "left" }
             );
-            let retry = localise_transferred(l, r, Some(note), (left, right), rig, robot, params);
+            let retry = localise(l, r, Some(note), (left, right), rig, robot, params);
             // The carried outline must settle the disagreement: its disparity at the centre
             // agrees with the surface's.
             let settles = retry
@@ -380,31 +380,6 @@ fn carry_over(
     })
 }
 
-/// [`localise`], noting a transfer. A transferred outline's centre already comes from a fit
-/// of the surface's disparity over the whole face, so the local fit near the centre
-/// ([`Centre::Local`]) is not repeated: an occluder over the centre could dominate its pairs.
-fn localise_transferred(
-    dl: Detection,
-    dr: Detection,
-    transferred: Option<String>,
-    features: (&Features, &Features),
-    rig: &StereoRig,
-    robot: Option<&RobotTransform>,
-    params: &LocateParams,
-) -> Localisation {
-    let mut loc = if transferred.is_some() && params.centre == Centre::Local {
-        let p = LocateParams {
-            centre: Centre::Homography,
-            ..params.clone()
-        };
-        localise(dl, dr, features, rig, robot, &p)
-    } else {
-        localise(dl, dr, features, rig, robot, params)
-    };
-    loc.transferred = transferred;
-    loc
-}
-
 /// Keeps a view with fewer than `detect.min_inliers` inliers or a smaller inlier share than
 /// `detect.min_inlier_ratio` (but at least `weak_min_inliers` and `weak_min_inlier_ratio`)
 /// only when the other view is strong and the two outlines agree along
@@ -476,10 +451,12 @@ fn corroborate(
     (dl, dr)
 }
 
-/// Localises from the two detections (see [`locate`]).
+/// Localises from the two detections (see [`locate`]); `transferred` notes a view whose
+/// outline was carried over from the other ([`crate::transfer`]).
 pub fn localise(
     dl: Detection,
     dr: Detection,
+    transferred: Option<String>,
     features: (&Features, &Features),
     rig: &StereoRig,
     robot: Option<&RobotTransform>,
@@ -498,7 +475,7 @@ pub fn localise(
         pose: None,
         pose_reason: None,
         surface_pairs: Vec::new(),
-        transferred: None,
+        transferred,
         surface_disagreement: None,
     };
     let missing = match (out.left.found, out.right.found) {
@@ -542,7 +519,13 @@ pub fn localise(
     out.surface_pairs = surface_pairs(rig, &out.left, &out.right, features, params.max_epipolar_px);
     // The local centre lies on the epipolar line by construction, so the consistency of the
     // two views is judged on the two independent homography centres above.
-    if params.method == Method::Default && params.centre == Centre::Local {
+    // A transferred outline's centre already comes from a fit of the surface's disparity over
+    // the whole face, so the local fit near the centre is not repeated: an occluder over the
+    // centre could dominate its pairs.
+    if params.method == Method::Default
+        && params.centre == Centre::Local
+        && out.transferred.is_none()
+    {
         match local_right_centre(rig, &out.left, &out.right, features, &out.surface_pairs, cl) {
             LocalCentre::Found(cr_local) => {
                 if let Ok(q) = triangulate(rig, cl, cr_local) {

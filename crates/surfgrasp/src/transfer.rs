@@ -214,8 +214,16 @@ pub fn transfer(
             other.matches.len(),
         ));
     }
-    let centre = [(w - 1.0) / 2.0, (hgt - 1.0) / 2.0];
-    Ok(Detection {
+    let centre = carry([(w - 1.0) / 2.0, (hgt - 1.0) / 2.0])
+        .ok_or("the fitted plane does not give a positive disparity at the centre")?;
+    let note = format!(
+        "outline carried over from the {} view: {on_plane} of {} epipolar pairs on one plane ({anchors_on} of {n_anchors} at its homography inliers), {} of this view's {} model matches agree",
+        if found_is_left { "left" } else { "right" },
+        pts.len(),
+        agree.len(),
+        other.matches.len()
+    );
+    let detection = Detection {
         found: true,
         reason: None,
         matches: other.matches.clone(),
@@ -223,26 +231,13 @@ pub fn transfer(
         inlier_rms_px: None,
         homography: Some(h_other),
         corners: Some(corners),
-        center: carry(centre),
+        center: Some(centre),
         corner_mean: Some([
             corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
             corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
         ]),
-    })
-    .and_then(|d| {
-        if d.center.is_some() {
-            let note = format!(
-                "outline carried over from the {} view: {on_plane} of {} epipolar pairs on one plane ({anchors_on} of {n_anchors} at its homography inliers), {} of this view's {} model matches agree",
-                if found_is_left { "left" } else { "right" },
-                pts.len(),
-                d.inliers.len(),
-                d.matches.len()
-            );
-            Ok((d, note))
-        } else {
-            Err("the fitted plane does not give a positive disparity at the centre".into())
-        }
-    })
+    };
+    Ok((detection, note))
 }
 
 /// Disparity of plane `[a, b, c]` at rectified `(x, y)`.
