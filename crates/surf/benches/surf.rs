@@ -49,6 +49,22 @@ fn kernels(c: &mut Criterion) {
     c.bench_function(&format!("describe_{}_oriented", kps.len()), |b| {
         b.iter(|| describe(&ii, kps.clone(), &p))
     });
+    c.bench_function(&format!("orientation_{}", kps.len()), |b| {
+        b.iter(|| {
+            kps.iter()
+                .map(|k| surf::orientation::orientation(&ii, k.x, k.y, k.scale))
+                .sum::<f32>()
+        })
+    });
+    let samples: Vec<(f32, f32, f32)> = (0..113)
+        .map(|i| {
+            let a = ((i * 9) % 113) as f32 / 113.0 * std::f32::consts::TAU - std::f32::consts::PI;
+            (a, a.cos(), a.sin() * 0.5)
+        })
+        .collect();
+    c.bench_function("dominant_direction_113", |b| {
+        b.iter(|| surf::orientation::dominant_direction(std::hint::black_box(&samples)))
+    });
     let up = SurfParams {
         upright: true,
         ..p.clone()

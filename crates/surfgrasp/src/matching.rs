@@ -10,6 +10,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use surf::Features;
 
+mod screen;
+use screen::Screen;
+
 /// Settings of the matcher; every default documented.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -144,6 +147,8 @@ struct SignGroup {
     sign: i8,
     index: Vec<usize>,
     descriptors: Vec<f32>,
+    /// The descriptors laid out for [`screen`]ing (SURF's 64 and 128 values only).
+    screen: Option<Screen>,
 }
 
 /// Splits `f` into [`SignGroup`]s (one group of everything when `gate` is off).
@@ -158,12 +163,18 @@ fn sign_groups(f: &Features, gate: bool) -> Vec<SignGroup> {
                     sign,
                     index: Vec::new(),
                     descriptors: Vec::new(),
+                    screen: None,
                 });
                 groups.len() - 1
             }
         };
         groups[g].index.push(j);
         groups[g].descriptors.extend_from_slice(f.descriptor(j));
+    }
+    if matches!(f.descriptor_len, 64 | 128) {
+        for g in &mut groups {
+            g.screen = Screen::new(&g.descriptors, f.descriptor_len);
+        }
     }
     groups
 }
@@ -196,13 +207,27 @@ fn dist2_bounded_fixed<const N: usize>(a: &[f32; N], b: &[f32; N], bound: f32) -
     acc.to_array().iter().sum()
 }
 
-/// The scan of [`two_nearest_in`] for descriptors of length `N`.
+/// The scan of [`two_nearest_in`] for descriptors of length `N`: over the rows that pass
+/// the group's [`screen`] (the same result as over all rows; see there), or over all rows.
 #[inline(always)]
-fn scan_fixed<const N: usize>(q: &[f32; N], rows: &[f32]) -> (usize, f32, f32) {
+fn scan_fixed<const N: usize>(q: &[f32; N], group: &SignGroup) -> (usize, f32, f32) {
+    let rows = &group.descriptors;
+    let row = |k: usize| -> &[f32; N] { rows[k * N..(k + 1) * N].try_into().expect("N values") };
     let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
-    for (k, row) in rows.chunks_exact(N).enumerate() {
-        let d = dist2_bounded_fixed(q, row.try_into().expect("N values"), best.2);
-        keep_two(&mut best, k, d);
+    let (mut scratch, mut candidates) = (Vec::new(), Vec::new());
+    match &group.screen {
+        Some(s) if s.candidates(q, &mut scratch, &mut candidates) => {
+            for k in candidates {
+                let d = dist2_bounded_fixed(q, row(k), best.2);
+                keep_two(&mut best, k, d);
+            }
+        }
+        _ => {
+            for k in 0..rows.len() / N {
+                let d = dist2_bounded_fixed(q, row(k), best.2);
+                keep_two(&mut best, k, d);
+            }
+        }
     }
     best
 }
@@ -213,8 +238,8 @@ fn scan_fixed<const N: usize>(q: &[f32; N], rows: &[f32]) -> (usize, f32, f32) {
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn two_nearest_in(q: &[f32], group: &SignGroup, len: usize) -> Option<(usize, f32, f32)> {
     let best = match (len, q.len()) {
-        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), &group.descriptors),
-        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), &group.descriptors),
+        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), group),
+        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), group),
         _ => {
             let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
             for (k, row) in group.descriptors.chunks_exact(len).enumerate() {
