@@ -49,14 +49,10 @@ pub fn find_maxima(
         .flat_map_iter(|i| {
             let mut found = Vec::new();
             let row = mid.row(i);
-            for j in c0 + 1..c1 {
-                let v = row[j];
-                // The threshold and the two row neighbours reject almost every sample; the
-                // full test below repeats them, so the result is the same.
-                if v <= threshold || row[j - 1] >= v || row[j + 1] >= v {
-                    continue;
-                }
-                if !is_strict_max(&layers, i, j, v) {
+            let mut columns = Vec::new();
+            row_candidates(row, c0 + 1, c1, threshold, &mut columns);
+            for j in columns {
+                if !is_strict_max(&layers, i, j, row[j]) {
                     continue;
                 }
                 if let Some(e) = interpolate(&layers, i, j, max_offset) {
@@ -66,6 +62,40 @@ pub fn find_maxima(
             found
         })
         .collect()
+}
+
+/// The columns `j` in `from..to` (with `1 <= from`, `to < row.len()`) where `row[j]` exceeds
+/// `threshold` and both row neighbours, in increasing order. These three tests reject
+/// almost every sample and [`is_strict_max`] repeats them, so prefiltering changes nothing;
+/// they are evaluated eight columns at a time into a bit mask.
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // negated so that NaN passes as in the full test
+fn row_candidates(row: &[f32], from: usize, to: usize, threshold: f32, out: &mut Vec<usize>) {
+    use wide::f32x8;
+    const W: usize = 8;
+    let lanes = |k: usize| -> f32x8 {
+        let x: [f32; W] = row[k..k + W].try_into().expect("8 values");
+        f32x8::from(x)
+    };
+    let thr = f32x8::splat(threshold);
+    let mut j = from;
+    while j + W <= to {
+        let v = lanes(j);
+        // Ordered comparisons are false for NaN, so a NaN passes as in the scalar test.
+        let reject = v.simd_le(thr) | lanes(j - 1).simd_ge(v) | lanes(j + 1).simd_ge(v);
+        let mut mask = !reject.to_bitmask() & 0xff;
+        while mask != 0 {
+            out.push(j + mask.trailing_zeros() as usize);
+            mask &= mask - 1;
+        }
+        j += W;
+    }
+    for j in j..to {
+        let v = row[j];
+        if !(v <= threshold) && !(row[j - 1] >= v) && !(row[j + 1] >= v) {
+            out.push(j);
+        }
+    }
 }
 
 /// Whether `v`, the middle layer's value at `(i, j)`, exceeds all 26 neighbours. The middle
