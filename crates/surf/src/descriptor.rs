@@ -73,38 +73,61 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
             gy[k] = round_half_away(y + s * (u * sin_t + v * cos_t) + 0.5);
         }
     }
-    for kv in 0..DESC_SAMPLES {
-        for ku in 0..DESC_SAMPLES {
-            let k = kv * DESC_SAMPLES + ku;
-            let Some((dx, dy)) = haar.at(gx[k], gy[k]) else {
-                continue;
-            };
-            let w = weights[kv * DESC_SAMPLES + ku];
-            let du = w * (dx * cos_t + dy * sin_t);
-            let dv = w * (-dx * sin_t + dy * cos_t);
-            let region = (kv / per) * DESC_REGIONS + ku / per;
+    // The wavelets, then the rotation and weighting in a vectorised pass, then the sums of
+    // each sub-region in local accumulators. A sample whose wavelet does not fit keeps
+    // `dx = dy = 0`, so its `du`, `dv` are zeros, and adding a zero changes no sum: an
+    // accumulator starts at +0 and can never become -0 (round to nearest gives +0 for
+    // `a + (-a)` and for `+0 + -0`), and `x + 0 = x` for every other `x`. Each accumulator
+    // adds its samples in the window's row-major order, as a single raster loop would.
+    let (mut dx, mut dy) = ([0f32; N], [0f32; N]);
+    if !haar.at_all_inside(&gx, &gy, &mut dx, &mut dy) {
+        for k in 0..N {
+            if let Some(d) = haar.at(gx[k], gy[k]) {
+                (dx[k], dy[k]) = d;
+            }
+        }
+    }
+    let (mut du, mut dv) = ([0f32; N], [0f32; N]);
+    for k in 0..N {
+        let w = weights[k];
+        du[k] = w * (dx[k] * cos_t + dy[k] * sin_t);
+        dv[k] = w * (-dx[k] * sin_t + dy[k] * cos_t);
+    }
+    for r in 0..DESC_REGIONS {
+        for c in 0..DESC_REGIONS {
+            let region = r * DESC_REGIONS + c;
+            let samples = (r * per..(r + 1) * per)
+                .flat_map(|kv| (c * per..(c + 1) * per).map(move |ku| kv * DESC_SAMPLES + ku));
             if extended {
-                let o = &mut out[region * 8..region * 8 + 8];
-                if dv < 0.0 {
-                    o[0] += du;
-                    o[1] += du.abs();
-                } else {
-                    o[2] += du;
-                    o[3] += du.abs();
+                let mut o = [0f32; 8];
+                for k in samples {
+                    let (du, dv) = (du[k], dv[k]);
+                    if dv < 0.0 {
+                        o[0] += du;
+                        o[1] += du.abs();
+                    } else {
+                        o[2] += du;
+                        o[3] += du.abs();
+                    }
+                    if du < 0.0 {
+                        o[4] += dv;
+                        o[5] += dv.abs();
+                    } else {
+                        o[6] += dv;
+                        o[7] += dv.abs();
+                    }
                 }
-                if du < 0.0 {
-                    o[4] += dv;
-                    o[5] += dv.abs();
-                } else {
-                    o[6] += dv;
-                    o[7] += dv.abs();
-                }
+                out[region * 8..region * 8 + 8].copy_from_slice(&o);
             } else {
-                let o = &mut out[region * 4..region * 4 + 4];
-                o[0] += du;
-                o[1] += dv;
-                o[2] += du.abs();
-                o[3] += dv.abs();
+                let mut o = [0f32; 4];
+                for k in samples {
+                    let (du, dv) = (du[k], dv[k]);
+                    o[0] += du;
+                    o[1] += dv;
+                    o[2] += du.abs();
+                    o[3] += dv.abs();
+                }
+                out[region * 4..region * 4 + 4].copy_from_slice(&o);
             }
         }
     }

@@ -79,6 +79,51 @@ impl<'a> Haar<'a> {
             .wrapping_sub(i00);
         Some((dx as i32 as f32 * self.scale, dy as i32 as f32 * self.scale))
     }
+
+    /// [`Haar::at`] at every point `(xs[k], ys[k])` into `dx[k]`, `dy[k]`, when every point
+    /// is at least the wavelet's half size inside the image: checked once here, which saves
+    /// the per-point test and lets each point read its eight corners from one slice of the
+    /// table (one bounds check instead of eleven). Returns false, writing nothing, when some
+    /// point is not inside.
+    #[inline(always)]
+    pub fn at_all_inside(&self, xs: &[i64], ys: &[i64], dx: &mut [f32], dy: &mut [f32]) -> bool {
+        let r = self.half;
+        // Folds rather than `Iterator::min`, which the compiler vectorises.
+        let lo = |v: &[i64]| v.iter().fold(i64::MAX, |m, &a| m.min(a));
+        let hi = |v: &[i64]| v.iter().fold(i64::MIN, |m, &a| m.max(a));
+        let (x_min, x_max, y_min, y_max) = (lo(xs), hi(xs), lo(ys), hi(ys));
+        if xs.is_empty() || ys.is_empty() {
+            return true;
+        }
+        if x_min < r || y_min < r || x_max + r > self.width || y_max + r > self.height {
+            return false;
+        }
+        let (s, r) = (self.stride, r as usize);
+        // Corner offsets within the slice from the top-left corner (x - r, y - r).
+        let (row1, row2) = (r * s, 2 * r * s);
+        let span = row2 + 2 * r + 1;
+        for (((&x, &y), ox), oy) in xs.iter().zip(ys).zip(dx.iter_mut()).zip(dy.iter_mut()) {
+            let start = (y as usize - r) * s + (x as usize - r);
+            let w = &self.table[start..start + span];
+            let (i00, i10, i20) = (w[0], w[r], w[2 * r]);
+            let (i01, i21) = (w[row1], w[row1 + 2 * r]);
+            let (i02, i12, i22) = (w[row2], w[row2 + r], w[row2 + 2 * r]);
+            let hx = i22
+                .wrapping_sub(i12.wrapping_mul(2))
+                .wrapping_add(i02)
+                .wrapping_sub(i20)
+                .wrapping_add(i10.wrapping_mul(2))
+                .wrapping_sub(i00);
+            let hy = i22
+                .wrapping_sub(i21.wrapping_mul(2))
+                .wrapping_add(i20)
+                .wrapping_sub(i02)
+                .wrapping_add(i01.wrapping_mul(2))
+                .wrapping_sub(i00);
+            (*ox, *oy) = (hx as i32 as f32 * self.scale, hy as i32 as f32 * self.scale);
+        }
+        true
+    }
 }
 
 /// `x` rounded half away from zero, bit-for-bit `x.round() as i64` (which compiles to a
@@ -145,6 +190,46 @@ mod tests {
                 for x in -2..w as i64 + 2 {
                     assert_eq!(haar_xy(&ii, x, y, size), four_boxes(&ii, x, y, size));
                 }
+            }
+        }
+    }
+
+    /// The batch form gives [`Haar::at`]'s values wherever every point is inside, and
+    /// refuses (writing nothing) as soon as one point is a pixel too close to any edge.
+    #[test]
+    fn batch_inside_equals_pointwise() {
+        let (w, h) = (41usize, 33usize);
+        let mut s = 777u32;
+        let px: Vec<u16> = (0..w * h)
+            .map(|_| {
+                s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                (s >> 8) as u16
+            })
+            .collect();
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for size in [2usize, 4, 10] {
+            let haar = Haar::new(&ii, size);
+            let r = (size / 2) as i64;
+            let (xs, ys): (Vec<i64>, Vec<i64>) = (r..=w as i64 - r)
+                .flat_map(|x| (r..=h as i64 - r).map(move |y| (x, y)))
+                .unzip();
+            let (mut dx, mut dy) = (vec![0f32; xs.len()], vec![0f32; xs.len()]);
+            assert!(haar.at_all_inside(&xs, &ys, &mut dx, &mut dy));
+            for k in 0..xs.len() {
+                assert_eq!(haar.at(xs[k], ys[k]), Some((dx[k], dy[k])));
+            }
+            for (bx, by) in [
+                (r - 1, r),
+                (r, r - 1),
+                (w as i64 - r + 1, r),
+                (r, h as i64 - r + 1),
+            ] {
+                let (mut xs, mut ys) = (xs.clone(), ys.clone());
+                xs[5] = bx;
+                ys[5] = by;
+                let (mut dx, mut dy) = (vec![9f32; xs.len()], vec![9f32; xs.len()]);
+                assert!(!haar.at_all_inside(&xs, &ys, &mut dx, &mut dy));
+                assert!(dx.iter().chain(&dy).all(|&v| v == 9.0));
             }
         }
     }
