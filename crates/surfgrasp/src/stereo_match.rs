@@ -65,9 +65,27 @@ pub fn epipolar_matches(
     }
     let rf = rectified(rig, from, from_left);
     let rt = rectified(rig, to, !from_left);
+    // `to`'s keypoints by rectified row, so that each band is a binary search away rather
+    // than a pass over all of them; the band's candidates are then tested exactly as before
+    // and visited in increasing index order (the order the ratio test's ties depend on).
+    let mut by_row: Vec<(f64, usize)> = rt
+        .iter()
+        .enumerate()
+        // A row that is not finite never passes the band test.
+        .filter_map(|(j, p)| p.filter(|p| p[1].is_finite()).map(|p| (p[1], j)))
+        .collect();
+    by_row.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut band = Vec::new();
     let mut out = Vec::new();
     for &i in which {
         let Some(a) = rf[i] else { continue };
+        // A superset of the rows within `band_px` (the exact test follows).
+        let slack = params.band_px.abs() * (1.0 + 1e-9) + 1e-9 * a[1].abs();
+        let lo = by_row.partition_point(|&(y, _)| y < a[1] - slack);
+        let hi = by_row.partition_point(|&(y, _)| y <= a[1] + slack);
+        band.clear();
+        band.extend(by_row[lo..hi].iter().map(|&(_, j)| j));
+        band.sort_unstable();
         let sign = from.keypoints[i].laplacian_sign;
         // Same contrast sign, within the band, at positive disparity x_left - x_right.
         let in_band = |j: &usize| {
@@ -79,7 +97,7 @@ pub fn epipolar_matches(
             })
         };
         let Some((bj, b1, b2)) =
-            two_nearest_among(from.descriptor(i), to, (0..to.len()).filter(in_band))
+            two_nearest_among(from.descriptor(i), to, band.iter().copied().filter(in_band))
         else {
             continue;
         };
@@ -93,4 +111,91 @@ pub fn epipolar_matches(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Camera;
+    use surf::Keypoint;
+
+    fn lcg(st: &mut u64) -> f64 {
+        *st = st
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*st >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn features(st: &mut u64, n: usize) -> Features {
+        let mut f = Features {
+            descriptor_len: 4,
+            ..Default::default()
+        };
+        for _ in 0..n {
+            // Coarse rows and descriptors: many points share a row, many candidates tie.
+            f.keypoints.push(Keypoint {
+                x: (lcg(st) * 600.0 + 20.0) as f32,
+                y: ((lcg(st) * 40.0).floor() * 0.5 + 200.0) as f32,
+                scale: 2.0,
+                orientation: 0.0,
+                response: 1.0,
+                laplacian_sign: if lcg(st) < 0.5 { 1 } else { -1 },
+            });
+            f.descriptors
+                .extend((0..4).map(|_| ((lcg(st) * 3.0).floor() * 0.5) as f32));
+        }
+        f
+    }
+
+    /// The band search gives exactly what testing every keypoint of the other view gives:
+    /// the same partners, distances and ties, from either view.
+    #[test]
+    fn band_search_equals_testing_every_point() {
+        let rig = StereoRig::rectified(
+            Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480),
+            0.06,
+            "t",
+        )
+        .unwrap();
+        let mut st = 3u64;
+        let (a, b) = (features(&mut st, 150), features(&mut st, 170));
+        let which: Vec<usize> = (0..a.len()).collect();
+        for band_px in [0.0, 0.5, 2.0] {
+            let params = EpipolarParams {
+                band_px,
+                ratio: 0.9,
+                ..Default::default()
+            };
+            for from_left in [true, false] {
+                let got = epipolar_matches(&rig, &a, from_left, &which, &b, &params);
+                let mut want = Vec::new();
+                let (ra, rb) = (
+                    rectified(&rig, &a, from_left),
+                    rectified(&rig, &b, !from_left),
+                );
+                for &i in &which {
+                    let (p, s) = (ra[i].unwrap(), a.keypoints[i].laplacian_sign);
+                    let cands = (0..b.len()).filter(|&j| {
+                        let q = rb[j].unwrap();
+                        let d = if from_left { p[0] - q[0] } else { q[0] - p[0] };
+                        (p[1] - q[1]).abs() <= band_px
+                            && d > 0.0
+                            && b.keypoints[j].laplacian_sign == s
+                    });
+                    if let Some((j, d1, d2)) = two_nearest_among(a.descriptor(i), &b, cands) {
+                        let ok = if d2.is_finite() {
+                            d1 < params.ratio * params.ratio * d2
+                        } else {
+                            d1.sqrt() < params.lone_max_distance
+                        };
+                        if ok {
+                            want.push((i, j, d1.sqrt()));
+                        }
+                    }
+                }
+                assert!(!want.is_empty());
+                assert_eq!(got, want, "band {band_px} from_left {from_left}");
+            }
+        }
+    }
 }
