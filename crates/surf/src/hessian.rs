@@ -158,8 +158,9 @@ impl ResponseLayer {
     ///
     /// Per output row the filters are factored into three difference rows of the integral
     /// image, each computed once across the full width (see `row_factors`); a sample then
-    /// costs 10 contiguous loads instead of 32 scattered ones, and with step 1 the sample loop
-    /// runs over plain slices, which the compiler vectorises. [`hessian_at`] evaluates the same
+    /// costs 10 contiguous loads instead of 32 scattered ones, and with steps 1, 2 and 4 the
+    /// sample loop runs over plain slices, which the compiler vectorises (steps 2 and 4
+    /// evaluate every pixel of the row and keep every `step`-th). [`hessian_at`] evaluates the same
     /// filters directly and the tests hold the two to each other.
     pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
@@ -174,9 +175,19 @@ impl ResponseLayer {
                 .skip(valid_rows.0)
                 .take(valid_rows.1 + 1 - valid_rows.0)
                 .for_each_init(
-                    || vec![0u32; 3 * width],
-                    |scratch, (i, row)| {
-                        layer_row(ii, size, step, filter.norm, valid_cols, i, row, scratch)
+                    || (vec![0u32; 3 * width], Vec::new()),
+                    |(scratch, full), (i, row)| {
+                        layer_row(
+                            ii,
+                            size,
+                            step,
+                            filter.norm,
+                            valid_cols,
+                            i,
+                            row,
+                            scratch,
+                            full,
+                        )
                     },
                 );
         }
@@ -221,6 +232,7 @@ fn layer_row(
     i: usize,
     row: &mut [f32],
     scratch: &mut [u32],
+    full: &mut Vec<f32>,
 ) {
     let w2 = DXY_WEIGHT * DXY_WEIGHT;
     let l = size / 3;
@@ -230,53 +242,89 @@ fn layer_row(
     let (v, rest) = scratch.split_at_mut(width);
     let (c, d) = rest.split_at_mut(width);
     row_factors(ii, size, i * step, v, c, d);
-    let sample = |dxx: u32, dyy: u32, dxy: u32| {
-        let (dxx, dyy, dxy) = (
-            dxx as i32 as f32 * norm,
-            dyy as i32 as f32 * norm,
-            dxy as i32 as f32 * norm,
-        );
-        dxx * dyy - w2 * dxy * dxy
-    };
+    // Steps 2 and 4: every column between the first and last sample in the vectorised
+    // step-1 loop, then every `step`-th of them; the same values (the same integer sums at
+    // the same pixels) at a fraction of the scalar loop's cost. Coarser steps have too few
+    // samples for that to pay.
+    if step == 2 || step == 4 {
+        let (x0, x1) = (j0 * step, j1 * step);
+        full.clear();
+        full.resize(x1 + 1 - x0, 0.0);
+        full_row(v, c, d, (x0, x1), (l, h, m), norm, w2, full);
+        for (out, &value) in row[j0..=j1].iter_mut().zip(full.iter().step_by(step)) {
+            *out = value;
+        }
+        return;
+    }
     if step == 1 {
-        let n = j1 + 1 - j0;
-        let (vp, vm, vcp, vcm) = (
-            &v[j0 + h + 1..][..n],
-            &v[j0 - h..][..n],
-            &v[j0 + m + 1..][..n],
-            &v[j0 - m..][..n],
-        );
-        let (cp, cm) = (&c[j0 + l..][..n], &c[j0 + 1 - l..][..n]);
-        let (d0, dl, dr, d1) = (
-            &d[j0..][..n],
-            &d[j0 - l..][..n],
-            &d[j0 + l + 1..][..n],
-            &d[j0 + 1..][..n],
-        );
-        for (k, out) in row[j0..=j1].iter_mut().enumerate() {
-            let dxx = vp[k]
-                .wrapping_sub(vm[k])
-                .wrapping_sub(vcp[k].wrapping_sub(vcm[k]).wrapping_mul(3));
-            let dyy = cp[k].wrapping_sub(cm[k]);
-            let dxy = d0[k]
-                .wrapping_sub(dl[k])
-                .wrapping_sub(dr[k])
-                .wrapping_add(d1[k]);
-            *out = sample(dxx, dyy, dxy);
-        }
-    } else {
-        for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
-            let x = j * step;
-            let dxx = v[x + h + 1]
-                .wrapping_sub(v[x - h])
-                .wrapping_sub(v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3));
-            let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
-            let dxy = d[x]
-                .wrapping_sub(d[x - l])
-                .wrapping_sub(d[x + l + 1])
-                .wrapping_add(d[x + 1]);
-            *out = sample(dxx, dyy, dxy);
-        }
+        full_row(v, c, d, (j0, j1), (l, h, m), norm, w2, &mut row[j0..=j1]);
+        return;
+    }
+    for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
+        let x = j * step;
+        let dxx = v[x + h + 1]
+            .wrapping_sub(v[x - h])
+            .wrapping_sub(v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3));
+        let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
+        let dxy = d[x]
+            .wrapping_sub(d[x - l])
+            .wrapping_sub(d[x + l + 1])
+            .wrapping_add(d[x + 1]);
+        *out = determinant(dxx, dyy, dxy, norm, w2);
+    }
+}
+
+/// The approximated Hessian determinant `Dxx Dyy - (w Dxy)^2` (Bay et al. 2008, eq. 4) of
+/// the box sums as wrapped 32-bit integers, normalised by `norm`; `w2 = w^2`.
+#[inline(always)]
+fn determinant(dxx: u32, dyy: u32, dxy: u32, norm: f32, w2: f32) -> f32 {
+    let (dxx, dyy, dxy) = (
+        dxx as i32 as f32 * norm,
+        dyy as i32 as f32 * norm,
+        dxy as i32 as f32 * norm,
+    );
+    dxx * dyy - w2 * dxy * dxy
+}
+
+/// The determinants at every column `x` in `x0..=x1` of one row from its factor rows (see
+/// [`row_factors`]) into `out` (`x1 + 1 - x0` values): ten plain slices, which the compiler
+/// vectorises. `(l, h, m)` are the lobe, half size and middle-lobe half of the filter.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn full_row(
+    v: &[u32],
+    c: &[u32],
+    d: &[u32],
+    (x0, x1): (usize, usize),
+    (l, h, m): (usize, usize, usize),
+    norm: f32,
+    w2: f32,
+    out: &mut [f32],
+) {
+    let n = x1 + 1 - x0;
+    let (vp, vm, vcp, vcm) = (
+        &v[x0 + h + 1..][..n],
+        &v[x0 - h..][..n],
+        &v[x0 + m + 1..][..n],
+        &v[x0 - m..][..n],
+    );
+    let (cp, cm) = (&c[x0 + l..][..n], &c[x0 + 1 - l..][..n]);
+    let (d0, dl, dr, d1) = (
+        &d[x0..][..n],
+        &d[x0 - l..][..n],
+        &d[x0 + l + 1..][..n],
+        &d[x0 + 1..][..n],
+    );
+    for (k, o) in out[..n].iter_mut().enumerate() {
+        let dxx = vp[k]
+            .wrapping_sub(vm[k])
+            .wrapping_sub(vcp[k].wrapping_sub(vcm[k]).wrapping_mul(3));
+        let dyy = cp[k].wrapping_sub(cm[k]);
+        let dxy = d0[k]
+            .wrapping_sub(dl[k])
+            .wrapping_sub(dr[k])
+            .wrapping_add(d1[k]);
+        *o = determinant(dxx, dyy, dxy, norm, w2);
     }
 }
 
@@ -500,7 +548,9 @@ mod factor_tests {
             (15, 2),
             (39, 2),
             (27, 4),
+            (75, 4),
             (21, 3),
+            (51, 8),
         ] {
             let layer = ResponseLayer::compute(&ii, size, step);
             for i in 0..layer.rows {
