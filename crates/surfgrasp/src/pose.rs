@@ -17,6 +17,7 @@
 //! decomposition of the left homography with the known face size (Zhang 2000, section 3.1).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use rayon::prelude::*;
 use surf::Features;
 
 use crate::detection::Detection;
@@ -382,21 +383,29 @@ pub fn estimate(
     let thr = (3.0 * z * z / (rig.left.fx * rig.baseline_m()) * 0.5).max(0.002);
     let mut rng = Rng::new(0x5eed);
     let n = cam_pts.len();
+    // The triples are drawn in sequence, then scored in parallel; the first triple with the
+    // most inliers wins, as in a sequential loop keeping strict improvements, so the result
+    // does not depend on the thread count.
+    let triples: Vec<(usize, usize, usize)> = (0..300)
+        .map(|_| (rng.below(n), rng.below(n), rng.below(n)))
+        .filter(|&(i, j, k)| i != j && j != k && i != k)
+        .collect();
+    let scored: Vec<Vec<usize>> = triples
+        .par_iter()
+        .map(|&(i, j, k)| {
+            let Some(p) = kabsch(
+                &[model_pts[i], model_pts[j], model_pts[k]],
+                &[cam_pts[i], cam_pts[j], cam_pts[k]],
+            ) else {
+                return Vec::new();
+            };
+            (0..n)
+                .filter(|&q| (p.apply(&model_pts[q]) - cam_pts[q]).norm() < thr)
+                .collect()
+        })
+        .collect();
     let mut best: Vec<usize> = Vec::new();
-    for _ in 0..300 {
-        let (i, j, k) = (rng.below(n), rng.below(n), rng.below(n));
-        if i == j || j == k || i == k {
-            continue;
-        }
-        let Some(p) = kabsch(
-            &[model_pts[i], model_pts[j], model_pts[k]],
-            &[cam_pts[i], cam_pts[j], cam_pts[k]],
-        ) else {
-            continue;
-        };
-        let inl: Vec<usize> = (0..n)
-            .filter(|&q| (p.apply(&model_pts[q]) - cam_pts[q]).norm() < thr)
-            .collect();
+    for inl in scored {
         if inl.len() > best.len() {
             best = inl;
         }
