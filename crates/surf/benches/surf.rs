@@ -63,7 +63,7 @@ fn kernels(c: &mut Criterion) {
         })
         .collect();
     c.bench_function("dominant_direction_113", |b| {
-        b.iter(|| surf::orientation::dominant_direction(std::hint::black_box(&samples)))
+        b.iter(|| surf::orientation::dominant_direction(std::hint::black_box(&mut samples.clone())))
     });
     let up = SurfParams {
         upright: true,

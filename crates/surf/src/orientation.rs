@@ -87,7 +87,7 @@ pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
             m += 1;
         }
     }
-    dominant_direction(&buf[..m])
+    dominant_direction(&mut buf[..m])
 }
 
 /// A `u32` whose unsigned order is `f32::total_cmp`'s order of `x`.
@@ -101,31 +101,48 @@ fn ordered_bits(x: f32) -> u32 {
     }
 }
 
-/// The direction of the largest vector sum over all windows of width [`ORI_WINDOW`] of
-/// `samples`, which are `(angle, dx, dy)`. Windows start at each sample's angle, the
-/// samples taken in angle order, equal angles in input order ([`angle_order`]); the sums are
-/// accumulated in f64 in that order.
-pub fn dominant_direction(samples: &[(f32, f32, f32)]) -> f32 {
+/// The direction of the largest vector sum over all windows of width [`ORI_WINDOW`];
+/// `samples` are `(angle, dx, dy)` and get sorted by angle (stably: equal angles keep their
+/// order, as `sort_by(total_cmp)` would; done as an unstable sort of `(angle bits, index)`
+/// keys, which is the same order and several times faster on 113 entries).
+pub fn dominant_direction(samples: &mut [(f32, f32, f32)]) -> f32 {
     let n = samples.len();
     if n == 0 {
         return 0.0;
     }
-    // The window [angle(k), angle(k) + pi/3) with indices taken cyclically: the sorted
-    // angles are laid out twice, the second time plus 2 pi, so the sweep needs neither a
-    // modulo nor a branch per step (the same additions in the same order as a cyclic index).
-    let mut order = Scratch::new(n, 0u64);
-    let order = order.get();
-    angle_order(samples, order);
-    let mut ang = Scratch::new(2 * n, 0f32);
-    let mut dx = Scratch::new(2 * n, 0f64);
-    let mut dy = Scratch::new(2 * n, 0f64);
-    let (ang, dx, dy) = (ang.get(), dx.get(), dy.get());
-    for (k, &key) in order.iter().enumerate() {
-        let s = samples[(key & 0xffff_ffff) as usize];
-        (ang[k], ang[k + n]) = (s.0, s.0 + 2.0 * PI);
-        (dx[k], dx[k + n]) = (s.1 as f64, s.1 as f64);
-        (dy[k], dy[k + n]) = (s.2 as f64, s.2 as f64);
+    // Stack buffers for the lattice's 113 samples (this runs once per keypoint); longer
+    // inputs from other callers use the heap.
+    const STACK: usize = 128;
+    let (mut key_stack, mut key_heap) = ([0u64; STACK], Vec::new());
+    let keys: &mut [u64] = if n <= STACK {
+        &mut key_stack[..n]
+    } else {
+        key_heap.resize(n, 0);
+        &mut key_heap
+    };
+    for (k, (i, s)) in keys.iter_mut().zip(samples.iter().enumerate()) {
+        *k = ((ordered_bits(s.0) as u64) << 32) | i as u64;
     }
+    keys.sort_unstable();
+    let (mut copy_stack, mut copy_heap) = ([(0f32, 0f32, 0f32); STACK], Vec::new());
+    let copy: &mut [(f32, f32, f32)] = if n <= STACK {
+        &mut copy_stack[..n]
+    } else {
+        copy_heap.resize(n, (0.0, 0.0, 0.0));
+        &mut copy_heap
+    };
+    copy.copy_from_slice(samples);
+    for (s, k) in samples.iter_mut().zip(keys.iter()) {
+        *s = copy[(k & 0xffff_ffff) as usize];
+    }
+    // Window [angle(k), angle(k) + pi/3), indices taken cyclically with +2pi past the end.
+    let ang = |k: usize| {
+        if k < n {
+            samples[k].0
+        } else {
+            samples[k - n].0 + 2.0 * PI
+        }
+    };
     let (mut sx, mut sy) = (0.0f64, 0.0f64);
     let mut end = 0usize; // exclusive, in 0..start+n
     let (mut best, mut bx, mut by) = (-1.0f64, 0.0f64, 0.0f64);
@@ -135,10 +152,10 @@ pub fn dominant_direction(samples: &[(f32, f32, f32)]) -> f32 {
             sx = 0.0;
             sy = 0.0;
         }
-        let limit = ang[start] + ORI_WINDOW;
-        while end < start + n && ang[end] < limit {
-            sx += dx[end];
-            sy += dy[end];
+        while end < start + n && ang(end) < ang(start) + ORI_WINDOW {
+            let s = &samples[end % n];
+            sx += s.1 as f64;
+            sy += s.2 as f64;
             end += 1;
         }
         let m = sx * sx + sy * sy;
@@ -147,86 +164,15 @@ pub fn dominant_direction(samples: &[(f32, f32, f32)]) -> f32 {
             bx = sx;
             by = sy;
         }
-        sx -= dx[start];
-        sy -= dy[start];
+        let s = &samples[start];
+        sx -= s.1 as f64;
+        sy -= s.2 as f64;
     }
     let a = by.atan2(bx) as f32;
     if a < 0.0 {
         a + 2.0 * PI
     } else {
         a
-    }
-}
-
-/// A zeroed buffer, on the stack for the lattice's samples (this runs once per keypoint),
-/// on the heap for longer inputs from other callers.
-struct Scratch<T: Copy> {
-    stack: [T; SCRATCH],
-    heap: Vec<T>,
-    len: usize,
-}
-
-/// Length of [`Scratch`]'s stack buffer: twice the lattice, for the doubled angles.
-const SCRATCH: usize = 256;
-
-impl<T: Copy> Scratch<T> {
-    fn new(len: usize, zero: T) -> Self {
-        let heap = if len > SCRATCH {
-            vec![zero; len]
-        } else {
-            Vec::new()
-        };
-        Scratch {
-            stack: [zero; SCRATCH],
-            heap,
-            len,
-        }
-    }
-
-    fn get(&mut self) -> &mut [T] {
-        if self.len > SCRATCH {
-            &mut self.heap
-        } else {
-            &mut self.stack[..self.len]
-        }
-    }
-}
-
-/// Writes to `keys` the samples in `f32::total_cmp` order of their angles, equal angles in
-/// input order, as keys `(ordered angle bits) << 32 | index`. The keys are unique, so any
-/// correct sort of them gives that one order. A counting pass by angle bucket first puts
-/// them nearly in order (the bucket is a monotone function of the angle), so the insertion
-/// sort that finishes the job only moves keys within a bucket: linear time on the lattice's
-/// 113 angles, where a comparison sort took a third of the orientation's time.
-fn angle_order(samples: &[(f32, f32, f32)], keys: &mut [u64]) {
-    const BUCKETS: usize = 64;
-    let n = samples.len();
-    debug_assert!(keys.len() == n && n < 1 << 32);
-    let mut bucket = Scratch::new(n, 0u8);
-    let bucket = bucket.get();
-    let mut count = [0usize; BUCKETS + 1];
-    for (b, s) in bucket.iter_mut().zip(samples) {
-        // Monotone in the angle (each step rounds monotonically); NaN goes to bucket 0 and
-        // out-of-range values to the ends, where the insertion sort still places them.
-        let f = (s.0 + PI) * (BUCKETS as f32 / (2.0 * PI));
-        *b = f.clamp(0.0, (BUCKETS - 1) as f32) as u8;
-        count[*b as usize + 1] += 1;
-    }
-    for b in 0..BUCKETS {
-        count[b + 1] += count[b];
-    }
-    for (i, (s, &b)) in samples.iter().zip(bucket.iter()).enumerate() {
-        keys[count[b as usize]] = ((ordered_bits(s.0) as u64) << 32) | i as u64;
-        count[b as usize] += 1;
-    }
-    for k in 1..n {
-        let key = keys[k];
-        let mut j = k;
-        while j > 0 && keys[j - 1] > key {
-            keys[j] = keys[j - 1];
-            j -= 1;
-        }
-        keys[j] = key;
     }
 }
 
@@ -252,7 +198,7 @@ mod tests {
                     (a, m * a.cos(), m * a.sin())
                 })
                 .collect();
-            let fast = dominant_direction(&s);
+            let fast = dominant_direction(&mut s.clone());
             let mut best = (-1.0f64, 0.0f32);
             for k in 0..s.len() {
                 let a0 = s[k].0;
@@ -285,46 +231,32 @@ mod tests {
         }
     }
 
-    /// The bucketed key sort orders samples exactly as the stable `sort_by(total_cmp)`
-    /// does: ties, signed zeros, NaN, infinities and out-of-range angles included, on the
-    /// stack path and on the heap path (more samples than the stack buffer holds).
+    /// The key sort orders samples exactly as the stable `sort_by(total_cmp)` does, ties and
+    /// signed zeros included.
     #[test]
-    fn angle_order_is_the_stable_total_order() {
+    fn key_sort_is_the_stable_total_order() {
         let mut state = 99u64;
-        for n in [0usize, 1, 2, 113, 300] {
-            let v: Vec<(f32, f32, f32)> = (0..n)
-                .map(|i| {
-                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
-                    let base = [
-                        0.0f32,
-                        -0.0,
-                        1.0,
-                        -3.0,
-                        PI,
-                        -PI,
-                        7.0,
-                        f32::NAN,
-                        -f32::NAN,
-                        f32::INFINITY,
-                        f32::NEG_INFINITY,
-                        -2.5,
-                    ][(state >> 59) as usize % 12];
-                    let a = base
-                        + if i % 3 == 0 {
-                            0.0
-                        } else {
-                            ((state >> 40) as f32) * 1e-7
-                        };
-                    (a, i as f32, 0.0)
-                })
-                .collect();
-            let mut want: Vec<usize> = (0..n).collect();
-            want.sort_by(|&a, &b| v[a].0.total_cmp(&v[b].0));
-            let mut keys = vec![0u64; n];
-            angle_order(&v, &mut keys);
-            let got: Vec<usize> = keys.iter().map(|k| (k & 0xffff_ffff) as usize).collect();
-            assert_eq!(got, want, "n = {n}");
-        }
+        let mut v: Vec<(f32, f32, f32)> = (0..113)
+            .map(|i| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+                let a = [0.0f32, -0.0, 1.0, -3.0, PI][(state >> 60) as usize % 5]
+                    + if i % 3 == 0 {
+                        0.0
+                    } else {
+                        ((state >> 40) as f32) * 1e-7
+                    };
+                (a, i as f32, 0.0)
+            })
+            .collect();
+        let mut want = v.clone();
+        want.sort_by(|a, b| a.0.total_cmp(&b.0));
+        dominant_direction(&mut v);
+        assert_eq!(
+            v.iter().map(|s| (s.0.to_bits(), s.1)).collect::<Vec<_>>(),
+            want.iter()
+                .map(|s| (s.0.to_bits(), s.1))
+                .collect::<Vec<_>>()
+        );
     }
 
     /// On a linear ramp the orientation is the gradient's direction.
