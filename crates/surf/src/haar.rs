@@ -65,7 +65,7 @@ impl<'a> Haar<'a> {
         let (i00, i10, i20) = (r0[x0], r0[x1], r0[x2]);
         let (i01, i21) = (r1[x0], r1[x2]);
         let (i02, i12, i22) = (r2[x0], r2[x1], r2[x2]);
-        Some(self.from_corners([i00, i10, i20, i01, i21, i02, i12, i22]))
+        Some(self.of_corners([i00, i10, i20, i01, i21, i02, i12, i22]))
     }
 
     /// [`Haar::at`] at every point `(xs[k], ys[k])` into `dx[k]`, `dy[k]`, when every point
@@ -96,7 +96,7 @@ impl<'a> Haar<'a> {
             let (i00, i10, i20) = (w[0], w[r], w[2 * r]);
             let (i01, i21) = (w[row1], w[row1 + 2 * r]);
             let (i02, i12, i22) = (w[row2], w[row2 + r], w[row2 + 2 * r]);
-            (*ox, *oy) = self.from_corners([i00, i10, i20, i01, i21, i02, i12, i22]);
+            (*ox, *oy) = self.of_corners([i00, i10, i20, i01, i21, i02, i12, i22]);
         }
         true
     }
@@ -104,7 +104,7 @@ impl<'a> Haar<'a> {
     /// `(dx, dy)` from the eight table entries `[I00, I10, I20, I01, I21, I02, I12, I22]`
     /// around the point (see [`Haar::at`]), scaled to intensity units.
     #[inline(always)]
-    fn from_corners(&self, [i00, i10, i20, i01, i21, i02, i12, i22]: [u32; 8]) -> (f32, f32) {
+    fn of_corners(&self, [i00, i10, i20, i01, i21, i02, i12, i22]: [u32; 8]) -> (f32, f32) {
         let dx = i22
             .wrapping_sub(i12.wrapping_mul(2))
             .wrapping_add(i02)
