@@ -220,6 +220,43 @@ mod tests {
         }
     }
 
+    /// The eight-column prefilter keeps exactly the columns the scalar test keeps: values at
+    /// the threshold, equal neighbours, NaN and infinities included, for ranges of every
+    /// length and offset.
+    #[test]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // the scalar test, written as in find_maxima
+    fn row_prefilter_equals_the_scalar_test() {
+        let mut st = 17u64;
+        let mut next = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 33) as u32
+        };
+        let specials = [f32::NAN, f32::INFINITY, -f32::INFINITY, 5.0, 5.0, 0.0, -0.0];
+        let row: Vec<f32> = (0..70)
+            .map(|_| match next() % 10 {
+                0 => specials[next() as usize % specials.len()],
+                k => (k as f32).min(9.0) + (next() % 3) as f32,
+            })
+            .collect();
+        for threshold in [4.0f32, 5.0, 7.5] {
+            for from in 1..12 {
+                for to in from..row.len() {
+                    let mut got = Vec::new();
+                    row_candidates(&row, from, to, threshold, &mut got);
+                    let want: Vec<usize> = (from..to)
+                        .filter(|&j| {
+                            let v = row[j];
+                            !(v <= threshold || row[j - 1] >= v || row[j + 1] >= v)
+                        })
+                        .collect();
+                    assert_eq!(got, want, "threshold {threshold} range {from}..{to}");
+                }
+            }
+        }
+    }
+
     /// A concave quadratic in (x, y, s) with its peak at a known non-grid point is recovered
     /// exactly (central differences are exact on quadratics).
     #[test]
