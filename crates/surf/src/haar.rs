@@ -169,17 +169,22 @@ mod tests {
         ))
     }
 
-    #[test]
-    fn eight_lookups_equal_four_boxes_everywhere() {
-        let (w, h) = (37usize, 29usize);
-        let mut s = 12345u32;
+    /// The integral image of `w x h` 16-bit noise from a seeded generator.
+    fn noise(w: usize, h: usize, seed: u32) -> IntegralImage {
+        let mut s = seed;
         let px: Vec<u16> = (0..w * h)
             .map(|_| {
                 s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
                 (s >> 8) as u16
             })
             .collect();
-        let ii = IntegralImage::new(w, h, &px).unwrap();
+        IntegralImage::new(w, h, &px).unwrap()
+    }
+
+    #[test]
+    fn eight_lookups_equal_four_boxes_everywhere() {
+        let (w, h) = (37usize, 29usize);
+        let ii = noise(w, h, 12345);
         for size in [2usize, 4, 6, 10, 28] {
             for y in -2..h as i64 + 2 {
                 for x in -2..w as i64 + 2 {
@@ -194,14 +199,7 @@ mod tests {
     #[test]
     fn batch_inside_equals_pointwise() {
         let (w, h) = (41usize, 33usize);
-        let mut s = 777u32;
-        let px: Vec<u16> = (0..w * h)
-            .map(|_| {
-                s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
-                (s >> 8) as u16
-            })
-            .collect();
-        let ii = IntegralImage::new(w, h, &px).unwrap();
+        let ii = noise(w, h, 777);
         for size in [2usize, 4, 10] {
             let haar = Haar::new(&ii, size);
             let r = (size / 2) as i64;
