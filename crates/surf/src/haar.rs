@@ -75,14 +75,14 @@ impl<'a> Haar<'a> {
     /// point is not inside.
     #[inline(always)]
     pub fn at_all_inside(&self, xs: &[i64], ys: &[i64], dx: &mut [f32], dy: &mut [f32]) -> bool {
-        let r = self.half;
-        // Folds rather than `Iterator::min`, which the compiler vectorises.
-        let lo = |v: &[i64]| v.iter().fold(i64::MAX, |m, &a| m.min(a));
-        let hi = |v: &[i64]| v.iter().fold(i64::MIN, |m, &a| m.max(a));
-        let (x_min, x_max, y_min, y_max) = (lo(xs), hi(xs), lo(ys), hi(ys));
         if xs.is_empty() || ys.is_empty() {
             return true;
         }
+        let r = self.half;
+        // Folds, which the compiler vectorises (`Iterator::min` it does not).
+        let lo = |v: &[i64]| v.iter().fold(i64::MAX, |m, &a| m.min(a));
+        let hi = |v: &[i64]| v.iter().fold(i64::MIN, |m, &a| m.max(a));
+        let (x_min, x_max, y_min, y_max) = (lo(xs), hi(xs), lo(ys), hi(ys));
         if x_min < r || y_min < r || x_max + r > self.width || y_max + r > self.height {
             return false;
         }

@@ -207,17 +207,25 @@ fn dist2_bounded_fixed<const N: usize>(a: &[f32; N], b: &[f32; N], bound: f32) -
     acc.to_array().iter().sum()
 }
 
+/// The screen's buffers (its approximate distances and the candidate rows), reused across
+/// the queries of one worker rather than allocated per query.
+type Scratch = (Vec<f32>, Vec<usize>);
+
 /// The scan of [`two_nearest_in`] for descriptors of length `N`: over the rows that pass
 /// the group's [`screen`] (the same result as over all rows; see there), or over all rows.
 #[inline(always)]
-fn scan_fixed<const N: usize>(q: &[f32; N], group: &SignGroup) -> (usize, f32, f32) {
+fn scan_fixed<const N: usize>(
+    q: &[f32; N],
+    group: &SignGroup,
+    scratch: &mut Scratch,
+) -> (usize, f32, f32) {
     let rows = &group.descriptors;
     let row = |k: usize| -> &[f32; N] { rows[k * N..(k + 1) * N].try_into().expect("N values") };
     let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
-    let (mut scratch, mut candidates) = (Vec::new(), Vec::new());
+    let (values, candidates) = scratch;
     match &group.screen {
-        Some(s) if s.candidates(q, &mut scratch, &mut candidates) => {
-            for k in candidates {
+        Some(s) if s.candidates(q, values, candidates) => {
+            for &k in candidates.iter() {
                 let d = dist2_bounded_fixed(q, row(k), best.2);
                 keep_two(&mut best, k, d);
             }
@@ -236,10 +244,15 @@ fn scan_fixed<const N: usize>(q: &[f32; N], group: &SignGroup) -> (usize, f32, f
 /// scene, indices mapped back to the scene's. SURF's two descriptor lengths get unrolled
 /// scans; any other length the general one.
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn two_nearest_in(q: &[f32], group: &SignGroup, len: usize) -> Option<(usize, f32, f32)> {
+fn two_nearest_in(
+    q: &[f32],
+    group: &SignGroup,
+    len: usize,
+    scratch: &mut Scratch,
+) -> Option<(usize, f32, f32)> {
     let best = match (len, q.len()) {
-        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), group),
-        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), group),
+        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), group, scratch),
+        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), group, scratch),
         _ => {
             let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
             for (k, row) in group.descriptors.chunks_exact(len).enumerate() {
@@ -296,14 +309,15 @@ pub fn match_features_preferring(
     let forward: Vec<Option<Match>> = (0..target.len())
         .into_par_iter()
         .with_min_len(16)
-        .map(|i| {
+        .map_init(Scratch::default, |scratch, i| {
             let sign = if params.laplacian_gate {
                 target.keypoints[i].laplacian_sign
             } else {
                 0
             };
             let group = groups.iter().find(|g| g.sign == sign)?;
-            let (j, d1, d2) = two_nearest_in(target.descriptor(i), group, scene.descriptor_len)?;
+            let (j, d1, d2) =
+                two_nearest_in(target.descriptor(i), group, scene.descriptor_len, scratch)?;
             // With a single comparable scene point there is no second neighbour: no test.
             (d2.is_finite() && d1 < r2 * d2).then(|| Match {
                 target: i,
