@@ -46,3 +46,77 @@ pub fn extract(
         },
     ))
 }
+
+/// Features of `image` found on its 2x upsampling ([`GrayImage::upsampled_2x`]), with every
+/// keypoint mapped back to `image`'s pixel coordinates: `x = (X + 1/2) / 2 - 1/2` (the
+/// inverse of the upsampling's `X / 2 - 1/4`), `scale = S / 2`. Orientation, response and
+/// Laplacian sign carry over unchanged (the responses are scale-normalised), and so do the
+/// descriptors: SURF samples its window in units of the keypoint's scale, so a window of `S`
+/// upsampled pixels covers the same patch as `S / 2` original ones.
+///
+/// The smallest filter then sees structures of scale 0.6 px instead of 1.2, at four times the
+/// detector's cost. Used by [`crate::pipeline`] as a second look at scenes where the target
+/// was not found at the native resolution.
+pub fn extract_upsampled(
+    image: &GrayImage,
+    params: &SurfParams,
+) -> Result<(Features, FeatureTiming), surf::SurfError> {
+    let t0 = Instant::now();
+    let (mut features, mut timing) = extract(&image.upsampled_2x(), params, None)?;
+    for k in &mut features.keypoints {
+        k.x = (k.x + 0.5) / 2.0 - 0.5;
+        k.y = (k.y + 0.5) / 2.0 - 0.5;
+        k.scale /= 2.0;
+    }
+    timing.total = ms(t0);
+    Ok((features, timing))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dark Gaussian blob of standard deviation `sigma` at `(cx, cy)` on a bright ground.
+    fn blob(w: usize, h: usize, (cx, cy): (f64, f64), sigma: f64) -> GrayImage {
+        let px = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64 - cx, (i / w) as f64 - cy);
+                (220.0 - 160.0 * (-(x * x + y * y) / (2.0 * sigma * sigma)).exp()).round() as u8
+            })
+            .collect();
+        GrayImage::from_u8(w, h, px).unwrap()
+    }
+
+    #[test]
+    fn upsampled_keypoints_land_on_the_blob_in_original_pixels() {
+        // Both passes must put the blob at its centre and, once the 2x pass is mapped back,
+        // at the same scale (a scale proportional to the blob's size: SURF's box filters
+        // peak below sigma for a Gaussian, so sigma itself is not the reference).
+        let (c, sigma) = ((40.3, 37.6), 2.5);
+        let img = blob(88, 80, c, sigma);
+        let params = SurfParams::default();
+        let strongest = |f: &Features| {
+            *f.keypoints
+                .iter()
+                .max_by(|a, b| a.response.total_cmp(&b.response))
+                .expect("the blob is found")
+        };
+        let (native, _) = extract(&img, &params, None).unwrap();
+        let (up, _) = extract_upsampled(&img, &params).unwrap();
+        let (n, u) = (strongest(&native), strongest(&up));
+        for k in [n, u] {
+            assert!(
+                (k.x as f64 - c.0).abs() < 0.15 && (k.y as f64 - c.1).abs() < 0.15,
+                "{k:?}"
+            );
+            assert_eq!(k.laplacian_sign, 1, "a dark blob");
+        }
+        assert!((u.scale / n.scale - 1.0).abs() < 0.1, "{n:?} {u:?}");
+        assert!(
+            n.scale as f64 > 0.5 * sigma && (n.scale as f64) < 1.2 * sigma,
+            "{n:?}"
+        );
+        assert_eq!(up.descriptor_len, native.descriptor_len);
+        assert_eq!(up.descriptors.len(), up.len() * up.descriptor_len);
+    }
+}

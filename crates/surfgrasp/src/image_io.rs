@@ -81,6 +81,57 @@ impl GrayImage {
         }
     }
 
+    /// The image at twice the resolution in each axis, as 16 bits per pixel: output pixel
+    /// `(X, Y)` is the bilinear interpolation of the input at `(X / 2 - 1/4, Y / 2 - 1/4)`
+    /// (pixel centres at integers in both images, so the two images cover the same area),
+    /// with edge pixels repeated. Each axis then weighs two neighbours by 1/4 and 3/4, so every
+    /// output is `sum(w v) / 16` for integer weights 1, 3, 3, 9, computed exactly and rounded
+    /// once. 8-bit values are first scaled by 257 (255 -> 65535): 16 bits keep the quarter
+    /// levels that 8 would round away, and SURF's threshold scales 16-bit input back by
+    /// 255/65535, so responses keep their 8-bit units.
+    ///
+    /// This is Lowe's doubling of the input (SIFT, IJCV 2004, section 3.3): features at half
+    /// the finest scale of the original image, which small, far targets need.
+    pub fn upsampled_2x(&self) -> GrayImage {
+        fn up<T: Copy>(w: usize, h: usize, px: &[T], scale: u32, f: impl Fn(T) -> u32) -> Vec<u16> {
+            // Input index and weight (in quarters) of the two neighbours of output column X.
+            let taps = |n: usize, x: usize| -> [(usize, u32); 2] {
+                let k = x / 2;
+                if x.is_multiple_of(2) {
+                    [(k.saturating_sub(1), 1), (k, 3)]
+                } else {
+                    [(k, 3), ((k + 1).min(n - 1), 1)]
+                }
+            };
+            let cols: Vec<_> = (0..2 * w).map(|x| taps(w, x)).collect();
+            let mut out = Vec::with_capacity(4 * w * h);
+            for y in 0..2 * h {
+                let rows = taps(h, y);
+                for c in &cols {
+                    let mut sum = 0u32;
+                    for &(r, wr) in &rows {
+                        for &(i, wc) in c {
+                            sum += wr * wc * f(px[r * w + i]);
+                        }
+                    }
+                    // sum * scale <= 16 * 65535: no overflow, and the quotient fits 16 bits.
+                    out.push(((sum * scale + 8) / 16) as u16);
+                }
+            }
+            out
+        }
+        let (w, h) = (self.width(), self.height());
+        let pixels = match self {
+            GrayImage::U8 { pixels, .. } => up(w, h, pixels, 257, u32::from),
+            GrayImage::U16 { pixels, .. } => up(w, h, pixels, 1, u32::from),
+        };
+        GrayImage::U16 {
+            width: 2 * w,
+            height: 2 * h,
+            pixels,
+        }
+    }
+
     /// An 8-bit copy (16-bit values are scaled by 255/65535 and rounded), for drawing.
     pub fn to_u8(&self) -> Vec<u8> {
         match self {
@@ -235,6 +286,59 @@ mod tests {
         img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
             .unwrap();
         out
+    }
+
+    #[test]
+    fn upsampling_interpolates_planes_exactly_at_the_shifted_centres() {
+        // A plane is reproduced exactly by bilinear interpolation, so inside the image every
+        // output must be the plane at (X/2 - 1/4, Y/2 - 1/4), in 16-bit units, to rounding.
+        let (w, h) = (9, 7);
+        let plane = |x: f64, y: f64| 20.0 + 11.0 * x + 17.0 * y;
+        let px: Vec<u8> = (0..w * h)
+            .map(|i| plane((i % w) as f64, (i / w) as f64) as u8)
+            .collect();
+        let up = GrayImage::from_u8(w, h, px).unwrap().upsampled_2x();
+        let GrayImage::U16 {
+            width,
+            height,
+            pixels,
+        } = &up
+        else {
+            panic!("16-bit output expected");
+        };
+        assert_eq!((*width, *height), (2 * w, 2 * h));
+        for y in 1..2 * h - 1 {
+            for x in 1..2 * w - 1 {
+                let want = 257.0 * plane(x as f64 / 2.0 - 0.25, y as f64 / 2.0 - 0.25);
+                let got = pixels[y * width + x] as f64;
+                assert!((got - want).abs() <= 0.5, "({x}, {y}): {got} vs {want}");
+            }
+        }
+        // The outer ring repeats the edge: the corner is the input's corner pixel.
+        assert_eq!(pixels[0], 257 * 20);
+    }
+
+    #[test]
+    fn upsampling_keeps_extremes_of_both_depths() {
+        for img in [
+            GrayImage::from_u8(3, 2, vec![255; 6]).unwrap(),
+            GrayImage::U16 {
+                width: 3,
+                height: 2,
+                pixels: vec![65535; 6],
+            },
+        ] {
+            let GrayImage::U16 { pixels, .. } = img.upsampled_2x() else {
+                panic!("16-bit output expected");
+            };
+            assert!(pixels.len() == 24 && pixels.iter().all(|&v| v == 65535));
+        }
+        let GrayImage::U16 { pixels, .. } =
+            GrayImage::from_u8(1, 1, vec![7]).unwrap().upsampled_2x()
+        else {
+            panic!("16-bit output expected");
+        };
+        assert_eq!(pixels, vec![7 * 257; 4]);
     }
 
     #[test]

@@ -14,6 +14,9 @@
 //!   --robot (RobotTransform, equation 3)--> robot-frame point
 //! ```
 //!
+//! [`pipeline::locate_pair`] runs the stages from two `GrayImage`s to the result, with a
+//! second look at twice the resolution when the first finds nothing.
+//!
 //! No module here prints or knows about the command line; `src/bin/surfgrasp` is a thin layer.
 
 pub mod calib_io;
@@ -31,6 +34,7 @@ pub mod localisation;
 pub mod matching;
 pub mod model;
 pub mod npy;
+pub mod pipeline;
 pub mod pose;
 pub mod rig;
 pub mod robot;

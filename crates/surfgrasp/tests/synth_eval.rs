@@ -278,6 +278,70 @@ fn stereo_transfer_finds_one_view_targets_accurately() {
         .all(|s| s["present"].as_bool().unwrap() || !s["found"].as_bool().unwrap()));
 }
 
+/// The second look at 2x (`pipeline.rs`): on far (0.9-1.0 m), tilted scenes, where several
+/// targets keep too few features at the native resolution, the retry finds at least three
+/// more, each within 3 mm of the truth; it finds no target-absent scene; and every scene the
+/// native pass found is reported exactly as without the retry.
+#[test]
+fn upsampled_retry_finds_far_targets_and_changes_nothing_found() {
+    let d = dir("far");
+    ok(&[
+        "synth",
+        "--out",
+        s(&d),
+        "--count",
+        "16",
+        "--seed",
+        "6",
+        "--distance",
+        "0.9,1.0",
+        "--max-tilt",
+        "60",
+        "--absent-fraction",
+        "0.25",
+    ]);
+    let m = d.join("manifest.json");
+    let eval = |extra: &[&str]| -> Value {
+        let mut args = vec!["eval", s(&m), "--json"];
+        args.extend_from_slice(extra);
+        serde_json::from_str(&ok(&args)).unwrap()
+    };
+    let (with, without) = (eval(&[]), eval(&["--no-upsampled-retry"]));
+    let (a, b) = (
+        with["scenes"].as_array().unwrap(),
+        without["scenes"].as_array().unwrap(),
+    );
+    assert!(a.iter().any(|s| !s["present"].as_bool().unwrap()));
+    let mut recovered = 0;
+    for (x, y) in a.iter().zip(b) {
+        let found = |s: &Value| s["found"].as_bool().unwrap();
+        assert!(
+            x["present"].as_bool().unwrap() || !found(x),
+            "{}: false positive",
+            x["name"]
+        );
+        assert!(!y["upsampled"].as_bool().unwrap());
+        if found(y) {
+            assert!(!x["upsampled"].as_bool().unwrap());
+            assert_eq!(x["camera_m"], y["camera_m"], "{}", x["name"]);
+            assert_eq!(x["orientation_error_deg"], y["orientation_error_deg"]);
+        } else if found(x) {
+            assert!(x["upsampled"].as_bool().unwrap());
+            let e = x["error_mm"].as_f64().unwrap();
+            println!(
+                "{}: found at 2x, {e:.2} mm at {:.2} m",
+                x["name"], x["distance_m"]
+            );
+            assert!(e < 3.0, "{}: {e} mm", x["name"]);
+            recovered += 1;
+        } else {
+            let why = x["reason"].as_str().unwrap();
+            assert!(why.contains("upsampled 2x"), "{why}");
+        }
+    }
+    assert!(recovered >= 3, "{recovered} recovered by the retry");
+}
+
 #[test]
 fn synth_is_deterministic_at_any_thread_count() {
     let (a, b) = (dir("det1"), dir("det2"));

@@ -10,10 +10,10 @@ use serde::Serialize;
 
 use crate::calib_io::{load_rig, load_robot};
 use crate::error::Result;
-use crate::features;
 use crate::image_io::load_gray;
-use crate::localisation::{locate, LocateParams};
+use crate::localisation::LocateParams;
 use crate::model::TargetModel;
+use crate::pipeline::locate_pair;
 use crate::synth::manifest::{Manifest, ManifestScene};
 
 /// One scene's outcome.
@@ -46,6 +46,9 @@ pub struct SceneResult {
     /// evidence for it.
     pub transferred: Option<String>,
     pub inliers: [usize; 2],
+    /// Whether the result is that of the second look at the images upsampled 2x
+    /// ([`crate::pipeline`]).
+    pub upsampled: bool,
     /// Features + recognition + triangulation, decoding excluded.
     pub time_ms: f64,
 }
@@ -218,13 +221,9 @@ fn one(
         (ri.width(), ri.height(), &rp.display().to_string()),
         "the manifest's rig",
     )?;
-    let t = std::time::Instant::now();
-    let (lf, _) = features::extract(&li, &model.params, None)
-        .map_err(|e| crate::Error::surf(lp.display(), e))?;
-    let (rf, _) = features::extract(&ri, &model.params, None)
-        .map_err(|e| crate::Error::surf(rp.display(), e))?;
-    let loc = locate(model, &lf, &rf, &rig, Some(robot), params);
-    let time_ms = t.elapsed().as_secs_f64() * 1e3;
+    let (ln, rn) = (lp.display().to_string(), rp.display().to_string());
+    let run = locate_pair(model, [&li, &ri], [&ln, &rn], &rig, Some(robot), params)?;
+    let (loc, time_ms) = (&run.localisation, run.timing.total);
     let arr = |v: Option<Vector3<f64>>| v.map(|v| [v.x, v.y, v.z]);
     let diff = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| match (a, b) {
         (Some(a), Some(b)) if s.present => Some(((a - b) * 1e3).into()),
@@ -257,6 +256,7 @@ fn one(
         pose_reason: loc.pose_reason.clone(),
         transferred: loc.transferred.clone(),
         inliers: [loc.left.inliers.len(), loc.right.inliers.len()],
+        upsampled: run.upsampled,
         time_ms,
     })
 }

@@ -55,13 +55,58 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
             total.push((t2 - t0).as_secs_f64() * 1e3);
         }
     }
+    let absent = absent_frame(&s, &params, runs)?;
     println!(
         "{}",
         json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
             "keypoints": kp, "target_keypoints": model.features.len(), "params": params,
-            "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)}}})
+            "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)},
+            "not_found_frame": absent}})
     );
     Ok(())
+}
+
+/// Medians of a frame where the target is absent, so that `locate` also takes its second
+/// look at 2x: the sample's images against a model of the mirrored target (SURF descriptors
+/// are not mirror-invariant, so nothing of it is in the scene).
+fn absent_frame(
+    s: &synth::stereo_sample::StereoSample,
+    params: &SurfParams,
+    runs: usize,
+) -> Result<serde_json::Value> {
+    let (w, h) = (s.target.width(), s.target.height());
+    let px = s.target.to_u8();
+    let mirrored: Vec<u8> = (0..w * h)
+        .map(|i| px[(i / w) * w + w - 1 - i % w])
+        .collect();
+    let mirrored = GrayImage::from_u8(w, h, mirrored)?;
+    let model = surfgrasp::model::TargetModel::build(&mirrored, params, "<mirrored target>")?;
+    let lp = surfgrasp::localisation::LocateParams::default();
+    let (mut native, mut retry, mut total) = (Vec::new(), Vec::new(), Vec::new());
+    let n = (runs / 3).max(3);
+    for i in 0..n + 1 {
+        let run = surfgrasp::pipeline::locate_pair(
+            &model,
+            [&s.left, &s.right],
+            ["<sample left>", "<sample right>"],
+            &s.rig,
+            None,
+            &lp,
+        )?;
+        anyhow::ensure!(
+            !run.localisation.found,
+            "the mirrored target was found in the sample"
+        );
+        let t = run.timing;
+        if i >= 1 {
+            native.push(t.features + t.recognition_and_triangulation);
+            retry.push(t.upsampled_retry.unwrap_or(0.0));
+            total.push(t.total);
+        }
+    }
+    Ok(
+        json!({"runs": n, "median_ms": {"native": median(&mut native), "upsampled_retry": median(&mut retry), "total": median(&mut total)}}),
+    )
 }
 
 fn median(v: &mut [f64]) -> f64 {

@@ -27,6 +27,9 @@ pub struct EvalArgs {
     /// Write report.json and plots (PNG) into DIR
     #[arg(long, value_name = "DIR")]
     pub report: Option<PathBuf>,
+    /// When the target is not found, do not look again at the images upsampled 2x
+    #[arg(long)]
+    pub no_upsampled_retry: bool,
     /// Print the report as one JSON object instead of the tables
     #[arg(long)]
     pub json: bool,
@@ -53,7 +56,7 @@ fn summary_json(s: &Summary) -> Value {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let params = locate_params(a.method, a.centre, &a.recognise);
+    let params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
     let t0 = std::time::Instant::now();
     let n = surfgrasp::synth::manifest::Manifest::load(&a.manifest)?
         .scenes

@@ -8,14 +8,15 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use serde_json::{json, Value};
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
-use surfgrasp::localisation::{locate, Centre, Localisation, LocateParams, Method};
+use surfgrasp::localisation::{Centre, Localisation, LocateParams, Method};
 use surfgrasp::model::TargetModel;
+use surfgrasp::pipeline::locate_pair;
 use surfgrasp::pose::{grasp, rotation_error_deg, Pose};
 use surfgrasp::rig::StereoRig;
 use surfgrasp::robot::RobotTransform;
 use surfgrasp::rotation::quaternion_xyzw;
 use surfgrasp::synth::stereo_sample::{paper_sample, StereoSample};
-use surfgrasp::{features, image_io, GrayImage};
+use surfgrasp::{image_io, GrayImage};
 
 use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
 use crate::match_cmd::detection_json;
@@ -63,6 +64,10 @@ pub struct LocateArgs {
     /// Largest accepted epipolar error, pixels [default: 2]
     #[arg(long, value_name = "PX")]
     pub max_epipolar_px: Option<f64>,
+    /// When the target is not found, do not look again at the images upsampled 2x (that
+    /// second look finds far targets, at about four times the features' time on those frames)
+    #[arg(long)]
+    pub no_upsampled_retry: bool,
     #[command(flatten)]
     pub surf: SurfArgs,
     #[command(flatten)]
@@ -90,6 +95,7 @@ pub fn locate_params(
     method: MethodArg,
     centre: CentreArg,
     recognise: &RecogniseArgs,
+    no_upsampled_retry: bool,
 ) -> LocateParams {
     let mut detect = recognise.params();
     if recognise.min_inliers.is_none() {
@@ -106,6 +112,7 @@ pub fn locate_params(
             CentreArg::Local => Centre::Local,
             CentreArg::Homography => Centre::Homography,
         },
+        upsampled_retry: !no_upsampled_retry,
         ..LocateParams::default()
     }
 }
@@ -253,44 +260,50 @@ pub fn run(a: LocateArgs) -> Result<()> {
     if let (Some(dir), Some(s)) = (&a.save_sample, &inp.sample) {
         save_sample(dir, s)?;
     }
-    let mut params = locate_params(a.method, a.centre, &a.recognise);
+    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
     if let Some(e) = a.max_epipolar_px {
         if !(e.is_finite() && e > 0.0) {
             bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
         }
         params.max_epipolar_px = e;
     }
-    let t0 = Instant::now();
-    let (lf, rf) = rayon::join(
-        || features::extract(&inp.left, &inp.model.params, None),
-        || features::extract(&inp.right, &inp.model.params, None),
-    );
-    let (lf, _) = lf.with_context(|| inp.names[1].clone())?;
-    let (rf, _) = rf.with_context(|| inp.names[2].clone())?;
-    let features_ms = ms(t0);
-    let t1 = Instant::now();
-    let loc = locate(&inp.model, &lf, &rf, &inp.rig, inp.robot.as_ref(), &params);
-    let locate_ms = ms(t1);
+    let run = locate_pair(
+        &inp.model,
+        [&inp.left, &inp.right],
+        [&inp.names[1], &inp.names[2]],
+        &inp.rig,
+        inp.robot.as_ref(),
+        &params,
+    )?;
+    let loc = &run.localisation;
+    let [lf, rf] = &run.features;
     let first = if inp.sample.is_some() {
         "render"
     } else {
         "decode"
     };
-    let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": features_ms, "recognition_and_triangulation": locate_ms, "total": features_ms + locate_ms});
+    let t = &run.timing;
+    let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": t.features, "recognition_and_triangulation": t.recognition_and_triangulation, "upsampled_retry": t.upsampled_retry, "total": t.total});
     if let Some(out) = &a.overlay {
-        overlay(out, &inp, &loc)?;
+        overlay(out, &inp, loc)?;
     }
     if a.json {
-        let mut v = result_json(&inp, &loc, &params, timing, [lf.len(), rf.len()]);
+        let mut v = result_json(&inp, loc, &params, timing, [lf.len(), rf.len()]);
         let o = v.as_object_mut().expect("an object");
-        o.insert("pose".into(), pose_json(&inp, &loc));
+        o.insert("upsampled".into(), json!(run.upsampled));
+        o.insert("pose".into(), pose_json(&inp, loc));
         o.insert("pose_reason".into(), json!(loc.pose_reason));
         if let Some(d) = box_depth {
-            o.insert("grasp".into(), grasp_json(&inp, &loc, d));
+            o.insert("grasp".into(), grasp_json(&inp, loc, d));
         }
         println!("{v}");
     } else {
-        print_human(&inp, &loc);
+        print_human(&inp, loc);
+        if run.upsampled {
+            println!(
+                "(found on the images upsampled 2x, after the native resolution did not find it)"
+            );
+        }
     }
     Ok(())
 }

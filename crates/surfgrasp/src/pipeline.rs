@@ -1,0 +1,198 @@
+//! Stages 1-4 on one stereo pair of images: the features of both views (in parallel), then
+//! [`locate`]; when the target is not found, a second look at twice the resolution.
+//!
+//! Why the second look: a far target covers few pixels, and its texture's fine detail falls
+//! below SURF's smallest filter (9 px, scale 1.2), so each view keeps only a handful of the
+//! model's features (4-7 homography inliers on the synthetic set's misses beyond 0.7 m).
+//! Doubling the scene images, as SIFT does for every image (Lowe 2004, section 3.3), brings
+//! those features back. It costs about four times the features' time, so it is spent only on
+//! frames where the native resolution found nothing: a frame where the target is found is
+//! exactly what it was without the retry. A retry's result passes every check of [`locate`]
+//! on its own, so "found" means the same in both passes.
+
+use std::time::Instant;
+
+use serde::Serialize;
+use surf::Features;
+
+use crate::error::{Error, Result};
+use crate::features::{self, FeatureTiming};
+use crate::image_io::GrayImage;
+use crate::localisation::{locate, Localisation, LocateParams, Method};
+use crate::model::TargetModel;
+use crate::rig::StereoRig;
+use crate::robot::RobotTransform;
+
+/// Wall-clock times of one pair, milliseconds, decoding excluded.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct PairTiming {
+    /// Both views' features at the native resolution (computed in parallel).
+    pub features: f64,
+    /// Recognition, triangulation and pose on them.
+    pub recognition_and_triangulation: f64,
+    /// The second look at 2x, features and recognition together, when it ran.
+    pub upsampled_retry: Option<f64>,
+    /// Everything above.
+    pub total: f64,
+}
+
+/// The result of one pair.
+#[derive(Clone, Debug)]
+pub struct PairResult {
+    pub localisation: Localisation,
+    /// The features the localisation's indices refer to: the native ones, or the upsampled
+    /// pass's when that found the target.
+    pub features: [Features; 2],
+    /// Whether the second look at 2x ran, and whether its result is the one reported.
+    pub upsampled_tried: bool,
+    pub upsampled: bool,
+    pub timing: PairTiming,
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Both views' features, in parallel; errors name the image (`names`).
+fn both(
+    images: [&GrayImage; 2],
+    names: [&str; 2],
+    extract: impl Fn(&GrayImage) -> std::result::Result<(Features, FeatureTiming), surf::SurfError>
+        + Sync,
+) -> Result<[Features; 2]> {
+    let (l, r) = rayon::join(|| extract(images[0]), || extract(images[1]));
+    Ok([
+        l.map_err(|e| Error::surf(names[0], e))?.0,
+        r.map_err(|e| Error::surf(names[1], e))?.0,
+    ])
+}
+
+/// Locates `model` in the stereo pair `images` (left, right; `names` label errors), with the
+/// second look at 2x when [`LocateParams::upsampled_retry`] is set, the method is
+/// [`Method::Default`], neither image is larger than
+/// [`LocateParams::upsampled_retry_max_pixels`] and the native pass did not find the target. When neither pass finds
+/// it, the native pass's result is reported and its reason gains the retry's.
+pub fn locate_pair(
+    model: &TargetModel,
+    images: [&GrayImage; 2],
+    names: [&str; 2],
+    rig: &StereoRig,
+    robot: Option<&RobotTransform>,
+    params: &LocateParams,
+) -> Result<PairResult> {
+    let t0 = Instant::now();
+    let [lf, rf] = both(images, names, |im| {
+        features::extract(im, &model.params, None)
+    })?;
+    let features_ms = ms(t0);
+    let t1 = Instant::now();
+    let mut loc = locate(model, &lf, &rf, rig, robot, params);
+    let mut timing = PairTiming {
+        features: features_ms,
+        recognition_and_triangulation: ms(t1),
+        upsampled_retry: None,
+        total: 0.0,
+    };
+    let mut result_features = [lf, rf];
+    let (mut tried, mut used) = (false, false);
+    let small = images
+        .iter()
+        .all(|im| im.width() * im.height() <= params.upsampled_retry_max_pixels);
+    let wanted = !loc.found && params.upsampled_retry && params.method == Method::Default;
+    if wanted && !small {
+        loc.reason = Some(format!(
+            "{}; no second look at 2x (images above {} pixels)",
+            loc.reason.as_deref().unwrap_or("not found"),
+            params.upsampled_retry_max_pixels
+        ));
+    }
+    if wanted && small {
+        tried = true;
+        let t2 = Instant::now();
+        // One view after the other, each parallel inside: at 2x, a view's response layers
+        // take about 20 MB, and two at once would take `locate` over 50 MB resident.
+        let up = |i: usize| {
+            features::extract_upsampled(images[i], &model.params)
+                .map(|f| f.0)
+                .map_err(|e| Error::surf(names[i], e))
+        };
+        let (ul, ur) = (up(0)?, up(1)?);
+        let retry = locate(model, &ul, &ur, rig, robot, params);
+        timing.upsampled_retry = Some(ms(t2));
+        if retry.found {
+            loc = retry;
+            result_features = [ul, ur];
+            used = true;
+        } else {
+            loc.reason = Some(format!(
+                "{}; on the images upsampled 2x: {}",
+                loc.reason.as_deref().unwrap_or("not found"),
+                retry.reason.as_deref().unwrap_or("not found")
+            ));
+        }
+    }
+    timing.total = ms(t0);
+    Ok(PairResult {
+        localisation: loc,
+        features: result_features,
+        upsampled_tried: tried,
+        upsampled: used,
+        timing,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::stereo_sample::paper_sample;
+
+    fn mirrored(img: &GrayImage) -> GrayImage {
+        let (w, h) = (img.width(), img.height());
+        let px = img.to_u8();
+        let m = (0..w * h)
+            .map(|i| px[(i / w) * w + w - 1 - i % w])
+            .collect();
+        GrayImage::from_u8(w, h, m).unwrap()
+    }
+
+    #[test]
+    fn the_second_look_runs_only_when_wanted_and_allowed() {
+        let s = paper_sample().unwrap();
+        let p = crate::localisation::LocateParams::default();
+        let pair = |model: &TargetModel, params: &LocateParams| {
+            locate_pair(model, [&s.left, &s.right], ["l", "r"], &s.rig, None, params).unwrap()
+        };
+        // Found at the native resolution: no retry, and the result is `locate`'s own.
+        let model = TargetModel::build(&s.target, &surf::SurfParams::default(), "t").unwrap();
+        let found = pair(&model, &p);
+        assert!(found.localisation.found && !found.upsampled_tried && !found.upsampled);
+        assert!(found.timing.upsampled_retry.is_none());
+        let truth = s.truth_camera_xyz;
+        assert!((found.localisation.camera_xyz.unwrap() - truth).norm() < 2e-3);
+        // Absent (the mirrored texture): the retry runs, finds nothing, and says so.
+        let absent = TargetModel::build(&mirrored(&s.target), &model.params, "m").unwrap();
+        let miss = pair(&absent, &p);
+        assert!(!miss.localisation.found && miss.upsampled_tried && !miss.upsampled);
+        assert!(miss.timing.upsampled_retry.is_some());
+        let why = miss.localisation.reason.unwrap();
+        assert!(why.contains("; on the images upsampled 2x: "), "{why}");
+        // Turned off, or images above the size limit: no retry.
+        for q in [
+            LocateParams {
+                upsampled_retry: false,
+                ..p.clone()
+            },
+            LocateParams {
+                upsampled_retry_max_pixels: 640 * 480 - 1,
+                ..p.clone()
+            },
+        ] {
+            let r = pair(&absent, &q);
+            assert!(!r.localisation.found && !r.upsampled_tried);
+            assert!(r.timing.upsampled_retry.is_none());
+            let why = r.localisation.reason.unwrap();
+            assert!(!why.contains("upsampled 2x:"), "{why}");
+            assert_eq!(why.contains("no second look"), q.upsampled_retry, "{why}");
+        }
+    }
+}
