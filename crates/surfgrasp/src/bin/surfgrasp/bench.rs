@@ -6,6 +6,8 @@ use anyhow::Result;
 use clap::Args;
 use serde_json::json;
 use surf::SurfParams;
+use surfgrasp::localisation::LocateParams;
+use surfgrasp::pipeline::locate_pair;
 use surfgrasp::{features, image_io, synth, GrayImage};
 
 use crate::args::SurfArgs;
@@ -28,7 +30,6 @@ pub struct BenchArgs {
 
 /// Medians of `locate` on the built-in stereo sample, the work `locate` does per frame.
 fn bench_locate(a: &BenchArgs) -> Result<()> {
-    use surfgrasp::localisation::{locate, LocateParams};
     let params = a.surf.params();
     let s = synth::stereo_sample::paper_sample()?;
     let mut model = surfgrasp::model::TargetModel::build(&s.target, &params, "<sample target>")?;
@@ -38,21 +39,21 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
     let (mut feat, mut loc, mut total) = (Vec::new(), Vec::new(), Vec::new());
     let mut kp = [0, 0];
     for i in 0..runs + 2 {
-        let t0 = std::time::Instant::now();
-        let (l, r) = rayon::join(
-            || features::extract(&s.left, &model.params, None),
-            || features::extract(&s.right, &model.params, None),
-        );
-        let ((lf, _), (rf, _)) = (l?, r?);
-        let t1 = std::time::Instant::now();
-        let out = locate(&model, &lf, &rf, &s.rig, s.rig.robot.as_ref(), &lp);
-        let t2 = std::time::Instant::now();
+        let run = locate_pair(
+            &model,
+            [&s.left, &s.right],
+            ["<sample left>", "<sample right>"],
+            &s.rig,
+            s.rig.robot.as_ref(),
+            &lp,
+        )?;
+        let out = &run.localisation;
         anyhow::ensure!(out.found, "the sample was not found: {:?}", out.reason);
-        kp = [lf.len(), rf.len()];
+        kp = [run.features[0].len(), run.features[1].len()];
         if i >= 2 {
-            feat.push((t1 - t0).as_secs_f64() * 1e3);
-            loc.push((t2 - t1).as_secs_f64() * 1e3);
-            total.push((t2 - t0).as_secs_f64() * 1e3);
+            feat.push(run.timing.features);
+            loc.push(run.timing.recognition_and_triangulation);
+            total.push(run.timing.total);
         }
     }
     let absent = absent_frame(&s, &params, runs)?;
@@ -81,11 +82,11 @@ fn absent_frame(
         .collect();
     let mirrored = GrayImage::from_u8(w, h, mirrored)?;
     let model = surfgrasp::model::TargetModel::build(&mirrored, params, "<mirrored target>")?;
-    let lp = surfgrasp::localisation::LocateParams::default();
+    let lp = LocateParams::default();
     let (mut native, mut retry, mut total) = (Vec::new(), Vec::new(), Vec::new());
     let n = (runs / 3).max(3);
     for i in 0..n + 1 {
-        let run = surfgrasp::pipeline::locate_pair(
+        let run = locate_pair(
             &model,
             [&s.left, &s.right],
             ["<sample left>", "<sample right>"],
