@@ -163,33 +163,49 @@ impl ResponseLayer {
     /// evaluate every pixel of the row and keep every `step`-th). [`hessian_at`] evaluates the same
     /// filters directly and the tests hold the two to each other.
     pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
+        Self::compute_reusing(ii, size, step, Vec::new())
+    }
+
+    /// [`Self::compute`] written into `buffer`'s allocation (typically the grid of a layer no
+    /// longer needed), whatever it holds: cells that no filter reaches are set to 0 and every
+    /// other cell is overwritten, so the result is the same as on a fresh buffer. Reusing the
+    /// allocation saves clearing a new one and faulting its pages in, a few percent of
+    /// detection.
+    pub fn compute_reusing(ii: &IntegralImage, size: usize, step: usize, buffer: Vec<f32>) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         let filter = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
         let valid_cols = valid_range(ii.width(), filter.half, step);
         let valid_rows = valid_range(ii.height(), filter.half, step);
-        let mut det = vec![0f32; rows * cols];
+        let mut det = buffer;
+        det.truncate(rows * cols);
+        det.resize(rows * cols, 0.0);
         if valid_cols.0 <= valid_cols.1 && valid_rows.0 <= valid_rows.1 {
             let width = ii.stride();
-            det.par_chunks_mut(cols)
-                .enumerate()
-                .skip(valid_rows.0)
-                .take(valid_rows.1 + 1 - valid_rows.0)
-                .for_each_init(
-                    || (vec![0u32; 3 * width], Vec::new()),
-                    |(scratch, full), (i, row)| {
-                        layer_row(
-                            ii,
-                            size,
-                            step,
-                            filter.norm,
-                            valid_cols,
-                            i,
-                            row,
-                            scratch,
-                            full,
-                        )
-                    },
-                );
+            let (j0, j1) = valid_cols;
+            det.par_chunks_mut(cols).enumerate().for_each_init(
+                || (vec![0u32; 3 * width], Vec::new()),
+                |(scratch, full), (i, row)| {
+                    if i < valid_rows.0 || i > valid_rows.1 {
+                        row.fill(0.0);
+                        return;
+                    }
+                    row[..j0].fill(0.0);
+                    row[j1 + 1..].fill(0.0);
+                    layer_row(
+                        ii,
+                        size,
+                        step,
+                        filter.norm,
+                        valid_cols,
+                        i,
+                        row,
+                        scratch,
+                        full,
+                    )
+                },
+            );
+        } else {
+            det.fill(0.0);
         }
         ResponseLayer {
             size,
@@ -487,6 +503,30 @@ mod tests {
         let (dxx, dyy, dxy) = hessian_at(&ii, 9, 10, 10).unwrap();
         assert_eq!((dxx, dyy), (0.0, 0.0));
         assert!((dxy - 9.6).abs() < 1e-5, "{dxy}");
+    }
+
+    /// A layer computed into a used buffer, shorter or longer than the grid and full of NaN,
+    /// is bit for bit the layer computed into a fresh one: zeros where no filter fits
+    /// (including a filter larger than the image), every other cell overwritten.
+    #[test]
+    fn reused_buffers_give_the_fresh_layer() {
+        let (w, h) = (61usize, 47usize);
+        let px = rng_image(w, h, 7);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for &(size, step) in &[(9usize, 1usize), (27, 2), (51, 4), (99, 8), (75, 1)] {
+            let fresh = ResponseLayer::compute(&ii, size, step);
+            for len in [0, 5, fresh.det.len(), 3 * fresh.det.len() + 1] {
+                let used = ResponseLayer::compute_reusing(&ii, size, step, vec![f32::NAN; len]);
+                let bits =
+                    |l: &ResponseLayer| l.det.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&used),
+                    bits(&fresh),
+                    "size {size} step {step} buffer {len}"
+                );
+                assert_eq!((used.cols, used.rows), (fresh.cols, fresh.rows));
+            }
+        }
     }
 
     #[test]

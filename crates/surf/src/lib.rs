@@ -43,6 +43,36 @@ pub use params::SurfParams;
 
 use hessian::{filter_size, hessian_at, ResponseLayer};
 
+/// Most response grids, and largest grid in values, that [`detect`] keeps on a thread
+/// between calls: three grids of up to 4 Mi values (48 MB in all) cover a 2048x2048 image's
+/// first octave. A robot calls `detect` on every frame, and the system allocator returns
+/// large freed blocks to the kernel, so without this each frame clears fresh grids and
+/// faults their pages in again (on a 640x480 frame, about 1200 page faults, a sixth of the
+/// detector's time); larger images take fresh grids, as before.
+const KEPT_GRIDS: usize = 3;
+const KEPT_GRID_VALUES: usize = 4 << 20;
+
+std::thread_local! {
+    static SPARE_GRIDS: std::cell::RefCell<Vec<Vec<f32>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The largest of `spare` (so that the first octave's grid needs no growing), or a new one.
+fn take_largest(spare: &mut Vec<Vec<f32>>) -> Vec<f32> {
+    match (0..spare.len()).max_by_key(|&i| spare[i].capacity()) {
+        Some(i) => spare.swap_remove(i),
+        None => Vec::new(),
+    }
+}
+
+/// Keeps the largest `KEPT_GRIDS` of `spare` that are not too large for the next call.
+fn keep_for_next_call(mut spare: Vec<Vec<f32>>) {
+    spare.retain(|g| g.capacity() <= KEPT_GRID_VALUES);
+    spare.sort_by_key(|g| std::cmp::Reverse(g.capacity()));
+    spare.truncate(KEPT_GRIDS);
+    SPARE_GRIDS.with(|s| *s.borrow_mut() = spare);
+}
+
 /// The smallest filter's size; no image smaller than this in either side can be analysed.
 pub const MIN_IMAGE_SIDE: usize = 9;
 
@@ -150,6 +180,9 @@ pub fn detect(
         }
     }
     let mut found = Vec::new();
+    // Grids of layers already searched (in this call or an earlier one on this thread),
+    // whose allocations the next layers reuse.
+    let mut spare = SPARE_GRIDS.with(|s| std::mem::take(&mut *s.borrow_mut()));
     for o in 0..params.octaves {
         if filter_size(o, 2) > w.min(h) {
             break; // not even the first middle layer's neighbourhood fits
@@ -158,7 +191,13 @@ pub fn detect(
         // A sliding window of three layers keeps peak memory at three response grids.
         let mut win: Vec<ResponseLayer> = Vec::with_capacity(3);
         for l in 0..params.layers {
-            win.push(ResponseLayer::compute(ii, filter_size(o, l), step));
+            let buffer = take_largest(&mut spare);
+            win.push(ResponseLayer::compute_reusing(
+                ii,
+                filter_size(o, l),
+                step,
+                buffer,
+            ));
             if win.len() == 3 {
                 found.extend(extrema::find_maxima(
                     &win[0],
@@ -167,10 +206,13 @@ pub fn detect(
                     params.threshold,
                     params.max_interpolation_offset,
                 ));
-                win.remove(0);
+                spare.push(win.remove(0).det);
             }
         }
+        // The next octave's grids are a quarter of these: they fit in these allocations.
+        spare.extend(win.into_iter().map(|layer| layer.det));
     }
+    keep_for_next_call(spare);
     let mut kps: Vec<Keypoint> = found
         .into_iter()
         .filter_map(|e| {

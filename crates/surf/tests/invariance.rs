@@ -239,3 +239,33 @@ fn same_output_at_one_and_two_threads() {
         assert_eq!(bits(&one), bits(&two));
     }
 }
+
+/// `detect` keeps response grids on its thread for the next call: calls on images of other
+/// sizes in between (smaller, then larger, so that kept grids are both too long and too
+/// short) change nothing, bit for bit, against a thread that never ran it before.
+#[test]
+fn earlier_calls_on_the_thread_change_nothing() {
+    let (w, h) = (320usize, 240usize);
+    let img = to_u8(&texture(w, h, 5));
+    let p = SurfParams::default();
+    let fresh = std::thread::spawn({
+        let (img, p) = (img.clone(), p.clone());
+        move || detect_and_describe(w, h, &img, &p, None).unwrap()
+    })
+    .join()
+    .unwrap();
+    let small = to_u8(&texture(97, 71, 6));
+    let large = to_u8(&texture(500, 380, 7));
+    detect_and_describe(97, 71, &small, &p, None).unwrap();
+    detect_and_describe(500, 380, &large, &p, None).unwrap();
+    let again = detect_and_describe(w, h, &img, &p, None).unwrap();
+    assert!(!fresh.is_empty());
+    assert_eq!(fresh, again);
+    let bits = |f: &Features| {
+        f.descriptors
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&fresh), bits(&again));
+}
