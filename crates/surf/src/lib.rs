@@ -47,8 +47,8 @@ use hessian::{filter_size, hessian_at, ResponseLayer};
 /// between calls: three grids of up to 4 Mi values (48 MB in all) cover a 2048x2048 image's
 /// first octave. A robot calls `detect` on every frame, and the system allocator returns
 /// large freed blocks to the kernel, so without this each frame clears fresh grids and
-/// faults their pages in again (on a 640x480 frame, about 1200 page faults, a sixth of the
-/// detector's time); larger images take fresh grids, as before.
+/// faults their pages in again (on a 640x480 frame, about 1200 page faults, a tenth of the
+/// CPU time of detect and describe); larger images take fresh grids, as before.
 const KEPT_GRIDS: usize = 3;
 const KEPT_GRID_VALUES: usize = 4 << 20;
 
