@@ -132,6 +132,36 @@ impl GrayImage {
         }
     }
 
+    /// The image mirrored left to right, in its own bit depth (a target that SURF cannot
+    /// find: its descriptors are not mirror-invariant).
+    pub fn mirrored(&self) -> GrayImage {
+        fn flip<T: Copy>(w: usize, px: &[T]) -> Vec<T> {
+            px.chunks(w)
+                .flat_map(|row| row.iter().rev().copied())
+                .collect()
+        }
+        match self {
+            GrayImage::U8 {
+                width,
+                height,
+                pixels,
+            } => GrayImage::U8 {
+                width: *width,
+                height: *height,
+                pixels: flip(*width, pixels),
+            },
+            GrayImage::U16 {
+                width,
+                height,
+                pixels,
+            } => GrayImage::U16 {
+                width: *width,
+                height: *height,
+                pixels: flip(*width, pixels),
+            },
+        }
+    }
+
     /// An 8-bit copy (16-bit values are scaled by 255/65535 and rounded), for drawing.
     pub fn to_u8(&self) -> Vec<u8> {
         match self {
@@ -316,6 +346,24 @@ mod tests {
         }
         // The outer ring repeats the edge: the corner is the input's corner pixel.
         assert_eq!(pixels[0], 257 * 20);
+    }
+
+    #[test]
+    fn mirroring_reverses_each_row_in_both_depths() {
+        let g = GrayImage::from_u8(3, 2, vec![1, 2, 3, 4, 5, 6]).unwrap();
+        assert_eq!(
+            g.mirrored(),
+            GrayImage::from_u8(3, 2, vec![3, 2, 1, 6, 5, 4]).unwrap()
+        );
+        let g16 = GrayImage::U16 {
+            width: 2,
+            height: 2,
+            pixels: vec![1, 65535, 7, 8],
+        };
+        let GrayImage::U16 { pixels, .. } = g16.mirrored() else {
+            panic!("16-bit output expected");
+        };
+        assert_eq!(pixels, vec![65535, 1, 8, 7]);
     }
 
     #[test]

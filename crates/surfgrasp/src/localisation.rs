@@ -90,7 +90,7 @@ pub struct LocateParams {
     pub transfer_min_inliers: usize,
     /// When the target is not found, look again at the scene images upsampled 2x
     /// ([`crate::pipeline::locate_pair`]; default **true**). It costs about four times the
-    /// features' time on those frames only; on the synthetic random set (seed 1) it finds 20
+    /// features' time on those frames only; on the synthetic random set (seed 1) it finds 21
     /// more of the 271 present targets, most of them beyond 0.7 m, and no absent one.
     pub upsampled_retry: bool,
     /// Largest image, in pixels per view, that the second look upsamples (default

@@ -16,7 +16,7 @@ use serde::Serialize;
 use surf::Features;
 
 use crate::error::{Error, Result};
-use crate::features::{self, FeatureTiming};
+use crate::features;
 use crate::image_io::GrayImage;
 use crate::localisation::{locate, Localisation, LocateParams, Method};
 use crate::model::TargetModel;
@@ -43,28 +43,20 @@ pub struct PairResult {
     /// The features the localisation's indices refer to: the native ones, or the upsampled
     /// pass's when that found the target.
     pub features: [Features; 2],
-    /// Whether the second look at 2x ran, and whether its result is the one reported.
-    pub upsampled_tried: bool,
+    /// Whether the result is the second look's at 2x.
     pub upsampled: bool,
     pub timing: PairTiming,
 }
 
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
+impl PairResult {
+    /// Whether the second look at 2x ran (its time is then in the timing).
+    pub fn upsampled_tried(&self) -> bool {
+        self.timing.upsampled_retry.is_some()
+    }
 }
 
-/// Both views' features, in parallel; errors name the image (`names`).
-fn both(
-    images: [&GrayImage; 2],
-    names: [&str; 2],
-    extract: impl Fn(&GrayImage) -> std::result::Result<(Features, FeatureTiming), surf::SurfError>
-        + Sync,
-) -> Result<[Features; 2]> {
-    let (l, r) = rayon::join(|| extract(images[0]), || extract(images[1]));
-    Ok([
-        l.map_err(|e| Error::surf(names[0], e))?.0,
-        r.map_err(|e| Error::surf(names[1], e))?.0,
-    ])
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
 }
 
 /// Locates `model` in the stereo pair `images` (left, right; `names` label errors), with the
@@ -80,10 +72,16 @@ pub fn locate_pair(
     robot: Option<&RobotTransform>,
     params: &LocateParams,
 ) -> Result<PairResult> {
+    // A view's features, or an error naming its image.
+    let named = |i: usize, r: std::result::Result<(Features, _), surf::SurfError>| {
+        r.map(|f| f.0).map_err(|e| Error::surf(names[i], e))
+    };
     let t0 = Instant::now();
-    let [lf, rf] = both(images, names, |im| {
-        features::extract(im, &model.params, None)
-    })?;
+    let (l, r) = rayon::join(
+        || features::extract(images[0], &model.params, None),
+        || features::extract(images[1], &model.params, None),
+    );
+    let (lf, rf) = (named(0, l)?, named(1, r)?);
     let features_ms = ms(t0);
     let t1 = Instant::now();
     let mut loc = locate(model, &lf, &rf, rig, robot, params);
@@ -94,7 +92,7 @@ pub fn locate_pair(
         total: 0.0,
     };
     let mut result_features = [lf, rf];
-    let (mut tried, mut used) = (false, false);
+    let mut used = false;
     let small = images
         .iter()
         .all(|im| im.width() * im.height() <= params.upsampled_retry_max_pixels);
@@ -107,15 +105,10 @@ pub fn locate_pair(
         ));
     }
     if wanted && small {
-        tried = true;
         let t2 = Instant::now();
         // One view after the other, each parallel inside: at 2x, a view's response layers
         // take about 20 MB, and two at once would take `locate` over 50 MB resident.
-        let up = |i: usize| {
-            features::extract_upsampled(images[i], &model.params)
-                .map(|f| f.0)
-                .map_err(|e| Error::surf(names[i], e))
-        };
+        let up = |i: usize| named(i, features::extract_upsampled(images[i], &model.params));
         let (ul, ur) = (up(0)?, up(1)?);
         let retry = locate(model, &ul, &ur, rig, robot, params);
         timing.upsampled_retry = Some(ms(t2));
@@ -135,7 +128,6 @@ pub fn locate_pair(
     Ok(PairResult {
         localisation: loc,
         features: result_features,
-        upsampled_tried: tried,
         upsampled: used,
         timing,
     })
@@ -145,15 +137,6 @@ pub fn locate_pair(
 mod tests {
     use super::*;
     use crate::synth::stereo_sample::paper_sample;
-
-    fn mirrored(img: &GrayImage) -> GrayImage {
-        let (w, h) = (img.width(), img.height());
-        let px = img.to_u8();
-        let m = (0..w * h)
-            .map(|i| px[(i / w) * w + w - 1 - i % w])
-            .collect();
-        GrayImage::from_u8(w, h, m).unwrap()
-    }
 
     #[test]
     fn the_second_look_runs_only_when_wanted_and_allowed() {
@@ -165,14 +148,14 @@ mod tests {
         // Found at the native resolution: no retry, and the result is `locate`'s own.
         let model = TargetModel::build(&s.target, &surf::SurfParams::default(), "t").unwrap();
         let found = pair(&model, &p);
-        assert!(found.localisation.found && !found.upsampled_tried && !found.upsampled);
+        assert!(found.localisation.found && !found.upsampled_tried() && !found.upsampled);
         assert!(found.timing.upsampled_retry.is_none());
         let truth = s.truth_camera_xyz;
         assert!((found.localisation.camera_xyz.unwrap() - truth).norm() < 2e-3);
         // Absent (the mirrored texture): the retry runs, finds nothing, and says so.
-        let absent = TargetModel::build(&mirrored(&s.target), &model.params, "m").unwrap();
+        let absent = TargetModel::build(&s.target.mirrored(), &model.params, "m").unwrap();
         let miss = pair(&absent, &p);
-        assert!(!miss.localisation.found && miss.upsampled_tried && !miss.upsampled);
+        assert!(!miss.localisation.found && miss.upsampled_tried() && !miss.upsampled);
         assert!(miss.timing.upsampled_retry.is_some());
         let why = miss.localisation.reason.unwrap();
         assert!(why.contains("; on the images upsampled 2x: "), "{why}");
@@ -188,7 +171,7 @@ mod tests {
             },
         ] {
             let r = pair(&absent, &q);
-            assert!(!r.localisation.found && !r.upsampled_tried);
+            assert!(!r.localisation.found && !r.upsampled_tried());
             assert!(r.timing.upsampled_retry.is_none());
             let why = r.localisation.reason.unwrap();
             assert!(!why.contains("upsampled 2x:"), "{why}");

@@ -75,13 +75,8 @@ fn absent_frame(
     params: &SurfParams,
     runs: usize,
 ) -> Result<serde_json::Value> {
-    let (w, h) = (s.target.width(), s.target.height());
-    let px = s.target.to_u8();
-    let mirrored: Vec<u8> = (0..w * h)
-        .map(|i| px[(i / w) * w + w - 1 - i % w])
-        .collect();
-    let mirrored = GrayImage::from_u8(w, h, mirrored)?;
-    let model = surfgrasp::model::TargetModel::build(&mirrored, params, "<mirrored target>")?;
+    let model =
+        surfgrasp::model::TargetModel::build(&s.target.mirrored(), params, "<mirrored target>")?;
     let lp = LocateParams::default();
     let (mut native, mut retry, mut total) = (Vec::new(), Vec::new(), Vec::new());
     let n = (runs / 3).max(3);
