@@ -218,6 +218,43 @@ impl ResponseLayer {
         }
     }
 
+    /// The layer of the same filter size at twice the step on the same image `ii`: every
+    /// second sample of this one in both directions, written into `buffer`'s allocation.
+    /// Sample `(i, j)` of the result is the filter centred on pixel `(2 j step, 2 i step)`,
+    /// which is sample `(2i, 2j)` here, and the determinant of a filter at a pixel does not
+    /// depend on the step it was computed for (the same integer sums and one f32 product and
+    /// difference), so the result is bit for bit [`Self::compute`]`(ii, size, 2 step)`, at a
+    /// copy's cost. SURF's octaves share filter sizes (octave `o + 1`'s first two layers are
+    /// octave `o`'s second and fourth, see [`filter_size`]), so [`crate::detect`] takes those
+    /// layers from here instead of filtering the image again.
+    pub fn subsampled(&self, ii: &IntegralImage, buffer: Vec<f32>) -> Self {
+        let step = 2 * self.step;
+        let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
+        debug_assert_eq!(
+            grid_dims(ii.width(), ii.height(), self.step),
+            (self.cols, self.rows),
+            "the layer is not of this image"
+        );
+        let half = (self.size - 1) / 2;
+        let mut det = buffer;
+        det.truncate(rows * cols);
+        det.resize(rows * cols, 0.0);
+        for (i, out) in det.chunks_exact_mut(cols).enumerate() {
+            for (o, pair) in out.iter_mut().zip(self.row(2 * i).chunks(2)) {
+                *o = pair[0];
+            }
+        }
+        ResponseLayer {
+            size: self.size,
+            step,
+            cols,
+            rows,
+            valid_cols: valid_range(ii.width(), half, step),
+            valid_rows: valid_range(ii.height(), half, step),
+            det,
+        }
+    }
+
     /// Determinant at grid position `(i, j)` (row, column).
     #[inline]
     pub fn at(&self, i: usize, j: usize) -> f32 {
@@ -525,6 +562,51 @@ mod tests {
                     "size {size} step {step} buffer {len}"
                 );
                 assert_eq!((used.cols, used.rows), (fresh.cols, fresh.rows));
+            }
+        }
+    }
+
+    /// Every second sample of a layer, in both directions, is the layer at twice the step,
+    /// bit for bit and with the same grid and valid ranges: on image sides that are odd and
+    /// even, for filters that fit only partly or not at all, and from a used buffer.
+    #[test]
+    fn subsampled_layers_are_the_layers_at_twice_the_step() {
+        for &(w, h) in &[(61usize, 47usize), (64, 50), (33, 120)] {
+            let px = rng_image(w, h, 11);
+            let ii = IntegralImage::new(w, h, &px).unwrap();
+            for &(size, step) in &[
+                (15usize, 1usize),
+                (27, 1),
+                (27, 2),
+                (51, 2),
+                (51, 4),
+                (99, 4),
+                (39, 3),
+            ] {
+                let want = ResponseLayer::compute(&ii, size, 2 * step);
+                let got =
+                    ResponseLayer::compute(&ii, size, step).subsampled(&ii, vec![f32::NAN; 7]);
+                let bits =
+                    |l: &ResponseLayer| l.det.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{w}x{h} size {size} step {step}");
+                assert_eq!(
+                    (
+                        got.size,
+                        got.step,
+                        got.cols,
+                        got.rows,
+                        got.valid_cols,
+                        got.valid_rows
+                    ),
+                    (
+                        want.size,
+                        want.step,
+                        want.cols,
+                        want.rows,
+                        want.valid_cols,
+                        want.valid_rows
+                    ),
+                );
             }
         }
     }

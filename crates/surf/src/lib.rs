@@ -183,21 +183,32 @@ pub fn detect(
     // Grids of layers already searched (in this call or an earlier one on this thread),
     // whose allocations the next layers reuse.
     let mut spare = SPARE_GRIDS.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    // Layers of the previous octave whose filter size recurs in this one, at this octave's
+    // step (see `ResponseLayer::subsampled`): a fifth of the filtering saved, same values.
+    let mut carried: Vec<ResponseLayer> = Vec::new();
     for o in 0..params.octaves {
         if filter_size(o, 2) > w.min(h) {
             break; // not even the first middle layer's neighbourhood fits
         }
         let step = params.initial_step << o;
-        // A sliding window of three layers keeps peak memory at three response grids.
+        let recurs = |size: usize| (0..params.layers).any(|l| filter_size(o + 1, l) == size);
+        let mut next: Vec<ResponseLayer> = Vec::new();
+        let mut retire = |layer: ResponseLayer, spare: &mut Vec<Vec<f32>>| {
+            if o + 1 < params.octaves && recurs(layer.size) {
+                next.push(layer.subsampled(ii, take_largest(spare)));
+            }
+            spare.push(layer.det);
+        };
+        // A sliding window of three layers keeps peak memory at three response grids (and
+        // at most two quarter-size grids carried to the next octave).
         let mut win: Vec<ResponseLayer> = Vec::with_capacity(3);
         for l in 0..params.layers {
-            let buffer = take_largest(&mut spare);
-            win.push(ResponseLayer::compute_reusing(
-                ii,
-                filter_size(o, l),
-                step,
-                buffer,
-            ));
+            let size = filter_size(o, l);
+            let layer = match carried.iter().position(|c| c.size == size) {
+                Some(k) => carried.swap_remove(k),
+                None => ResponseLayer::compute_reusing(ii, size, step, take_largest(&mut spare)),
+            };
+            win.push(layer);
             if win.len() == 3 {
                 found.extend(extrema::find_maxima(
                     &win[0],
@@ -206,12 +217,17 @@ pub fn detect(
                     params.threshold,
                     params.max_interpolation_offset,
                 ));
-                spare.push(win.remove(0).det);
+                retire(win.remove(0), &mut spare);
             }
         }
         // The next octave's grids are a quarter of these: they fit in these allocations.
-        spare.extend(win.into_iter().map(|layer| layer.det));
+        for layer in win {
+            retire(layer, &mut spare);
+        }
+        spare.extend(carried.drain(..).map(|layer| layer.det));
+        carried = next;
     }
+    spare.extend(carried.into_iter().map(|layer| layer.det));
     keep_for_next_call(spare);
     let mut kps: Vec<Keypoint> = found
         .into_iter()

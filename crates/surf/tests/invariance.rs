@@ -269,3 +269,51 @@ fn earlier_calls_on_the_thread_change_nothing() {
     };
     assert_eq!(bits(&fresh), bits(&again));
 }
+
+/// `detect` takes each octave's first two layers from the previous octave (every second
+/// sample of the layers of the same filter size) instead of filtering again. Its keypoints
+/// equal, bit for bit, those of every layer filtered from the integral image, searched octave
+/// by octave in windows of three: for 4 and 5 layers per octave (which share different
+/// layers), sampling steps 1 and 2, and odd image sides.
+#[test]
+fn shared_layers_give_the_keypoints_of_layers_filtered_afresh() {
+    use surf::extrema::find_maxima;
+    use surf::hessian::{filter_size, hessian_at, ResponseLayer};
+    let (w, h) = (301usize, 257usize);
+    let img = to_u8(&texture(w, h, 9));
+    let ii = surf::IntegralImage::new(w, h, &img).unwrap();
+    for (layers, initial_step) in [(4usize, 1usize), (5, 1), (4, 2)] {
+        let p = SurfParams {
+            layers,
+            initial_step,
+            octaves: 4,
+            ..SurfParams::default()
+        };
+        let mut want: Vec<[u32; 4]> = Vec::new();
+        for o in 0..p.octaves {
+            if filter_size(o, 2) > w.min(h) {
+                break;
+            }
+            let grids: Vec<ResponseLayer> = (0..layers)
+                .map(|l| ResponseLayer::compute(&ii, filter_size(o, l), initial_step << o))
+                .collect();
+            for t in grids.windows(3) {
+                for e in find_maxima(&t[0], &t[1], &t[2], p.threshold, p.max_interpolation_offset) {
+                    if hessian_at(&ii, e.sample_size, e.sample_x, e.sample_y).is_some() {
+                        let scale = 1.2 * e.size / 9.0;
+                        want.push([e.x, e.y, scale, e.response].map(f32::to_bits));
+                    }
+                }
+            }
+        }
+        let mut got: Vec<[u32; 4]> = surf::detect(&ii, &p, None)
+            .unwrap()
+            .iter()
+            .map(|k| [k.x, k.y, k.scale, k.response].map(f32::to_bits))
+            .collect();
+        assert!(got.len() > 50, "{} keypoints", got.len());
+        want.sort_unstable();
+        got.sort_unstable();
+        assert_eq!(got, want, "{layers} layers, step {initial_step}");
+    }
+}
