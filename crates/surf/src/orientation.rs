@@ -64,17 +64,29 @@ pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     let at = |c: f32, k: usize| round_half_away(c + (k as i32 - ORI_RADIUS) as f32 * s + 0.5);
     let cols: [i64; SIDE] = std::array::from_fn(|k| at(x, k));
     let rows: [i64; SIDE] = std::array::from_fn(|k| at(y, k));
-    for (k, &(i, j, w)) in lattice.iter().enumerate() {
-        let (px, py) = (
+    let n = lattice.len();
+    let (mut xs, mut ys) = ([0i64; CAP], [0i64; CAP]);
+    for (k, &(i, j, _)) in lattice.iter().enumerate() {
+        (xs[k], ys[k]) = (
             cols[(i + ORI_RADIUS) as usize],
             rows[(j + ORI_RADIUS) as usize],
         );
-        if let Some((dx, dy)) = haar.at(px, py) {
-            let (dx, dy) = (dx * w, dy * w);
-            (dxs[k], dys[k], usable[k]) = (dx, dy, dx != 0.0 || dy != 0.0);
+    }
+    // All wavelets at once when the whole disc is inside the image (one bounds check, see
+    // `Haar::at_all_inside`); near a border, point by point, a sample outside keeping
+    // `dx = dy = 0`, which makes it unusable, as a skipped sample.
+    let (mut rx, mut ry) = ([0f32; CAP], [0f32; CAP]);
+    if !haar.at_all_inside(&xs[..n], &ys[..n], &mut rx[..n], &mut ry[..n]) {
+        for k in 0..n {
+            if let Some(d) = haar.at(xs[k], ys[k]) {
+                (rx[k], ry[k]) = d;
+            }
         }
     }
-    let n = lattice.len();
+    for (k, &(_, _, w)) in lattice.iter().enumerate() {
+        let (dx, dy) = (rx[k] * w, ry[k] * w);
+        (dxs[k], dys[k], usable[k]) = (dx, dy, dx != 0.0 || dy != 0.0);
+    }
     let mut angles = [0f32; CAP];
     for ((a, &dy), &dx) in angles[..n].iter_mut().zip(&dys[..n]).zip(&dxs[..n]) {
         *a = atan2(dy, dx);
