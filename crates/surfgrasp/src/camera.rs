@@ -185,6 +185,29 @@ impl Camera {
         (p.z > 0.0).then(|| self.pixel_of_normalised([p.x / p.z, p.y / p.z]))
     }
 
+    /// [`Camera::project`] and its Jacobian `d pixel / d p` (2 x 3, row-major): with
+    /// `n = (x/z, y/z)`, the chain `K D N` of the intrinsic matrix's upper 2 x 2 block
+    /// `K = [[fx, skew], [0, fy]]`, the distortion's Jacobian `D` at `n`
+    /// ([`Camera::distort`]) and `N = d n / d p = [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]`.
+    pub fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<(Point, [[f64; 3]; 2])> {
+        if p.z <= 0.0 || p.z.is_nan() {
+            return None;
+        }
+        let iz = 1.0 / p.z;
+        let n = [p.x / p.z, p.y / p.z];
+        let d = self.distort_jacobian(n);
+        // K D, then times N.
+        let kd = [
+            [
+                self.fx * d[0][0] + self.skew * d[1][0],
+                self.fx * d[0][1] + self.skew * d[1][1],
+            ],
+            [self.fy * d[1][0], self.fy * d[1][1]],
+        ];
+        let row = |r: [f64; 2]| [r[0] * iz, r[1] * iz, -(r[0] * n[0] + r[1] * n[1]) * iz];
+        Some((self.pixel_of_normalised(n), [row(kd[0]), row(kd[1])]))
+    }
+
     /// Normalised ideal coordinates of a pixel: the inverse of
     /// [`Camera::pixel_of_normalised`], by Newton's method on the distortion model (OpenCV's
     /// `undistortPoints` uses a fixed-point iteration that stops at a few 1e-4 px under strong
@@ -276,6 +299,42 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The projection's Jacobian against central differences of [`Camera::project`], with
+    /// distortion, skew and points off the axis; and the same pixel as `project`.
+    #[test]
+    fn projection_jacobian_matches_finite_differences() {
+        let cam = Camera {
+            skew: 0.7,
+            ..distorted()
+        };
+        for p in [
+            Vector3::new(0.12, -0.08, 0.6),
+            Vector3::new(-0.3, 0.2, 1.1),
+            Vector3::new(0.0, 0.0, 2.0),
+        ] {
+            let (px, j) = cam.project_with_jacobian(&p).unwrap();
+            assert_eq!(px, cam.project(&p).unwrap());
+            for c in 0..3 {
+                let h = 1e-7;
+                let (mut a, mut b) = (p, p);
+                a[c] += h;
+                b[c] -= h;
+                let (pa, pb) = (cam.project(&a).unwrap(), cam.project(&b).unwrap());
+                for r in 0..2 {
+                    let num = (pa[r] - pb[r]) / (2.0 * h);
+                    assert!(
+                        (num - j[r][c]).abs() < 1e-5 * (1.0 + num.abs()),
+                        "{p:?}: J[{r}][{c}] {} vs {num}",
+                        j[r][c]
+                    );
+                }
+            }
+        }
+        assert!(cam
+            .project_with_jacobian(&Vector3::new(0.0, 0.0, -1.0))
+            .is_none());
     }
 
     #[test]
