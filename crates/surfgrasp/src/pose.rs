@@ -112,6 +112,53 @@ pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
     })
 }
 
+/// [`kabsch`] for exactly three points, in closed form (no SVD): the hypotheses of the pose
+/// RANSAC, where the SVD was a third of the pose's time.
+///
+/// Three centred points lie in a plane through the origin, so the cross-covariance
+/// `H = sum a_i b_i^T` has rank 2 and its null vectors are the two triangles' normals; the
+/// optimal rotation (Umeyama 1991) maps `n_a` to `n_b` or to `-n_b`. With the normals taken
+/// in vertex order, `(p1 - p0) x (p2 - p0)`, it is `n_b`: written in complex coordinates of
+/// their planes, centred triangles are `a_k = A w^k + A' w^-k` (`w = e^(2 pi i / 3)`), and
+/// the fit by a rotation in the plane beats the fit by a reflection exactly when
+/// `(|A|^2 - |A'|^2) (|B|^2 - |B'|^2) > 0`, i.e. when the two orientations agree. After a
+/// rotation `R1` taking `n_a` to `n_b`, what remains is a rotation by `theta` about `n_b`,
+/// and `sum b_i . R(theta) R1 a_i = C cos(theta) + S sin(theta)` with
+/// `C = sum (R1 a_i) . b_i` and `S = sum n_b . ((R1 a_i) x b_i)`, largest at
+/// `theta = atan2(S, C)`. `None` for a (nearly) collinear triple, as [`kabsch`].
+pub fn kabsch3(a: &[Vector3<f64>; 3], b: &[Vector3<f64>; 3]) -> Option<Pose> {
+    let ca = (a[0] + a[1] + a[2]) / 3.0;
+    let cb = (b[0] + b[1] + b[2]) / 3.0;
+    let (pa, pb) = (a.map(|p| p - ca), b.map(|p| p - cb));
+    let normal = |p: &[Vector3<f64>; 3]| {
+        let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+        let n = e1.cross(&e2);
+        // |e1 x e2| = |e1| |e2| sin(angle): collinear below a relative 1e-9.
+        (n.norm() > 1e-9 * (e1.norm_squared() + e2.norm_squared())).then(|| n.normalize())
+    };
+    let (na, nb) = (normal(&pa)?, normal(&pb)?);
+    let r1 = Rotation3::rotation_between(&na, &nb).unwrap_or_else(|| {
+        // Opposite normals: half a turn about any axis in the plane.
+        let axis = if na.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        Rotation3::new(na.cross(&axis).normalize() * std::f64::consts::PI)
+    });
+    let (mut c, mut sn) = (0.0, 0.0);
+    for (p, q) in pa.iter().zip(&pb) {
+        let r = r1 * p;
+        c += r.dot(q);
+        sn += nb.dot(&r.cross(q));
+    }
+    let rotation = Rotation3::new(nb * sn.atan2(c)) * r1;
+    Some(Pose {
+        translation: cb - rotation * ca,
+        rotation,
+    })
+}
+
 /// Eigenvalues of the points' scatter matrix `sum (p - c)(p - c)^T`, ascending: how far the
 /// set extends along its three principal axes (squared).
 pub fn scatter_eigenvalues(pts: &[Vector3<f64>]) -> [f64; 3] {
@@ -414,7 +461,7 @@ pub fn estimate(
     let scored: Vec<Vec<usize>> = triples
         .par_iter()
         .map(|&(i, j, k)| {
-            let Some(p) = kabsch(
+            let Some(p) = kabsch3(
                 &[model_pts[i], model_pts[j], model_pts[k]],
                 &[cam_pts[i], cam_pts[j], cam_pts[k]],
             ) else {
@@ -731,6 +778,88 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The closed form agrees with the SVD on triples of every kind: an exact motion, noisy
+    /// correspondences, unrelated triangles, mirrored ones, a half turn (opposite normals);
+    /// it fits as well as the SVD everywhere; and both reject collinear triples.
+    #[test]
+    fn kabsch3_equals_the_svd_solution() {
+        let mut rng = Rng::new(17);
+        let mut v = |s: f64| {
+            Vector3::new(
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+            ) * s
+        };
+        let p = true_pose();
+        for case in 0..8000 {
+            let a = [v(0.2), v(0.2), v(0.2)];
+            let b: [Vector3<f64>; 3] = match case % 4 {
+                0 => a.map(|x| p.apply(&x)),
+                1 => a.map(|x| p.apply(&x) + v(0.01)),
+                2 => [v(0.3), v(0.3), v(0.3)],
+                _ => a.map(|x| p.apply(&Vector3::new(x.x, x.y, -x.z)) + v(0.001)),
+            };
+            let (Some(f), Some(k)) = (kabsch3(&a, &b), kabsch(&a, &b)) else {
+                panic!("case {case}: a triple of random points was rejected");
+            };
+            // As good a fit as the SVD's (to rounding) and, on a well-shaped triangle of a
+            // real correspondence, the same motion (elsewhere the optimum is ill-conditioned).
+            let fit = |q: &Pose| -> f64 {
+                a.iter()
+                    .zip(&b)
+                    .map(|(x, y)| (q.apply(x) - y).norm_squared())
+                    .sum()
+            };
+            assert!(
+                fit(&f) <= fit(&k) + 1e-15,
+                "case {case}: {} vs {}",
+                fit(&f),
+                fit(&k)
+            );
+            let (e1, e2) = (a[1] - a[0], a[2] - a[0]);
+            let shape = e1.cross(&e2).norm() / (e1.norm_squared() + e2.norm_squared());
+            if shape > 0.05 && case % 4 != 2 {
+                let apart = angle_deg(&f.rotation, &k.rotation);
+                assert!(apart < 1e-8, "case {case}: {apart} deg apart");
+                assert!(
+                    (f.translation - k.translation).norm() < 1e-10,
+                    "case {case}"
+                );
+            }
+            if case % 4 == 0 {
+                let (df, dk) = (
+                    angle_deg(&f.rotation, &p.rotation),
+                    angle_deg(&k.rotation, &p.rotation),
+                );
+                assert!(
+                    df <= dk + 1e-9,
+                    "case {case}: {df} vs {dk} deg from the truth"
+                );
+            }
+        }
+        let flat = [
+            Vector3::zeros(),
+            Vector3::new(0.1, 0.0, 0.0),
+            Vector3::new(0.02, 0.1, 0.0),
+        ];
+        let half_turn = Pose {
+            rotation: Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            translation: Vector3::new(0.1, 0.2, 0.5),
+        };
+        let f = kabsch3(&flat, &flat.map(|x| half_turn.apply(&x))).unwrap();
+        assert!(angle_deg(&f.rotation, &half_turn.rotation) < 1e-9);
+        assert!((f.translation - half_turn.translation).norm() < 1e-12);
+        let line = [
+            Vector3::zeros(),
+            Vector3::new(0.1, 0.0, 0.0),
+            Vector3::new(0.3, 0.0, 0.0),
+        ];
+        let tri = [v(0.2), v(0.2), v(0.2)];
+        assert!(kabsch3(&line, &tri).is_none() && kabsch3(&tri, &line).is_none());
+        assert!(kabsch(&line, &tri).is_none());
     }
 
     #[test]
