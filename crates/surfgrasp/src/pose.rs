@@ -112,8 +112,8 @@ pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
     })
 }
 
-/// [`kabsch`] for exactly three points, in closed form (no SVD): the hypotheses of the pose
-/// RANSAC, where the SVD was a third of the pose's time.
+/// [`kabsch`] for exactly three points, in closed form (no SVD): the pose RANSAC's 300
+/// hypotheses (on the built-in sample at 1 thread the RANSAC went from about 1.5 to 1.05 ms).
 ///
 /// Three centred points lie in a plane through the origin, so the cross-covariance
 /// `H = sum a_i b_i^T` has rank 2 and its null vectors are the two triangles' normals; the
