@@ -47,7 +47,6 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
     let haar = Haar::new(ii, wavelet_size(DESC_WAVELET, s));
     let (sin_t, cos_t) = theta.sin_cos();
     let weights = sample_weights();
-    let per = DESC_SAMPLES / DESC_REGIONS;
     // The sample positions first, in a loop of their own that the compiler vectorises (the
     // 32-bit rounding is exact wherever every sample stays below 2^30 px from the origin,
     // i.e. for any real image), then the wavelets. Window axes in the image: u along
@@ -74,11 +73,13 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
         }
     }
     // The wavelets, then the rotation and weighting in a vectorised pass, then the sums of
-    // each sub-region in local accumulators. A sample whose wavelet does not fit keeps
-    // `dx = dy = 0`, so its `du`, `dv` are zeros, and adding a zero changes no sum: an
-    // accumulator starts at +0 and can never become -0 (round to nearest gives +0 for
-    // `a + (-a)` and for `+0 + -0`), and `x + 0 = x` for every other `x`. Each accumulator
-    // adds its samples in the window's row-major order, as a single raster loop would.
+    // the sub-regions, all sixteen at once (see `sample_order`). A sample whose wavelet does
+    // not fit keeps `dx = dy = 0`, so its `du`, `dv` are zeros, and adding a zero changes no
+    // sum: an accumulator starts at +0 and can never become -0 (round to nearest gives +0
+    // for `a + (-a)` and for `+0 + -0`), and `x + 0 = x` for every other `x`. The same holds
+    // for the zeros the extended descriptor adds to the accumulators of the other sign, in
+    // place of a branch. Each accumulator adds its samples in the window's row-major order,
+    // as a single raster loop would.
     let (mut dx, mut dy) = ([0f32; N], [0f32; N]);
     if !haar.at_all_inside(&gx, &gy, &mut dx, &mut dy) {
         for k in 0..N {
@@ -93,49 +94,67 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
         du[k] = w * (dx[k] * cos_t + dy[k] * sin_t);
         dv[k] = w * (-dx[k] * sin_t + dy[k] * cos_t);
     }
-    for r in 0..DESC_REGIONS {
-        for c in 0..DESC_REGIONS {
-            let region = r * DESC_REGIONS + c;
-            let samples = (r * per..(r + 1) * per)
-                .flat_map(|kv| (c * per..(c + 1) * per).map(move |ku| kv * DESC_SAMPLES + ku));
-            if extended {
-                let mut o = [0f32; 8];
-                for k in samples {
-                    let (du, dv) = (du[k], dv[k]);
-                    if dv < 0.0 {
-                        o[0] += du;
-                        o[1] += du.abs();
-                    } else {
-                        o[2] += du;
-                        o[3] += du.abs();
-                    }
-                    if du < 0.0 {
-                        o[4] += dv;
-                        o[5] += dv.abs();
-                    } else {
-                        o[6] += dv;
-                        o[7] += dv.abs();
-                    }
-                }
-                out[region * 8..region * 8 + 8].copy_from_slice(&o);
-            } else {
-                let mut o = [0f32; 4];
-                for k in samples {
-                    let (du, dv) = (du[k], dv[k]);
-                    o[0] += du;
-                    o[1] += dv;
-                    o[2] += du.abs();
-                    o[3] += dv.abs();
-                }
-                out[region * 4..region * 4 + 4].copy_from_slice(&o);
+    const R: usize = DESC_REGIONS * DESC_REGIONS;
+    const PER: usize = N / R;
+    if extended {
+        let mut o = [[0f32; R]; 8];
+        for j in 0..PER {
+            for r in 0..R {
+                let (du, dv) = (du[j * R + r], dv[j * R + r]);
+                let (neg_v, neg_u) = (dv < 0.0, du < 0.0);
+                let pick = |take: bool, v: f32| if take { v } else { 0.0 };
+                o[0][r] += pick(neg_v, du);
+                o[1][r] += pick(neg_v, du.abs());
+                o[2][r] += pick(!neg_v, du);
+                o[3][r] += pick(!neg_v, du.abs());
+                o[4][r] += pick(neg_u, dv);
+                o[5][r] += pick(neg_u, dv.abs());
+                o[6][r] += pick(!neg_u, dv);
+                o[7][r] += pick(!neg_u, dv.abs());
+            }
+        }
+        for r in 0..R {
+            for (q, sums) in o.iter().enumerate() {
+                out[r * 8 + q] = sums[r];
+            }
+        }
+    } else {
+        let mut o = [[0f32; R]; 4];
+        for j in 0..PER {
+            for r in 0..R {
+                let (du, dv) = (du[j * R + r], dv[j * R + r]);
+                o[0][r] += du;
+                o[1][r] += dv;
+                o[2][r] += du.abs();
+                o[3][r] += dv.abs();
+            }
+        }
+        for r in 0..R {
+            for (q, sums) in o.iter().enumerate() {
+                out[r * 4 + q] = sums[r];
             }
         }
     }
     normalise(out);
 }
 
-/// The window offsets `(u, v)` of the 20 x 20 samples, `(k - 9.5)` along each axis, row by
-/// row (in units of `s`).
+/// The window position `(ku, kv)` (column along `u`, row along `v`, 0..20) of sample `k` in
+/// the order the descriptor works in: sub-region by sub-region interleaved, `k = j * 16 + r`
+/// for the `j`-th sample (row-major) of sub-region `r = 4 (kv / 5) + ku / 5`. The sixteen
+/// sub-regions' `j`-th samples are then adjacent, so their sums run sixteen lanes wide, and
+/// each sum still adds its samples in row-major order.
+fn sample_order(k: usize) -> (usize, usize) {
+    const R: usize = DESC_REGIONS * DESC_REGIONS;
+    let per = DESC_SAMPLES / DESC_REGIONS;
+    let (j, r) = (k / R, k % R);
+    (
+        (r % DESC_REGIONS) * per + j % per,
+        (r / DESC_REGIONS) * per + j / per,
+    )
+}
+
+/// The window offsets `(u, v)` of the 20 x 20 samples, `(k - 9.5)` along each axis, in
+/// [`sample_order`] (in units of `s`).
 #[allow(clippy::type_complexity)]
 fn sample_offsets() -> (
     &'static [f32; DESC_SAMPLES * DESC_SAMPLES],
@@ -146,25 +165,23 @@ fn sample_offsets() -> (
     static UV: OnceLock<(Table, Table)> = OnceLock::new();
     let t = UV.get_or_init(|| {
         (
-            std::array::from_fn(|k| (k % DESC_SAMPLES) as f32 - 9.5),
-            std::array::from_fn(|k| (k / DESC_SAMPLES) as f32 - 9.5),
+            std::array::from_fn(|k| sample_order(k).0 as f32 - 9.5),
+            std::array::from_fn(|k| sample_order(k).1 as f32 - 9.5),
         )
     });
     (&t.0, &t.1)
 }
 
-/// The Gaussian weights `exp(-(u^2 + v^2) / (2 sigma^2))` of the 20 x 20 samples (in units of
-/// `s`, so the same for every keypoint), computed once.
+/// The Gaussian weights `exp(-(u^2 + v^2) / (2 sigma^2))` of the 20 x 20 samples in
+/// [`sample_order`] (in units of `s`, so the same for every keypoint), computed once.
 fn sample_weights() -> &'static [f32; DESC_SAMPLES * DESC_SAMPLES] {
     use std::sync::OnceLock;
     static W: OnceLock<[f32; DESC_SAMPLES * DESC_SAMPLES]> = OnceLock::new();
     W.get_or_init(|| {
         let inv_two_sigma2 = 1.0 / (2.0 * (DESC_SIGMA * DESC_SIGMA));
         std::array::from_fn(|k| {
-            let (v, u) = (
-                (k / DESC_SAMPLES) as f32 - 9.5,
-                (k % DESC_SAMPLES) as f32 - 9.5,
-            );
+            let (ku, kv) = sample_order(k);
+            let (v, u) = (kv as f32 - 9.5, ku as f32 - 9.5);
             (-(u * u + v * v) * inv_two_sigma2).exp()
         })
     })
