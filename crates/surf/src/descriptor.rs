@@ -113,11 +113,7 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
                 o[7][r] += pick(!neg_u, dv.abs());
             }
         }
-        for r in 0..R {
-            for (q, sums) in o.iter().enumerate() {
-                out[r * 8 + q] = sums[r];
-            }
-        }
+        write_sums(&o, out);
     } else {
         let mut o = [[0f32; R]; 4];
         for j in 0..PER {
@@ -129,13 +125,20 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
                 o[3][r] += dv.abs();
             }
         }
-        for r in 0..R {
-            for (q, sums) in o.iter().enumerate() {
-                out[r * 4 + q] = sums[r];
-            }
-        }
+        write_sums(&o, out);
     }
     normalise(out);
+}
+
+/// Writes the `Q` sums of each of the 16 sub-regions, held quantity by quantity, into the
+/// descriptor's layout: sub-region `r`'s values at `r * Q ..`.
+#[inline(always)]
+fn write_sums<const Q: usize>(o: &[[f32; DESC_REGIONS * DESC_REGIONS]; Q], out: &mut [f32]) {
+    for (r, values) in out.chunks_exact_mut(Q).enumerate() {
+        for (v, sums) in values.iter_mut().zip(o) {
+            *v = sums[r];
+        }
+    }
 }
 
 /// The window position `(ku, kv)` (column along `u`, row along `v`, 0..20) of sample `k` in

@@ -54,11 +54,12 @@ fn lattice() -> &'static [(i32, i32, f32)] {
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     let haar = Haar::new(ii, wavelet_size(ORI_WAVELET, s));
-    // In three passes over stack buffers (the lattice has 113 points): the responses, then
-    // every angle in a branch-free loop the compiler vectorises, then the usable samples.
+    // In passes over stack buffers (the lattice has 113 points): the responses, weighted in
+    // place, then every angle in a branch-free loop the compiler vectorises, then the usable
+    // samples.
     const CAP: usize = 128;
     let lattice = lattice();
-    let (mut dxs, mut dys, mut usable) = ([0f32; CAP], [0f32; CAP], [false; CAP]);
+    let mut usable = [false; CAP];
     // The lattice has 13 distinct columns and rows: round each once.
     const SIDE: usize = 2 * ORI_RADIUS as usize + 1;
     let at = |c: f32, k: usize| round_half_away(c + (k as i32 - ORI_RADIUS) as f32 * s + 0.5);
@@ -75,17 +76,17 @@ pub fn orientation(ii: &IntegralImage, x: f32, y: f32, s: f32) -> f32 {
     // All wavelets at once when the whole disc is inside the image (one bounds check, see
     // `Haar::at_all_inside`); near a border, point by point, a sample outside keeping
     // `dx = dy = 0`, which makes it unusable, as a skipped sample.
-    let (mut rx, mut ry) = ([0f32; CAP], [0f32; CAP]);
-    if !haar.at_all_inside(&xs[..n], &ys[..n], &mut rx[..n], &mut ry[..n]) {
+    let (mut dxs, mut dys) = ([0f32; CAP], [0f32; CAP]);
+    if !haar.at_all_inside(&xs[..n], &ys[..n], &mut dxs[..n], &mut dys[..n]) {
         for k in 0..n {
             if let Some(d) = haar.at(xs[k], ys[k]) {
-                (rx[k], ry[k]) = d;
+                (dxs[k], dys[k]) = d;
             }
         }
     }
     for (k, &(_, _, w)) in lattice.iter().enumerate() {
-        let (dx, dy) = (rx[k] * w, ry[k] * w);
-        (dxs[k], dys[k], usable[k]) = (dx, dy, dx != 0.0 || dy != 0.0);
+        (dxs[k], dys[k]) = (dxs[k] * w, dys[k] * w);
+        usable[k] = dxs[k] != 0.0 || dys[k] != 0.0;
     }
     let mut angles = [0f32; CAP];
     for ((a, &dy), &dx) in angles[..n].iter_mut().zip(&dys[..n]).zip(&dxs[..n]) {
