@@ -29,9 +29,9 @@ pub const DESC_SIGMA: f32 = 3.3;
 pub const DESC_WAVELET: f32 = 2.0;
 
 /// Writes the descriptor of the point `(x, y)` with scale `s` and orientation `theta`
-/// (radians, see [`crate::orientation::orientation`]) into `out` (64 or 128 values). Samples
-/// whose wavelet does not fit inside the image contribute nothing. An all-zero window (a
-/// constant patch) gives the zero vector.
+/// (radians, finite, see [`crate::orientation::orientation`]) into `out` (64 or 128 values,
+/// all written whatever they held). Samples whose wavelet does not fit inside the image
+/// contribute nothing. An all-zero window (a constant patch) gives the zero vector.
 ///
 /// Compiled for several instruction sets and chosen at run time (`multiversion`); Rust
 /// never contracts `a * b + c` into a fused multiply-add, so every version computes the
@@ -43,36 +43,16 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
         128 => true,
         n => panic!("descriptor length must be 64 or 128, got {n}"),
     };
-    out.iter_mut().for_each(|v| *v = 0.0);
     let haar = Haar::new(ii, wavelet_size(DESC_WAVELET, s));
     let (sin_t, cos_t) = theta.sin_cos();
     let weights = sample_weights();
-    // The sample positions first, in a loop of their own that the compiler vectorises (the
-    // 32-bit rounding is exact wherever every sample stays below 2^30 px from the origin,
-    // i.e. for any real image), then the wavelets. Window axes in the image: u along
-    // (cos t, sin t), v along (-sin t, cos t).
+    // Window axes in the image: u along (cos t, sin t), v along (-sin t, cos t).
     const N: usize = DESC_SAMPLES * DESC_SAMPLES;
     let (uv_u, uv_v) = sample_offsets();
-    let (mut gx, mut gy) = ([0i64; N], [0i64; N]);
-    let reach = 14.0 * s + 1.0;
-    if x.abs() + reach < 1.0e9 && y.abs() + reach < 1.0e9 {
-        let (mut ix, mut iy) = ([0i32; N], [0i32; N]);
-        for k in 0..N {
-            let (u, v) = (uv_u[k], uv_v[k]);
-            ix[k] = round_half_away_small(x + s * (u * cos_t - v * sin_t) + 0.5);
-            iy[k] = round_half_away_small(y + s * (u * sin_t + v * cos_t) + 0.5);
-        }
-        for k in 0..N {
-            (gx[k], gy[k]) = (ix[k] as i64, iy[k] as i64);
-        }
-    } else {
-        for k in 0..N {
-            let (u, v) = (uv_u[k], uv_v[k]);
-            gx[k] = round_half_away(x + s * (u * cos_t - v * sin_t) + 0.5);
-            gy[k] = round_half_away(y + s * (u * sin_t + v * cos_t) + 0.5);
-        }
-    }
-    // The wavelets, then the rotation and weighting in a vectorised pass, then the sums of
+    // The sample positions first, in a loop of their own that the compiler vectorises (the
+    // 32-bit rounding is exact wherever every sample stays below 2^21 px from the origin,
+    // i.e. for any real image; beyond, and for a non-finite angle, the 64-bit form point by
+    // point). Then the wavelets, then the rotation and weighting in a vectorised pass, then the sums of
     // the sub-regions, all sixteen at once (see `sample_order`). A sample whose wavelet does
     // not fit keeps `dx = dy = 0`, so its `du`, `dv` are zeros, and adding a zero changes no
     // sum: an accumulator starts at +0 and can never become -0 (round to nearest gives +0
@@ -81,9 +61,28 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
     // place of a branch. Each accumulator adds its samples in the window's row-major order,
     // as a single raster loop would.
     let (mut dx, mut dy) = ([0f32; N], [0f32; N]);
-    if !haar.at_all_inside(&gx, &gy, &mut dx, &mut dy) {
+    let reach = 14.0 * s + 1.0;
+    let small = x.abs() + reach < 2.0e6 && y.abs() + reach < 2.0e6;
+    if small && sin_t.is_finite() && cos_t.is_finite() {
+        let (mut ix, mut iy) = ([0i32; N], [0i32; N]);
         for k in 0..N {
-            if let Some(d) = haar.at(gx[k], gy[k]) {
+            let (u, v) = (uv_u[k], uv_v[k]);
+            ix[k] = round_half_away_small(x + s * (u * cos_t - v * sin_t) + 0.5);
+            iy[k] = round_half_away_small(y + s * (u * sin_t + v * cos_t) + 0.5);
+        }
+        if !haar.at_all_inside(&ix, &iy, &mut dx, &mut dy) {
+            for k in 0..N {
+                if let Some(d) = haar.at(ix[k].into(), iy[k].into()) {
+                    (dx[k], dy[k]) = d;
+                }
+            }
+        }
+    } else {
+        for k in 0..N {
+            let (u, v) = (uv_u[k], uv_v[k]);
+            let gx = round_half_away(x + s * (u * cos_t - v * sin_t) + 0.5);
+            let gy = round_half_away(y + s * (u * sin_t + v * cos_t) + 0.5);
+            if let Some(d) = haar.at(gx, gy) {
                 (dx[k], dy[k]) = d;
             }
         }
@@ -264,9 +263,12 @@ mod tests {
             (10.2, 12.7, 1.2, 3.1),
             (80.0, 60.5, 3.3, 1.0),
             (45.5, 35.5, 1.2, 0.0),
+            // Beyond the 32-bit positions' range: the 64-bit path.
+            (2.5e6, 35.0, 1.6, 0.7),
         ] {
             for n in [64usize, 128] {
-                let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+                // `describe` must write every value, whatever `out` held.
+                let (mut a, mut b) = (vec![7.0; n], vec![0.0; n]);
                 describe(&ii, x, y, s, t, &mut a);
                 reference(&ii, x, y, s, t, &mut b);
                 assert_eq!(a, b, "({x}, {y}, {s}, {t}) n={n}");

@@ -74,15 +74,22 @@ impl<'a> Haar<'a> {
     /// table (one bounds check instead of eleven). Returns false, writing nothing, when some
     /// point is not inside.
     #[inline(always)]
-    pub fn at_all_inside(&self, xs: &[i64], ys: &[i64], dx: &mut [f32], dy: &mut [f32]) -> bool {
+    pub fn at_all_inside<T: Copy + Ord + Into<i64>>(
+        &self,
+        xs: &[T],
+        ys: &[T],
+        dx: &mut [f32],
+        dy: &mut [f32],
+    ) -> bool {
         if xs.is_empty() || ys.is_empty() {
             return true;
         }
         let r = self.half;
-        // Folds, which the compiler vectorises (`Iterator::min` it does not).
-        let lo = |v: &[i64]| v.iter().fold(i64::MAX, |m, &a| m.min(a));
-        let hi = |v: &[i64]| v.iter().fold(i64::MIN, |m, &a| m.max(a));
-        let (x_min, x_max, y_min, y_max) = (lo(xs), hi(xs), lo(ys), hi(ys));
+        // Folds, which the compiler vectorises (`Iterator::min` it does not), in the points'
+        // own type (32-bit lanes are twice as many as 64-bit ones).
+        let lo = |v: &[T]| v.iter().fold(v[0], |m, &a| m.min(a)).into();
+        let hi = |v: &[T]| v.iter().fold(v[0], |m, &a| m.max(a)).into();
+        let (x_min, x_max, y_min, y_max): (i64, i64, i64, i64) = (lo(xs), hi(xs), lo(ys), hi(ys));
         if x_min < r || y_min < r || x_max + r > self.width || y_max + r > self.height {
             return false;
         }
@@ -91,6 +98,7 @@ impl<'a> Haar<'a> {
         let (row1, row2) = (r * s, 2 * r * s);
         let span = row2 + 2 * r + 1;
         for (((&x, &y), ox), oy) in xs.iter().zip(ys).zip(dx.iter_mut()).zip(dy.iter_mut()) {
+            let (x, y): (i64, i64) = (x.into(), y.into());
             let start = (y as usize - r) * s + (x as usize - r);
             let w = &self.table[start..start + span];
             let (i00, i10, i20) = (w[0], w[r], w[2 * r]);
@@ -136,14 +144,22 @@ pub fn round_half_away(x: f32) -> i64 {
         .saturating_sub((frac <= -0.5) as i64)
 }
 
-/// [`round_half_away`] for `|x| < 2^30`, as `i32`: the same value (for `|x| < 2^23` the same
-/// steps; above, `x` is an integer and the truncation is exact), and without the saturating
-/// steps, so that a loop of them vectorises.
+/// [`round_half_away`] for `|x| < 2^21`, as `i32`: the same value, in arithmetic that
+/// vectorises. (A float-to-integer cast does not: Rust's saturating `as` becomes a scalar
+/// conversion with NaN and overflow checks per lane on x86-64.)
+///
+/// Adding `M = 1.5 * 2^23` puts `x` in `[2^23, 2^24)`, where floats are the integers, so
+/// the sum rounds `x` to the nearest integer `n` (ties to even) and its bits, less `M`'s,
+/// are `n`. `x - n` is exact (at most one half, and a multiple of `x`'s ulp); it is `+-1/2`
+/// only at a tie, where half away from zero moves `n` one further from zero when the even
+/// neighbour was the one nearer zero.
 #[inline(always)]
 pub fn round_half_away_small(x: f32) -> i32 {
-    let t = x as i32;
-    let frac = x - t as f32;
-    t + (frac >= 0.5) as i32 - (frac <= -0.5) as i32
+    const M: f32 = 12_582_912.0;
+    let shifted = x + M;
+    let n = shifted.to_bits() as i32 - M.to_bits() as i32;
+    let d = x - (shifted - M);
+    n + (d == 0.5 && x > 0.0) as i32 - (d == -0.5 && x < 0.0) as i32
 }
 
 #[cfg(test)]
@@ -256,9 +272,22 @@ mod tests {
             s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             v.push((s as f32 / u32::MAX as f32 - 0.3) * 3000.0);
         }
+        // Ties and their neighbours one ulp either side, up to the small form's bound.
+        for m in [0.0f32, 1.0, 100.0, 65_536.0, 1_048_576.0, 2_097_000.0] {
+            for i in 0..200 {
+                for sign in [1.0f32, -1.0] {
+                    let tie = sign * (m + i as f32 + 0.5);
+                    v.extend([tie, tie.next_up(), tie.next_down()]);
+                }
+            }
+        }
+        for _ in 0..100_000 {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            v.push((s as f32 / u32::MAX as f32 - 0.5) * 4_194_000.0);
+        }
         for x in v {
             assert_eq!(round_half_away(x), x.round() as i64, "{x}");
-            if x.abs() < 1.0e9 {
+            if x.abs() < 2_097_152.0 {
                 assert_eq!(round_half_away_small(x) as i64, x.round() as i64, "{x}");
             }
         }

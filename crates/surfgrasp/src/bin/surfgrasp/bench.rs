@@ -24,6 +24,10 @@ pub struct BenchArgs {
     /// decoding excluded: features of both images, recognition, triangulation, pose)
     #[arg(long)]
     pub locate: bool,
+    /// With --locate: time only the frame where the target is found (`not_found_frame` is
+    /// then null), for quicker comparisons
+    #[arg(long, requires = "locate")]
+    pub found_only: bool,
     #[command(flatten)]
     pub surf: SurfArgs,
 }
@@ -56,7 +60,11 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
             total.push(run.timing.total);
         }
     }
-    let absent = absent_frame(&s, &params, runs)?;
+    let absent = if a.found_only {
+        serde_json::Value::Null
+    } else {
+        absent_frame(&s, &params, runs)?
+    };
     println!(
         "{}",
         json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
