@@ -420,8 +420,10 @@ pub fn estimate(
     left_homography: Option<&Homography>,
     size: ([f64; 2], [usize; 2]),
 ) -> Result<PoseEstimate, String> {
+    // Triangulations here and below in parallel: each point's own arithmetic, collected in
+    // order, so the same at any thread count.
     let tri: Vec<(usize, Vector3<f64>)> = pts
-        .iter()
+        .par_iter()
         .enumerate()
         .filter_map(|(i, p)| {
             triangulate(rig, p.left, p.right)
@@ -498,7 +500,7 @@ pub fn estimate(
     // resolution's spread, `Z^2 / (f B)` times the disparity's error.
     let fb = rig.left.fx * rig.baseline_m();
     let plane: Vec<PlanePoint> = surface
-        .iter()
+        .par_iter()
         .filter_map(|p| {
             let q = triangulate(rig, p.left, p.right).ok()?.camera_xyz;
             let sd = q.z * q.z / fb * p.sigma[0].hypot(p.sigma[1]);

@@ -4,6 +4,7 @@
 //! than the target's do with either, and the epipolar band removes most wrong candidates:
 //! localisation uses these pairs for the disparity of the target's surface near its centre.
 
+use rayon::prelude::*;
 use surf::Features;
 
 use crate::matching::two_nearest_among;
@@ -33,11 +34,12 @@ impl Default for EpipolarParams {
     }
 }
 
-/// Rectified positions of all keypoints of one view (`None` where undistortion fails).
+/// Rectified positions of all keypoints of one view (`None` where undistortion fails), in
+/// parallel (each point's own arithmetic, collected in order: the same at any thread count).
 fn rectified(rig: &StereoRig, f: &Features, left: bool) -> Vec<Option<[f64; 2]>> {
     let r = rig.rectifier();
     f.keypoints
-        .iter()
+        .par_iter()
         .map(|k| {
             let p = [k.x as f64, k.y as f64];
             if left {
@@ -63,8 +65,10 @@ pub fn epipolar_matches(
     if from.descriptor_len != to.descriptor_len || to.is_empty() {
         return Vec::new();
     }
-    let rf = rectified(rig, from, from_left);
-    let rt = rectified(rig, to, !from_left);
+    let (rf, rt) = rayon::join(
+        || rectified(rig, from, from_left),
+        || rectified(rig, to, !from_left),
+    );
     // `to`'s keypoints by rectified row, so that each band is a binary search away rather
     // than a pass over all of them; the band's candidates are then tested exactly as before
     // and visited in increasing index order (the order the ratio test's ties depend on).
@@ -75,10 +79,9 @@ pub fn epipolar_matches(
         .filter_map(|(j, p)| p.filter(|p| p[1].is_finite()).map(|p| (p[1], j)))
         .collect();
     by_row.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut band = Vec::new();
-    let mut out = Vec::new();
-    for &i in which {
-        let Some(a) = rf[i] else { continue };
+    // Each listed keypoint on its own, in parallel, collected in the order of `which`.
+    let partner = |band: &mut Vec<usize>, i: usize| -> Option<(usize, usize, f32)> {
+        let a = rf[i]?;
         // A superset of the rows within `band_px` (the exact test follows).
         let slack = params.band_px.abs() * (1.0 + 1e-9) + 1e-9 * a[1].abs();
         let lo = by_row.partition_point(|&(y, _)| y < a[1] - slack);
@@ -96,21 +99,20 @@ pub fn epipolar_matches(
                     && to.keypoints[*j].laplacian_sign == sign
             })
         };
-        let Some((bj, b1, b2)) =
-            two_nearest_among(from.descriptor(i), to, band.iter().copied().filter(in_band))
-        else {
-            continue;
-        };
+        let (bj, b1, b2) =
+            two_nearest_among(from.descriptor(i), to, band.iter().copied().filter(in_band))?;
         let ok = if b2.is_finite() {
             b1 < params.ratio * params.ratio * b2
         } else {
             b1.sqrt() < params.lone_max_distance
         };
-        if ok {
-            out.push((i, bj, b1.sqrt()));
-        }
-    }
-    out
+        ok.then(|| (i, bj, b1.sqrt()))
+    };
+    which
+        .par_iter()
+        .map_init(Vec::new, |band, &i| partner(band, i))
+        .flatten_iter()
+        .collect()
 }
 
 #[cfg(test)]
