@@ -70,6 +70,7 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
         json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
             "keypoints": kp, "target_keypoints": model.features.len(), "params": params,
             "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)},
+            "min_ms": {"features": min(&feat), "recognition_triangulation_pose": min(&loc), "total": min(&total)},
             "not_found_frame": absent}})
     );
     Ok(())
@@ -111,6 +112,12 @@ fn absent_frame(
     Ok(
         json!({"runs": n, "median_ms": {"native": median(&mut native), "upsampled_retry": median(&mut retry), "total": median(&mut total)}}),
     )
+}
+
+/// The fastest run: on a shared host, where other tenants take the CPU away (steal time),
+/// it shows what the code costs better than the median does.
+fn min(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::INFINITY, f64::min)
 }
 
 fn median(v: &mut [f64]) -> f64 {
