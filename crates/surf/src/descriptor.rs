@@ -52,8 +52,8 @@ pub fn describe(ii: &IntegralImage, x: f32, y: f32, s: f32, theta: f32, out: &mu
     // The sample positions first, in a loop of their own that the compiler vectorises (the
     // 32-bit rounding is exact wherever every sample stays below 2^21 px from the origin,
     // i.e. for any real image; beyond, and for a non-finite angle, the 64-bit form point by
-    // point). Then the wavelets, then the rotation and weighting in a vectorised pass, then the sums of
-    // the sub-regions, all sixteen at once (see `sample_order`). A sample whose wavelet does
+    // point). Then the wavelets, then the rotation and weighting in a vectorised pass, then
+    // the sums of the sub-regions, all sixteen at once (see `sample_order`). A sample whose wavelet does
     // not fit keeps `dx = dy = 0`, so its `du`, `dv` are zeros, and adding a zero changes no
     // sum: an accumulator starts at +0 and can never become -0 (round to nearest gives +0
     // for `a + (-a)` and for `+0 + -0`), and `x + 0 = x` for every other `x`. The same holds
