@@ -320,7 +320,8 @@ fn jacobian(
     plane: &[PlanePoint],
 ) -> Option<DMatrix<f64>> {
     let mut j = DMatrix::zeros(pts.len() * 4 + plane.len(), 6);
-    let rrl = rig.rotation.matrix();
+    // Right-image rows are taken back to the left frame by the rig rotation's transpose.
+    let to_left = rig.rotation.matrix().transpose();
     let mut put = |row: usize, g: Vector3<f64>, about: &Vector3<f64>| {
         let gw = about.cross(&g);
         for c in 0..3 {
@@ -336,11 +337,7 @@ fn jacobian(
         let (wl, wr) = (1.0 / p.sigma[0], 1.0 / p.sigma[1]);
         for r in 0..2 {
             put(4 * k + r, Vector3::from(jl[r]) * wl, &ra);
-            put(
-                4 * k + 2 + r,
-                rrl.transpose() * Vector3::from(jr[r]) * wr,
-                &ra,
-            );
+            put(4 * k + 2 + r, to_left * Vector3::from(jr[r]) * wr, &ra);
         }
     }
     let n = pose.rotation * Vector3::z();
@@ -499,12 +496,12 @@ pub fn estimate(
     // Surface points: triangulated once; their distance to the plane has the depth
     // resolution's spread, `Z^2 / (f B)` times the disparity's error.
     let fb = rig.left.fx * rig.baseline_m();
+    let n = start.rotation * Vector3::z();
     let plane: Vec<PlanePoint> = surface
         .par_iter()
         .filter_map(|p| {
             let q = triangulate(rig, p.left, p.right).ok()?.camera_xyz;
             let sd = q.z * q.z / fb * p.sigma[0].hypot(p.sigma[1]);
-            let n = start.rotation * Vector3::z();
             // Outliers against the starting plane (clutter, wrong pairs) are left out.
             (n.dot(&(q - start.translation)).abs() < 3.0 * sd.max(1e-4))
                 .then_some((q, sd.max(1e-4)))
