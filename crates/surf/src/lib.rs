@@ -43,12 +43,14 @@ pub use params::SurfParams;
 
 use hessian::{filter_size, hessian_at, ResponseLayer};
 
-/// Most response grids, and largest grid in values, that [`detect`] keeps on a thread
-/// between calls: three grids of up to 4 Mi values (48 MB in all) cover a 2048x2048 image's
-/// first octave. A robot calls `detect` on every frame, and the system allocator returns
-/// large freed blocks to the kernel, so without this each frame clears fresh grids and
-/// faults their pages in again (on a 640x480 frame, about 1200 page faults, a tenth of the
-/// CPU time of detect and describe); larger images take fresh grids, as before.
+/// Most response grids that [`detect`] keeps on a thread between calls, and the size in
+/// values up to which it keeps them whatever the call: three grids of up to 4 Mi values
+/// (48 MB in all) cover a 2048x2048 image's first octave. A robot calls `detect` on every
+/// frame, and the system allocator returns large freed blocks to the kernel, so without this
+/// each frame clears fresh grids and faults their pages in again (on a 640x480 frame, about
+/// 1200 page faults, a tenth of the CPU time of detect and describe). Larger grids are kept
+/// only while the calls need them (see [`keep_for_next_call`]): on a 4096x3072 image, fresh
+/// grids cost 56,000 page faults per frame and took detection from 15 to 24 ms per Mpx.
 const KEPT_GRIDS: usize = 3;
 const KEPT_GRID_VALUES: usize = 4 << 20;
 
@@ -65,9 +67,15 @@ fn take_largest(spare: &mut Vec<Vec<f32>>) -> Vec<f32> {
     }
 }
 
-/// Keeps the largest `KEPT_GRIDS` of `spare` that are not too large for the next call.
-fn keep_for_next_call(mut spare: Vec<Vec<f32>>) {
-    spare.retain(|g| g.capacity() <= KEPT_GRID_VALUES);
+/// Keeps the largest `KEPT_GRIDS` of `spare` for the next call on this thread, dropping
+/// those larger than both `KEPT_GRID_VALUES` and twice `need`, the values of the largest grid
+/// this call used (its first octave's). A loop over large frames thus reuses its grids, and
+/// the first call on a smaller image releases them: what stays between calls is at most
+/// what the last call held at its peak. (Twice, because a grown buffer's capacity may exceed
+/// the request: `Vec` at least doubles.)
+fn keep_for_next_call(mut spare: Vec<Vec<f32>>, need: usize) {
+    let limit = KEPT_GRID_VALUES.max(2 * need);
+    spare.retain(|g| g.capacity() <= limit);
     spare.sort_by_key(|g| std::cmp::Reverse(g.capacity()));
     spare.truncate(KEPT_GRIDS);
     SPARE_GRIDS.with(|s| *s.borrow_mut() = spare);
@@ -228,7 +236,8 @@ pub fn detect(
         carried = next;
     }
     spare.extend(carried.into_iter().map(|layer| layer.det));
-    keep_for_next_call(spare);
+    let (cols, rows) = hessian::grid_dims(w, h, params.initial_step);
+    keep_for_next_call(spare, cols * rows);
     let mut kps: Vec<Keypoint> = found
         .into_iter()
         .filter_map(|e| {
@@ -322,4 +331,38 @@ pub fn detect_and_describe<P: Intensity>(
     let ii = IntegralImage::new(width, height, pixels)?;
     let kps = detect(&ii, params, mask)?;
     Ok(describe(&ii, kps, params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kept_capacities() -> Vec<usize> {
+        SPARE_GRIDS.with(|s| s.borrow().iter().map(|g| g.capacity()).collect())
+    }
+
+    /// Grids beyond `KEPT_GRID_VALUES` stay while the calls need them and go with the first
+    /// smaller call; at most `KEPT_GRIDS` stay, the largest. (The capacities are reserved,
+    /// never written, so the test touches no memory.)
+    #[test]
+    fn large_grids_stay_only_while_needed() {
+        let grids = |caps: &[usize]| -> Vec<Vec<f32>> {
+            caps.iter().map(|&c| Vec::with_capacity(c)).collect()
+        };
+        let big = 3 * KEPT_GRID_VALUES;
+        // A 12-Mpx-like call: its three big grids and a quarter-size one stay, the largest.
+        keep_for_next_call(grids(&[big / 4, big, big, big]), big);
+        let kept = kept_capacities();
+        assert_eq!(kept.len(), KEPT_GRIDS);
+        assert!(kept.iter().all(|&c| c >= big), "{kept:?}");
+        // A grid grown past the request (up to twice) still counts as needed.
+        keep_for_next_call(grids(&[2 * big]), big);
+        assert_eq!(kept_capacities().len(), 1);
+        keep_for_next_call(grids(&[2 * big + 1]), big);
+        assert!(kept_capacities().is_empty());
+        // A VGA call after it: the big grids go, those within the fixed bound stay.
+        let vga = 640 * 480;
+        keep_for_next_call(grids(&[big, KEPT_GRID_VALUES, vga, big]), vga);
+        assert_eq!(kept_capacities(), [KEPT_GRID_VALUES, vga]);
+    }
 }
