@@ -71,6 +71,33 @@ impl Rect {
     }
 }
 
+/// Table length (in entries) up to which a dropped table is kept on its thread for the next
+/// [`IntegralImage::new`] whatever that call's size: 4 Mi entries, 16 MB, a 2048x2048 image.
+const KEPT_TABLE_ENTRIES: usize = 4 << 20;
+
+std::thread_local! {
+    /// The table of the integral image last dropped on this thread. A robot builds one integral
+    /// image per frame; tables beyond the allocator's mmap threshold (32 MB in glibc, a
+    /// 2900x2900 image) go back to the kernel when freed, and a fresh one faults in a page per
+    /// 4 KB written: on 4096x3072 frames that was 12,000 page faults, three times the table's
+    /// own arithmetic.
+    static SPARE_TABLE: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A table of `len` entries, in this thread's spare allocation when that is no larger than
+/// `KEPT_TABLE_ENTRIES` or twice `len` (a larger one is released, so that frames of a smaller
+/// size do not keep a large table alive), else fresh. The contents are unspecified: the caller
+/// writes every entry.
+fn spare_table(len: usize) -> Vec<u32> {
+    let mut t = SPARE_TABLE.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    if t.capacity() < len || t.capacity() > KEPT_TABLE_ENTRIES.max(2 * len) {
+        // Fresh: `vec!` takes zeroed pages from the allocator instead of writing zeros.
+        return vec![0; len];
+    }
+    t.resize(len, 0);
+    t
+}
+
 /// Summed-area table of a grey image; see the module documentation.
 #[derive(Clone, Debug)]
 pub struct IntegralImage {
@@ -104,7 +131,9 @@ impl IntegralImage {
             return Err(SurfError::TooLarge { width, height });
         }
         let stride = width + 1;
-        let mut data = vec![0u32; stride * (height + 1)];
+        let mut data = spare_table(stride * (height + 1));
+        // Every entry is written: the zero first row and column here, the sums below.
+        data[..stride].fill(0);
         // Row by row: running row sum plus the row above. Sequential on purpose: the table is a
         // prefix sum and costs about 1 ns per pixel, a small share of the detector.
         for y in 0..height {
@@ -112,6 +141,7 @@ impl IntegralImage {
             let (above, below) = data.split_at_mut((y + 1) * stride);
             let prev = &above[y * stride..(y + 1) * stride];
             let cur = &mut below[..stride];
+            cur[0] = 0;
             let mut run = 0u32;
             for x in 0..width {
                 run = run.wrapping_add(src[x].value());
@@ -192,6 +222,16 @@ impl IntegralImage {
     }
 }
 
+/// Hands the table to this thread's spare (see [`spare_table`]) for the next image.
+impl Drop for IntegralImage {
+    fn drop(&mut self) {
+        let table = std::mem::take(&mut self.data);
+        // `try_with`: during thread teardown the spare may already be gone; then the table is
+        // simply freed.
+        let _ = SPARE_TABLE.try_with(|s| *s.borrow_mut() = table);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,6 +301,31 @@ mod tests {
         let ii = IntegralImage::new(w, h, &px).unwrap();
         let r = Rect::new(0, 0, 4096, 4096);
         assert_eq!(ii.sum(r).unwrap() as u64, 255 * 4096 * 4096);
+    }
+
+    /// Each table reuses the allocation of the one dropped before it on the thread (see
+    /// `spare_table`), full of other sums: every entry is still written. A zero image after a
+    /// bright one of another size must give a table of zeros, and the bright one again its
+    /// own sums, for tables smaller, larger and far larger than the spare.
+    #[test]
+    fn reused_tables_hold_nothing_of_earlier_images() {
+        let table = |w: usize, h: usize, v: u8| IntegralImage::new(w, h, &vec![v; w * h]).unwrap();
+        for (w, h) in [(37, 23), (64, 48), (20, 90), (3000, 1500), (11, 7)] {
+            drop(table(50, 40, 255));
+            let zero = table(w, h, 0);
+            assert!(zero.data().iter().all(|&v| v == 0), "{w}x{h}");
+            drop(zero);
+            let bright = table(w, h, 255);
+            let r = Rect::new(0, 0, w as i64, h as i64);
+            assert_eq!(bright.sum(r), Some(255 * (w * h) as u32), "{w}x{h}");
+            assert!((0..=h).all(|y| bright.data()[y * bright.stride()] == 0));
+            assert!(bright.data()[..bright.stride()].iter().all(|&v| v == 0));
+        }
+        // A far larger spare is released rather than kept for a small image.
+        drop(table(3000, 1500, 1));
+        drop(table(8, 8, 1));
+        let kept = SPARE_TABLE.with(|s| s.borrow().capacity());
+        assert!(kept <= KEPT_TABLE_ENTRIES, "{kept}");
     }
 
     #[test]
