@@ -442,3 +442,95 @@ fn middlebury_crop_end_to_end_through_calib_txt() {
     let got = xyz(&v["camera_xyz_m"])[2];
     assert!((got - z).abs() / z < 0.01, "{got} vs {z}");
 }
+
+/// `locate --pairs`: every pair of a list located as a single call would locate it (the same
+/// JSON but for `timing_ms` and `frame`), a pair that cannot be read reported on its own line
+/// while the others go on (and the exit code non-zero), a malformed line an error naming the
+/// list and the line, and a list on standard input handled the same.
+#[test]
+fn pair_lists_locate_each_frame_as_single_calls_do() {
+    use std::io::Write;
+    let d = dir("pairs");
+    run(&["locate", "--save-sample", s(&d)]);
+    let (model, rig) = (d.join("target.model"), d.join("rig.yaml"));
+    let out = run(&["model", "build", s(&d.join("target.png")), "-o", s(&model)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("truth.json")).unwrap()).unwrap();
+    let strip = |mut v: Value| {
+        let o = v.as_object_mut().unwrap();
+        o.remove("timing_ms");
+        o.remove("frame");
+        v
+    };
+    let single = strip(json(&[
+        "locate",
+        "--json",
+        "--target",
+        s(&model),
+        "--left",
+        s(&d.join("left.png")),
+        "--right",
+        s(&d.join("right.png")),
+        "--rig",
+        s(&rig),
+    ]));
+    assert!(dist(xyz(&single["camera_xyz_m"]), xyz(&truth["camera_xyz_m"])) < 0.005);
+    let list = d.join("pairs.txt");
+    std::fs::write(
+        &list,
+        "left.png right.png\n# a comment\n\nleft.png missing.png\nleft.png left.png\n  left.png\tright.png  \n",
+    )
+    .unwrap();
+    let args = ["locate", "--target", s(&model), "--rig", s(&rig), "--pairs"];
+    let out = run(&[&args[..], &[s(&list)]].concat());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(err.contains("1 of 4 pairs"), "{err}");
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
+    assert_eq!(lines.len(), 4);
+    for (i, v) in lines.iter().enumerate() {
+        assert_eq!(v["frame"], i);
+    }
+    for i in [0, 3] {
+        assert_eq!(strip(lines[i].clone()), single, "frame {i}");
+    }
+    assert!(lines[0]["timing_ms"]["target"].as_f64().unwrap() > 0.0);
+    assert_eq!(lines[3]["timing_ms"]["target"], 0.0);
+    assert!(lines[3]["timing_ms"]["decode"].as_f64().unwrap() > 0.0);
+    let e = lines[1]["error"].as_str().expect("an error line");
+    assert!(e.contains("missing.png"), "{e}");
+    assert_eq!(lines[2]["found"], false);
+    assert!(lines[2]["reason"].as_str().unwrap().contains("disparity"));
+    // A line that is not a pair.
+    let bad = d.join("bad.txt");
+    std::fs::write(&bad, "left.png right.png\nleft.png\n").unwrap();
+    let out = run(&[&args[..], &[s(&bad)]].concat());
+    failure(&out, "bad.txt line 2", "expected two image paths");
+    // From standard input, with paths relative to the working directory.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
+        .args([&args[..], &["-"]].concat())
+        .current_dir(&d)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"left.png right.png\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(strip(v.clone())["camera_xyz_m"], single["camera_xyz_m"]);
+    assert_eq!(v["frame"], 0);
+}

@@ -88,6 +88,13 @@ pub struct LocateArgs {
     /// Write the built-in sample's files (target, left, right, rig, robot, truth) to DIR
     #[arg(long, value_name = "DIR")]
     pub save_sample: Option<PathBuf>,
+    /// Locate in every pair of a list instead of --left/--right: one `LEFT RIGHT` pair of
+    /// image paths per line (relative to the list's folder; `-` reads the list from standard
+    /// input, paths relative to the working directory, each pair handled as its line
+    /// arrives). Prints one `--json` object per pair and line, with `frame` (from 0); the
+    /// target, rig and thread pool are loaded once, as in a camera loop
+    #[arg(long, value_name = "LIST", conflicts_with_all = ["left", "right", "save_sample", "overlay"])]
+    pub pairs: Option<PathBuf>,
 }
 
 /// The localisation settings of the shared flags (`locate` and `eval`).
@@ -171,13 +178,17 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
             decode_ms,
         });
     }
-    if !given.iter().all(|g| *g) {
+    if a.pairs.is_some() {
+        if !(given[0] && given[3]) {
+            bail!("--pairs needs --target and --rig");
+        }
+    } else if !given.iter().all(|g| *g) {
         bail!("give --target, --left, --right and --rig together, or none of them for the built-in sample");
     }
     let (tp, lp, rp) = (
-        a.target.as_ref().unwrap(),
-        a.left.as_ref().unwrap(),
-        a.right.as_ref().unwrap(),
+        a.target.as_ref().expect("checked above"),
+        a.left.as_deref(),
+        a.right.as_deref(),
     );
     let rig_names = a
         .rig
@@ -185,7 +196,7 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
         .map(|p| p.display().to_string())
         .collect::<Vec<_>>()
         .join(" + ");
-    let mut rig = calib_io::load_rig(&a.rig)?;
+    let rig = calib_io::load_rig(&a.rig)?;
     let robot = match &a.robot {
         Some(p) => Some(calib_io::load_robot(p)?),
         None => rig.robot.clone(),
@@ -193,27 +204,46 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     let t0 = Instant::now();
     let (model, _) = TargetModel::load_or_build(tp, &params)?;
     let target_ms = ms(t0);
-    let t1 = Instant::now();
-    let left = image_io::load_gray(lp)?;
-    let right = image_io::load_gray(rp)?;
-    let decode_ms = ms(t1);
-    let (ln, rn) = (lp.display().to_string(), rp.display().to_string());
-    rig.fit_image_sizes(
-        (left.width(), left.height(), &ln),
-        (right.width(), right.height(), &rn),
-        &rig_names,
-    )?;
-    Ok(Inputs {
+    // With --pairs the images come later, one pair per frame (`load_pair`); until then the
+    // views are 1x1 placeholders that nothing reads.
+    let mut inp = Inputs {
         model,
-        left,
-        right,
-        rig,
+        left: GrayImage::from_u8(1, 1, vec![0])?,
+        right: GrayImage::from_u8(1, 1, vec![0])?,
+        rig: rig.clone(),
         robot,
-        names: [tp.display().to_string(), ln, rn, rig_names],
+        names: [
+            tp.display().to_string(),
+            String::new(),
+            String::new(),
+            rig_names,
+        ],
         sample: None,
         target_ms,
-        decode_ms,
-    })
+        decode_ms: 0.0,
+    };
+    if let (Some(lp), Some(rp)) = (lp, rp) {
+        load_pair(&mut inp, &rig, lp, rp)?;
+    }
+    Ok(inp)
+}
+
+/// Decodes a stereo pair into `inp`, with the rig `calibrated` fitted to its image sizes.
+fn load_pair(inp: &mut Inputs, calibrated: &StereoRig, lp: &Path, rp: &Path) -> Result<()> {
+    let t1 = Instant::now();
+    inp.left = image_io::load_gray(lp)?;
+    inp.right = image_io::load_gray(rp)?;
+    inp.decode_ms = ms(t1);
+    let (ln, rn) = (lp.display().to_string(), rp.display().to_string());
+    inp.rig = calibrated.clone();
+    inp.rig.fit_image_sizes(
+        (inp.left.width(), inp.left.height(), &ln),
+        (inp.right.width(), inp.right.height(), &rn),
+        &inp.names[3],
+    )?;
+    inp.names[1] = ln;
+    inp.names[2] = rn;
+    Ok(())
 }
 
 fn save_sample(dir: &Path, s: &StereoSample) -> Result<()> {
@@ -248,24 +278,12 @@ pub fn run(a: LocateArgs) -> Result<()> {
         bail!("--save-sample writes the built-in sample: give it without --target/--left/--right/--rig");
     }
     let mut inp = inputs(&a)?;
-    if let Some(t) = &a.target_size {
-        inp.model.target_size_m = Some(crate::model_cmd::parse_size(t)?);
+    let (params, box_depth) = settings(&a, &mut inp)?;
+    if let Some(list) = &a.pairs {
+        return run_pairs(list, inp, &params, box_depth);
     }
-    if let Some(d) = a.box_depth {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--box-depth must be a positive number of metres, got {d}");
-        }
-    }
-    let box_depth = a.box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
     if let (Some(dir), Some(s)) = (&a.save_sample, &inp.sample) {
         save_sample(dir, s)?;
-    }
-    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
-    if let Some(e) = a.max_epipolar_px {
-        if !(e.is_finite() && e > 0.0) {
-            bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
-        }
-        params.max_epipolar_px = e;
     }
     let run = locate_pair(
         &inp.model,
@@ -276,6 +294,51 @@ pub fn run(a: LocateArgs) -> Result<()> {
         &params,
     )?;
     let loc = &run.localisation;
+    if let Some(out) = &a.overlay {
+        overlay(out, &inp, loc)?;
+    }
+    if a.json {
+        println!("{}", frame_json(&inp, &run, &params, box_depth));
+    } else {
+        print_human(&inp, loc);
+        if run.upsampled {
+            println!(
+                "(found on the images upsampled 2x, after the native resolution did not find it)"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The localisation settings and the box depth, checked; `--target-size` applied to the model.
+fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f64>)> {
+    if let Some(t) = &a.target_size {
+        inp.model.target_size_m = Some(crate::model_cmd::parse_size(t)?);
+    }
+    if let Some(d) = a.box_depth {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--box-depth must be a positive number of metres, got {d}");
+        }
+    }
+    let box_depth = a.box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
+    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
+    if let Some(e) = a.max_epipolar_px {
+        if !(e.is_finite() && e > 0.0) {
+            bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
+        }
+        params.max_epipolar_px = e;
+    }
+    Ok((params, box_depth))
+}
+
+/// `locate --json`'s object for one frame.
+fn frame_json(
+    inp: &Inputs,
+    run: &surfgrasp::pipeline::PairResult,
+    params: &LocateParams,
+    box_depth: Option<f64>,
+) -> Value {
+    let loc = &run.localisation;
     let [lf, rf] = &run.features;
     let first = if inp.sample.is_some() {
         "render"
@@ -284,26 +347,93 @@ pub fn run(a: LocateArgs) -> Result<()> {
     };
     let t = &run.timing;
     let timing = json!({first: inp.decode_ms, "target": inp.target_ms, "features": t.features, "recognition_and_triangulation": t.recognition_and_triangulation, "upsampled_retry": t.upsampled_retry, "total": t.total});
-    if let Some(out) = &a.overlay {
-        overlay(out, &inp, loc)?;
+    let mut v = result_json(inp, loc, params, timing, [lf.len(), rf.len()]);
+    let o = v.as_object_mut().expect("an object");
+    o.insert("upsampled".into(), json!(run.upsampled));
+    o.insert("pose".into(), pose_json(inp, loc));
+    o.insert("pose_reason".into(), json!(loc.pose_reason));
+    if let Some(d) = box_depth {
+        o.insert("grasp".into(), grasp_json(inp, loc, d));
     }
-    if a.json {
-        let mut v = result_json(&inp, loc, &params, timing, [lf.len(), rf.len()]);
-        let o = v.as_object_mut().expect("an object");
-        o.insert("upsampled".into(), json!(run.upsampled));
-        o.insert("pose".into(), pose_json(&inp, loc));
-        o.insert("pose_reason".into(), json!(loc.pose_reason));
-        if let Some(d) = box_depth {
-            o.insert("grasp".into(), grasp_json(&inp, loc, d));
-        }
-        println!("{v}");
+    v
+}
+
+/// `--pairs`: each pair of the list located with the target, rig and settings of `inp`, one
+/// JSON line per pair, written (and flushed) as soon as it is done, so that a process reading
+/// the output can act on each frame. A pair that cannot be read gives a line with `error`
+/// (naming the file and the problem) instead, and the others go on; the exit code is then
+/// non-zero. `timing_ms.target` is the model's loading time on frame 0 and 0 after it.
+fn run_pairs(
+    list: &Path,
+    mut inp: Inputs,
+    params: &LocateParams,
+    box_depth: Option<f64>,
+) -> Result<()> {
+    use std::io::{BufRead, Write};
+    let stdin = list.as_os_str() == "-";
+    let name = if stdin {
+        "<stdin>".to_string()
     } else {
-        print_human(&inp, loc);
-        if run.upsampled {
-            println!(
-                "(found on the images upsampled 2x, after the native resolution did not find it)"
-            );
+        list.display().to_string()
+    };
+    let (reader, base): (Box<dyn BufRead>, PathBuf) = if stdin {
+        (Box::new(std::io::stdin().lock()), PathBuf::new())
+    } else {
+        let f = std::fs::File::open(list)
+            .with_context(|| format!("{name}: cannot open the pair list"))?;
+        (
+            Box::new(std::io::BufReader::new(f)),
+            list.parent().map(Path::to_path_buf).unwrap_or_default(),
+        )
+    };
+    let calibrated = inp.rig.clone();
+    let mut out = std::io::stdout().lock();
+    let (mut frame, mut failed) = (0usize, 0usize);
+    for (n, line) in reader.lines().enumerate() {
+        let line = line.with_context(|| format!("{name}: cannot read line {}", n + 1))?;
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
         }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let [l, r] = fields[..] else {
+            bail!(
+                "{name} line {}: expected two image paths, LEFT RIGHT, got {} field(s): {line:?}",
+                n + 1,
+                fields.len()
+            );
+        };
+        let (lp, rp) = (base.join(l), base.join(r));
+        let v = match load_pair(&mut inp, &calibrated, &lp, &rp).and_then(|()| {
+            Ok(locate_pair(
+                &inp.model,
+                [&inp.left, &inp.right],
+                [&inp.names[1], &inp.names[2]],
+                &inp.rig,
+                inp.robot.as_ref(),
+                params,
+            )?)
+        }) {
+            Ok(run) => frame_json(&inp, &run, params, box_depth),
+            Err(e) => {
+                failed += 1;
+                json!({"error": format!("{e:#}"), "left": {"image": {"path": lp.display().to_string()}}, "right": {"image": {"path": rp.display().to_string()}}})
+            }
+        };
+        let mut v = v;
+        v.as_object_mut()
+            .expect("an object")
+            .insert("frame".into(), json!(frame));
+        writeln!(out, "{v}")
+            .and_then(|()| out.flush())
+            .context("cannot write to standard output")?;
+        frame += 1;
+        inp.target_ms = 0.0;
+    }
+    if failed > 0 {
+        bail!(
+            "{failed} of {frame} pairs in {name} could not be located (see their \"error\" lines)"
+        );
     }
     Ok(())
 }
