@@ -98,6 +98,17 @@ fn spare_table(len: usize) -> Vec<u32> {
     t
 }
 
+/// Frees this thread's spare table (see [`crate::release_thread_buffers`]).
+pub(crate) fn release_spare_table() {
+    SPARE_TABLE.with(|s| *s.borrow_mut() = Vec::new());
+}
+
+/// Capacity of this thread's spare table, for tests.
+#[cfg(test)]
+pub(crate) fn spare_table_capacity() -> usize {
+    SPARE_TABLE.with(|s| s.borrow().capacity())
+}
+
 /// Summed-area table of a grey image; see the module documentation.
 #[derive(Clone, Debug)]
 pub struct IntegralImage {

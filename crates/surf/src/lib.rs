@@ -81,6 +81,15 @@ fn keep_for_next_call(mut spare: Vec<Vec<f32>>, need: usize) {
     SPARE_GRIDS.with(|s| *s.borrow_mut() = spare);
 }
 
+/// Frees the response grids and the integral-image table that [`detect`] and
+/// [`IntegralImage::new`] keep on the calling thread for the next frame. A program that
+/// analyses one image and goes on to other work calls it to give that memory back; a camera
+/// loop never needs to.
+pub fn release_thread_buffers() {
+    SPARE_GRIDS.with(|s| s.borrow_mut().clear());
+    integral::release_spare_table();
+}
+
 /// The smallest filter's size; no image smaller than this in either side can be analysed.
 pub const MIN_IMAGE_SIDE: usize = 9;
 
@@ -364,5 +373,19 @@ mod tests {
         let vga = 640 * 480;
         keep_for_next_call(grids(&[big, KEPT_GRID_VALUES, vga, big]), vga);
         assert_eq!(kept_capacities(), [KEPT_GRID_VALUES, vga]);
+    }
+
+    /// A real call leaves its grids and table on the thread; `release_thread_buffers` frees
+    /// them all.
+    #[test]
+    fn released_buffers_are_gone() {
+        let (w, h) = (200, 150);
+        let px: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 251) as u8).collect();
+        detect_and_describe(w, h, &px, &SurfParams::default(), None).unwrap();
+        assert!(!kept_capacities().is_empty());
+        assert!(integral::spare_table_capacity() >= (w + 1) * (h + 1));
+        release_thread_buffers();
+        assert!(kept_capacities().is_empty());
+        assert_eq!(integral::spare_table_capacity(), 0);
     }
 }

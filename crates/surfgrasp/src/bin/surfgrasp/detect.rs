@@ -68,6 +68,9 @@ pub fn run(a: DetectArgs) -> Result<()> {
         data,
     });
     let (f, timing) = features::extract(&image, &params, mask_ref).with_context(|| path.clone())?;
+    // One image per call: the buffers kept for a next frame would only add to the peak of the
+    // output written below (on a 4096x3072 image, 277 MB instead of 248).
+    surf::release_thread_buffers();
     if let Some(out) = &a.descriptors {
         std::fs::write(
             out,
