@@ -10,7 +10,7 @@ use serde_json::{json, Value};
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
 use surfgrasp::localisation::{Centre, Localisation, LocateParams, Method};
 use surfgrasp::model::TargetModel;
-use surfgrasp::pipeline::locate_pair;
+use surfgrasp::pipeline::{locate_pair, PairResult};
 use surfgrasp::pose::{grasp, rotation_error_deg, Pose};
 use surfgrasp::rig::StereoRig;
 use surfgrasp::robot::RobotTransform;
@@ -285,14 +285,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
     if let (Some(dir), Some(s)) = (&a.save_sample, &inp.sample) {
         save_sample(dir, s)?;
     }
-    let run = locate_pair(
-        &inp.model,
-        [&inp.left, &inp.right],
-        [&inp.names[1], &inp.names[2]],
-        &inp.rig,
-        inp.robot.as_ref(),
-        &params,
-    )?;
+    let run = locate_inputs(&inp, &params)?;
     let loc = &run.localisation;
     if let Some(out) = &a.overlay {
         overlay(out, &inp, loc)?;
@@ -308,6 +301,18 @@ pub fn run(a: LocateArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// One frame of `locate` on the pair in `inp`.
+fn locate_inputs(inp: &Inputs, params: &LocateParams) -> Result<PairResult> {
+    Ok(locate_pair(
+        &inp.model,
+        [&inp.left, &inp.right],
+        [&inp.names[1], &inp.names[2]],
+        &inp.rig,
+        inp.robot.as_ref(),
+        params,
+    )?)
 }
 
 /// The localisation settings and the box depth, checked; `--target-size` applied to the model.
@@ -334,7 +339,7 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
 /// `locate --json`'s object for one frame.
 fn frame_json(
     inp: &Inputs,
-    run: &surfgrasp::pipeline::PairResult,
+    run: &PairResult,
     params: &LocateParams,
     box_depth: Option<f64>,
 ) -> Value {
@@ -404,23 +409,15 @@ fn run_pairs(
             );
         };
         let (lp, rp) = (base.join(l), base.join(r));
-        let v = match load_pair(&mut inp, &calibrated, &lp, &rp).and_then(|()| {
-            Ok(locate_pair(
-                &inp.model,
-                [&inp.left, &inp.right],
-                [&inp.names[1], &inp.names[2]],
-                &inp.rig,
-                inp.robot.as_ref(),
-                params,
-            )?)
-        }) {
+        let mut v = match load_pair(&mut inp, &calibrated, &lp, &rp)
+            .and_then(|()| locate_inputs(&inp, params))
+        {
             Ok(run) => frame_json(&inp, &run, params, box_depth),
             Err(e) => {
                 failed += 1;
                 json!({"error": format!("{e:#}"), "left": {"image": {"path": lp.display().to_string()}}, "right": {"image": {"path": rp.display().to_string()}}})
             }
         };
-        let mut v = v;
         v.as_object_mut()
             .expect("an object")
             .insert("frame".into(), json!(frame));
