@@ -6,7 +6,8 @@ For every image: cv2.findChessboardCorners (ADAPTIVE_THRESH | NORMALIZE_IMAGE), 
 cv2.cornerSubPix (11x11 window, 30 iterations / 0.01 px). Pairs where the board is found in both
 images are kept. Then:
 
-- cv2.calibrateCamera per camera, default flags (k1 k2 p1 p2 k3), object points
+- cv2.calibrateCamera per camera, default flags (k1 k2 p1 p2 k3; with --fix-k3, CALIB_FIX_K3
+  here and in both stereoCalibrate calls, k3 held at 0), object points
   (i * square, j * square, 0) with i running along the columns;
 - cv2.stereoCalibrate with CALIB_FIX_INTRINSIC on those intrinsics ("stereo_fix_intrinsic") and
   with CALIB_USE_INTRINSIC_GUESS, refining both cameras and R, T together ("stereo_joint");
@@ -81,8 +82,9 @@ def intrinsics_dict(K, D):
     }
 
 
-def calibrate_mono(obj, img, size):
-    rms, K, D, _, _, _, _, per_view = cv2.calibrateCameraExtended(obj, img, size, None, None)
+def calibrate_mono(obj, img, size, flags=0):
+    rms, K, D, _, _, _, _, per_view = cv2.calibrateCameraExtended(obj, img, size, None, None,
+                                                                  flags=flags)
     out = intrinsics_dict(K, D)
     out["rms_px"] = r9(rms)
     out["per_view_rms_px"] = flat(per_view)
@@ -174,7 +176,9 @@ def main(argv=None):
     ap.add_argument("--board", type=parse_board, required=True, help="inner corners COLSxROWS")
     ap.add_argument("--square", type=float, required=True, help="square size (e.g. metres)")
     ap.add_argument("--out", help="write the JSON here")
+    ap.add_argument("--fix-k3", action="store_true", help="CALIB_FIX_K3 in every calibration")
     a = ap.parse_args(argv)
+    k3 = cv2.CALIB_FIX_K3 if a.fix_k3 else 0
     if len(a.left) != len(a.right):
         ap.error("--left and --right need the same number of images")
 
@@ -198,15 +202,15 @@ def main(argv=None):
     img_l = [corners["left"][i] for i in keep]
     img_r = [corners["right"][i] for i in keep]
 
-    left, K1, D1 = calibrate_mono(obj, img_l, size)
-    right, K2, D2 = calibrate_mono(obj, img_r, size)
+    left, K1, D1 = calibrate_mono(obj, img_l, size, k3)
+    right, K2, D2 = calibrate_mono(obj, img_r, size, k3)
 
     rms, _, _, _, _, R, T, pv = calibrate_stereo(obj, img_l, img_r, K1, D1, K2, D2, size,
-                                                 cv2.CALIB_FIX_INTRINSIC)
+                                                 cv2.CALIB_FIX_INTRINSIC | k3)
     fixed = stereo_figures(rms, R, T, pv)
 
     rms_j, K1j, D1j, K2j, D2j, Rj, Tj, pvj = calibrate_stereo(
-        obj, img_l, img_r, K1, D1, K2, D2, size, cv2.CALIB_USE_INTRINSIC_GUESS)
+        obj, img_l, img_r, K1, D1, K2, D2, size, cv2.CALIB_USE_INTRINSIC_GUESS | k3)
     joint = stereo_figures(rms_j, Rj, Tj, pvj)
     joint["left"] = intrinsics_dict(K1j, D1j)
     joint["right"] = intrinsics_dict(K2j, D2j)
@@ -217,6 +221,7 @@ def main(argv=None):
 
     res = {
         "opencv_version": cv2.__version__,
+        "fix_k3": a.fix_k3,
         "board": list(a.board),
         "square_m": a.square,
         "image_size": list(size),

@@ -9,6 +9,7 @@ use std::process::{Command, Output};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
 use surfgrasp::calib_io::load_rig;
+use surfgrasp::calibration::camera_fit::FitOptions;
 use surfgrasp::calibration::chessboard::{find_chessboard, BoardSize};
 use surfgrasp::calibration::rectify::stereo_rectify;
 use surfgrasp::calibration::stereo_fit::calibrate_stereo;
@@ -37,7 +38,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn fixture() -> Value {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/chessboard_opencv.json");
+    fixture_named("chessboard_opencv.json")
+}
+
+fn fixture_named(name: &str) -> Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name);
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
@@ -78,13 +85,43 @@ fn images(dir: &Path, side: &str) -> Vec<PathBuf> {
 /// and stereoCalibrate(CALIB_USE_INTRINSIC_GUESS) results: same model, same minimum.
 #[test]
 fn calibration_core_reproduces_opencv_from_opencv_corners() {
-    let fx = fixture();
+    reproduces_opencv(&fixture(), FitOptions::default());
+}
+
+/// The same with k3 held at 0 in both cameras, against OpenCV with CALIB_FIX_K3 in every call
+/// (`scripts/calib_opencv.py --fix-k3`): k3 exactly 0 with a standard deviation of 0, and a
+/// minimum no lower than the free fit's, which has one more parameter per camera.
+#[test]
+fn calibration_core_reproduces_opencv_with_k3_fixed() {
+    let fixed = fixture_named("chessboard_opencv_fix_k3.json");
+    assert_eq!(fixed["fix_k3"], true);
+    let cal = reproduces_opencv(&fixed, FitOptions { fix_k3: true });
+    for (cam, std) in [
+        (&cal.rig.left, &cal.std_left),
+        (&cal.rig.right, &cal.std_right),
+    ] {
+        assert_eq!(cam.distortion[4], 0.0);
+        assert_eq!(std[8], 0.0);
+        assert!(std[5] > 0.0, "k2 still estimated: {std:?}");
+    }
+    for c in [&cal.left_alone, &cal.right_alone] {
+        assert_eq!(c.camera.distortion[4], 0.0);
+    }
+    let free = fixture();
+    assert!(cal.rms_px >= f(&free["stereo_joint"]["rms_px"]) - 1e-6);
+    assert!(cal.left_alone.rms_px >= f(&free["left"]["rms_px"]) - 1e-6);
+}
+
+fn reproduces_opencv(
+    fx: &Value,
+    opts: FitOptions,
+) -> surfgrasp::calibration::stereo_fit::StereoCalibration {
     let (l, r) = (
         corners(&fx["corners"]["left"]),
         corners(&fx["corners"]["right"]),
     );
     let object = BoardSize { cols: 9, rows: 6 }.object_points(0.025);
-    let cal = calibrate_stereo(&object, &l, &r, 640, 480).unwrap();
+    let cal = calibrate_stereo(&object, &l, &r, 640, 480, opts).unwrap();
     let close = |a: f64, b: f64, tol: f64, what: &str| {
         assert!((a - b).abs() <= tol, "{what}: ours {a}, OpenCV {b}");
     };
@@ -127,6 +164,7 @@ fn calibration_core_reproduces_opencv_from_opencv_corners() {
         close(ours.fx, f(&joint[key]["fx"]), 0.02, "joint fx");
         close(ours.cy, f(&joint[key]["cy"]), 0.02, "joint cy");
     }
+    cal
 }
 
 /// stereoRectify on OpenCV's calibrated rig: the same rotations and focal length; principal
@@ -308,6 +346,32 @@ fn calibrate_stereo_on_the_opencv_set() {
                 .starts_with("corners_"))
             .count(),
         26
+    );
+    // --fix-k3: k3 written as 0 in both cameras, the flag in the JSON, the RMS within 10 % of
+    // OpenCV's with CALIB_FIX_K3 and no lower than the free fit's.
+    let fixed_path = out.join("rig_k3.yml");
+    let mut k3_args: Vec<&str> = refs[..refs.len() - 4].to_vec();
+    k3_args.extend(["-o", fixed_path.to_str().unwrap(), "--fix-k3"]);
+    let o = run(&k3_args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let k: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(k["fix_k3"], true);
+    assert_eq!(v["fix_k3"], false);
+    let cv_k3 = fixture_named("chessboard_opencv_fix_k3.json");
+    for side in ["left", "right"] {
+        assert_eq!(k[side]["distortion"][4], 0.0, "{side}");
+        let ours = f(&k["rms_px"][side]);
+        let cv = f(&cv_k3[side]["rms_px"]);
+        assert!(ours <= 1.1 * cv, "{side} RMS {ours} vs OpenCV {cv}");
+        assert!(
+            ours >= f(&v["rms_px"][side]) - 1e-6,
+            "{side}: {ours} below the free fit"
+        );
+    }
+    let rig = load_rig(std::slice::from_ref(&fixed_path)).unwrap();
+    assert_eq!(
+        (rig.left.distortion[4], rig.right.distortion[4]),
+        (0.0, 0.0)
     );
 }
 

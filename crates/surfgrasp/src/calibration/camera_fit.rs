@@ -11,6 +11,18 @@ use super::zhang;
 use crate::camera::Camera;
 use crate::homography::Point;
 
+/// What the fit estimates beyond the pinhole and `k1, k2, p1, p2`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FitOptions {
+    /// Hold `k3` at 0 (OpenCV's `CALIB_FIX_K3`, and ROS camera_calibration's default): the
+    /// sixth-order term is poorly constrained by boards that do not reach the image corners,
+    /// and ordinary lenses do not need it.
+    pub fix_k3: bool,
+}
+
+/// Index of `k3` in the intrinsic vector.
+pub const K3: usize = 8;
+
 /// Number of intrinsic parameters: `fx, fy, cx, cy, k1, k2, p1, p2, k3`.
 pub const N_INTRINSICS: usize = 9;
 
@@ -147,12 +159,14 @@ pub fn parameter_std(normal: &nalgebra::DMatrix<f64>, cost: f64, dof: usize, n: 
 }
 
 /// Calibrates one camera from `views` (each the board's corners, in `object` order) of an
-/// image of `width x height`. Needs at least 3 views.
+/// image of `width x height`. Needs at least 3 views. A parameter that `opts` holds fixed keeps
+/// its start (0) and reports a standard deviation of 0.
 pub fn calibrate_camera(
     object: &[[f64; 3]],
     views: &[Vec<Point>],
     width: usize,
     height: usize,
+    opts: FitOptions,
 ) -> Result<CameraCalibration, String> {
     if views.len() < 3 {
         return Err(format!(
@@ -160,7 +174,7 @@ pub fn calibrate_camera(
             views.len()
         ));
     }
-    let unknowns = N_INTRINSICS + 6 * views.len();
+    let unknowns = N_INTRINSICS - usize::from(opts.fix_k3) + 6 * views.len();
     if 2 * views.len() * object.len() <= unknowns {
         return Err(format!(
             "{} corners in {} views give fewer equations than the {unknowns} unknowns: use a larger board",
@@ -193,7 +207,8 @@ pub fn calibrate_camera(
         views,
         params,
     };
-    let fixed = vec![false; x.len()];
+    let mut fixed = vec![false; x.len()];
+    fixed[K3] = opts.fix_k3;
     let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
         .ok_or("the calibration diverged (non-finite reprojection)")?;
     let k = &sol.x[..9];
@@ -207,8 +222,11 @@ pub fn calibrate_camera(
         })
         .collect();
     let (rms_px, per_view_rms_px) = reprojection_rms(k, &poses, object, views);
-    let dof = 2 * views.len() * object.len() - sol.x.len();
-    let s = parameter_std(&sol.normal, sol.cost, dof, N_INTRINSICS);
+    let dof = 2 * views.len() * object.len() - unknowns;
+    let mut s = parameter_std(&sol.normal, sol.cost, dof, N_INTRINSICS);
+    if opts.fix_k3 {
+        s[K3] = 0.0;
+    }
     let camera = camera_of(k, width, height);
     camera
         .validate("the calibrated camera")

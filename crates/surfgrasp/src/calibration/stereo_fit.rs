@@ -9,7 +9,7 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::camera_fit::{
     calibrate_camera, camera_of, intrinsic_vector, parameter_std, project, project_camera_point,
-    CameraCalibration, ViewPose, N_INTRINSICS,
+    CameraCalibration, FitOptions, ViewPose, K3, N_INTRINSICS,
 };
 use super::lm::{self, Problem};
 use crate::camera::Camera;
@@ -113,19 +113,21 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Calibrates the rig from views whose board was found whole in both images (`left[i]` and
-/// `right[i]` the same corners, in `object` order), for images of `width x height`.
+/// `right[i]` the same corners, in `object` order), for images of `width x height`, holding
+/// fixed in both cameras what `opts` says (in the cameras' own fits and in the joint one).
 pub fn calibrate_stereo(
     object: &[[f64; 3]],
     left: &[Vec<Point>],
     right: &[Vec<Point>],
     width: usize,
     height: usize,
+    opts: FitOptions,
 ) -> Result<StereoCalibration, String> {
     assert_eq!(left.len(), right.len(), "one right view per left view");
-    let lc =
-        calibrate_camera(object, left, width, height).map_err(|e| format!("left camera: {e}"))?;
-    let rc =
-        calibrate_camera(object, right, width, height).map_err(|e| format!("right camera: {e}"))?;
+    let lc = calibrate_camera(object, left, width, height, opts)
+        .map_err(|e| format!("left camera: {e}"))?;
+    let rc = calibrate_camera(object, right, width, height, opts)
+        .map_err(|e| format!("right camera: {e}"))?;
     // Median start for R, T over the views (robust to one badly posed view).
     let per_view: Vec<(Vector3<f64>, Vector3<f64>)> = lc
         .poses
@@ -157,7 +159,10 @@ pub fn calibrate_stereo(
         x.extend_from_slice(p.t.as_slice());
     }
     let problem = Joint::new(object, left, right);
-    let fixed = vec![false; x.len()];
+    let mut fixed = vec![false; x.len()];
+    fixed[LEFT + K3] = opts.fix_k3;
+    fixed[RIGHT + K3] = opts.fix_k3;
+    let free = x.len() - 2 * usize::from(opts.fix_k3);
     let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
         .ok_or("the stereo calibration diverged (non-finite reprojection)")?;
     let s = &sol.x;
@@ -196,8 +201,12 @@ pub fn calibrate_stereo(
         })
         .collect();
     let rms_px = (sol.cost / (2 * n * left.len()) as f64).sqrt();
-    let dof = 4 * n * left.len() - s.len();
-    let std = parameter_std(&sol.normal, sol.cost, dof, POSES);
+    let dof = 4 * n * left.len() - free;
+    let mut std = parameter_std(&sol.normal, sol.cost, dof, POSES);
+    if opts.fix_k3 {
+        std[LEFT + K3] = 0.0;
+        std[RIGHT + K3] = 0.0;
+    }
     // |T|'s variance from T's covariance block, to first order: u^T C u, u = T/|T|.
     let std_baseline_m = {
         let s2 = sol.cost / dof.max(1) as f64;

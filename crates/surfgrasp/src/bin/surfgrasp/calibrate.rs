@@ -55,6 +55,10 @@ pub struct StereoArgs {
     /// only, 1: every source pixel kept) [default: OpenCV's default scaling]
     #[arg(long)]
     pub alpha: Option<f64>,
+    /// Hold both cameras' k3 at 0 (OpenCV's CALIB_FIX_K3, ROS camera_calibration's default):
+    /// for ordinary lenses, and boards that do not reach the image corners
+    #[arg(long)]
+    pub fix_k3: bool,
     /// Write corner drawings, error and coverage plots and report.json into this folder
     #[arg(long, value_name = "DIR")]
     pub report: Option<PathBuf>,
@@ -143,6 +147,7 @@ fn row_major(m: &[f64], rows: usize, cols: usize) -> Vec<f64> {
 }
 
 fn stereo(a: StereoArgs) -> Result<()> {
+    use surfgrasp::calibration::camera_fit::FitOptions;
     use surfgrasp::calibration::{chessboard::BoardSize, rectify, stereo_fit, views};
     let board = BoardSize::parse(&a.board).map_err(anyhow::Error::msg)?;
     if !(a.square.is_finite() && a.square > 0.0) {
@@ -189,7 +194,8 @@ fn stereo(a: StereoArgs) -> Result<()> {
     let object = board.object_points(a.square);
     let left: Vec<_> = found.used.iter().map(|v| v.left_corners.clone()).collect();
     let right: Vec<_> = found.used.iter().map(|v| v.right_corners.clone()).collect();
-    let cal = stereo_fit::calibrate_stereo(&object, &left, &right, found.width, found.height)
+    let opts = FitOptions { fix_k3: a.fix_k3 };
+    let cal = stereo_fit::calibrate_stereo(&object, &left, &right, found.width, found.height, opts)
         .map_err(|e| anyhow::anyhow!("{e}; {} was not written", a.output.display()))?;
     // A calibration whose distortion folds over before the image corners (views that never
     // reached them) cannot be rectified over the whole image; the rig is still written, with
@@ -240,6 +246,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         "R": (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect::<Vec<_>>(),
         "T": rig.translation.as_slice(),
         "image_size": [found.width, found.height],
+        "fix_k3": a.fix_k3,
         "per_view": per_view,
         "rectification": if extra.is_empty() { serde_json::Value::Null } else { json!({
             "alpha": a.alpha, "P1": extra[2].3, "P2": extra[3].3, "Q": extra[4].3,
