@@ -90,7 +90,7 @@ std::thread_local! {
 /// writes every entry.
 fn spare_table(len: usize) -> Vec<u32> {
     let mut t = SPARE_TABLE.with(|s| std::mem::take(&mut *s.borrow_mut()));
-    if t.capacity() < len || t.capacity() > KEPT_TABLE_ENTRIES.max(2 * len) {
+    if t.capacity() < len || !crate::worth_keeping(t.capacity(), len, KEPT_TABLE_ENTRIES) {
         // Fresh: `vec!` takes zeroed pages from the allocator instead of writing zeros.
         return vec![0; len];
     }

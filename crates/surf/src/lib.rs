@@ -74,11 +74,17 @@ fn take_largest(spare: &mut Vec<Vec<f32>>) -> Vec<f32> {
 /// what the last call held at its peak. (Twice, because a grown buffer's capacity may exceed
 /// the request: `Vec` at least doubles.)
 fn keep_for_next_call(mut spare: Vec<Vec<f32>>, need: usize) {
-    let limit = KEPT_GRID_VALUES.max(2 * need);
-    spare.retain(|g| g.capacity() <= limit);
+    spare.retain(|g| worth_keeping(g.capacity(), need, KEPT_GRID_VALUES));
     spare.sort_by_key(|g| std::cmp::Reverse(g.capacity()));
     spare.truncate(KEPT_GRIDS);
     SPARE_GRIDS.with(|s| *s.borrow_mut() = spare);
+}
+
+/// The rule of both per-thread buffer pools (response grids, integral tables): a buffer of
+/// `capacity` stays for the next frame when it is within the fixed `bound`, or at most twice
+/// `need`, what the current frame asks for (a grown `Vec` may hold up to twice its request).
+pub(crate) fn worth_keeping(capacity: usize, need: usize, bound: usize) -> bool {
+    capacity <= bound.max(2 * need)
 }
 
 /// Frees the response grids and the integral-image table that [`detect`] and

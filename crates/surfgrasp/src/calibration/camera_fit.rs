@@ -20,8 +20,17 @@ pub struct FitOptions {
     pub fix_k3: bool,
 }
 
+impl FitOptions {
+    /// Which of `fx, fy, cx, cy, k1, k2, p1, p2, k3` the fit holds at their start.
+    pub fn fixed_intrinsics(&self) -> [bool; N_INTRINSICS] {
+        let mut f = [false; N_INTRINSICS];
+        f[K3] = self.fix_k3;
+        f
+    }
+}
+
 /// Index of `k3` in the intrinsic vector.
-pub const K3: usize = 8;
+const K3: usize = 8;
 
 /// Number of intrinsic parameters: `fx, fy, cx, cy, k1, k2, p1, p2, k3`.
 pub const N_INTRINSICS: usize = 9;
@@ -139,15 +148,24 @@ pub fn reprojection_rms(
     ((total / (object.len() * views.len()) as f64).sqrt(), per)
 }
 
-/// Standard deviations of the first `n` parameters from `J^T J` and the residual variance.
-pub fn parameter_std(normal: &nalgebra::DMatrix<f64>, cost: f64, dof: usize, n: usize) -> Vec<f64> {
+/// Standard deviations of the first `n` parameters from `J^T J` and the residual variance;
+/// 0 for a parameter the fit held `fixed` (known, not estimated: `lm` gives it a unit diagonal).
+pub fn parameter_std(
+    normal: &nalgebra::DMatrix<f64>,
+    cost: f64,
+    dof: usize,
+    fixed: &[bool],
+    n: usize,
+) -> Vec<f64> {
     let s2 = cost / dof.max(1) as f64;
     match normal.clone().try_inverse() {
         // A non-positive variance means J^T J is numerically singular there: unknown, not 0.
         Some(inv) => (0..n)
             .map(|i| {
                 let v = s2 * inv[(i, i)];
-                if v > 0.0 {
+                if fixed[i] {
+                    0.0
+                } else if v > 0.0 {
                     v.sqrt()
                 } else {
                     f64::NAN
@@ -174,7 +192,8 @@ pub fn calibrate_camera(
             views.len()
         ));
     }
-    let unknowns = N_INTRINSICS - usize::from(opts.fix_k3) + 6 * views.len();
+    let held = opts.fixed_intrinsics();
+    let unknowns = held.iter().filter(|&&f| !f).count() + 6 * views.len();
     if 2 * views.len() * object.len() <= unknowns {
         return Err(format!(
             "{} corners in {} views give fewer equations than the {unknowns} unknowns: use a larger board",
@@ -208,7 +227,7 @@ pub fn calibrate_camera(
         params,
     };
     let mut fixed = vec![false; x.len()];
-    fixed[K3] = opts.fix_k3;
+    fixed[..N_INTRINSICS].copy_from_slice(&held);
     let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
         .ok_or("the calibration diverged (non-finite reprojection)")?;
     let k = &sol.x[..9];
@@ -223,10 +242,7 @@ pub fn calibrate_camera(
         .collect();
     let (rms_px, per_view_rms_px) = reprojection_rms(k, &poses, object, views);
     let dof = 2 * views.len() * object.len() - unknowns;
-    let mut s = parameter_std(&sol.normal, sol.cost, dof, N_INTRINSICS);
-    if opts.fix_k3 {
-        s[K3] = 0.0;
-    }
+    let s = parameter_std(&sol.normal, sol.cost, dof, &fixed, N_INTRINSICS);
     let camera = camera_of(k, width, height);
     camera
         .validate("the calibrated camera")

@@ -9,7 +9,7 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::camera_fit::{
     calibrate_camera, camera_of, intrinsic_vector, parameter_std, project, project_camera_point,
-    CameraCalibration, FitOptions, ViewPose, K3, N_INTRINSICS,
+    CameraCalibration, FitOptions, ViewPose, N_INTRINSICS,
 };
 use super::lm::{self, Problem};
 use crate::camera::Camera;
@@ -160,9 +160,10 @@ pub fn calibrate_stereo(
     }
     let problem = Joint::new(object, left, right);
     let mut fixed = vec![false; x.len()];
-    fixed[LEFT + K3] = opts.fix_k3;
-    fixed[RIGHT + K3] = opts.fix_k3;
-    let free = x.len() - 2 * usize::from(opts.fix_k3);
+    let held = opts.fixed_intrinsics();
+    fixed[LEFT..LEFT + N_INTRINSICS].copy_from_slice(&held);
+    fixed[RIGHT..RIGHT + N_INTRINSICS].copy_from_slice(&held);
+    let free = fixed.iter().filter(|&&f| !f).count();
     let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
         .ok_or("the stereo calibration diverged (non-finite reprojection)")?;
     let s = &sol.x;
@@ -202,11 +203,7 @@ pub fn calibrate_stereo(
         .collect();
     let rms_px = (sol.cost / (2 * n * left.len()) as f64).sqrt();
     let dof = 4 * n * left.len() - free;
-    let mut std = parameter_std(&sol.normal, sol.cost, dof, POSES);
-    if opts.fix_k3 {
-        std[LEFT + K3] = 0.0;
-        std[RIGHT + K3] = 0.0;
-    }
+    let std = parameter_std(&sol.normal, sol.cost, dof, &fixed, POSES);
     // |T|'s variance from T's covariance block, to first order: u^T C u, u = T/|T|.
     let std_baseline_m = {
         let s2 = sol.cost / dof.max(1) as f64;
