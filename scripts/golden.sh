@@ -33,7 +33,7 @@
 # Determinism of paths: every case runs with the working directory $GOLDEN_WORK (default
 # /tmp/golden-work, deleted and recreated) and names its files relatively: `data` there is a
 # symlink to the shared data ($SURFGRASP_DATA, default /work/shared/data), `fixtures` a copy of
-# crates/surfgrasp/tests/fixtures/calib, `inputs` inputs generated here (a Middlebury crop, a
+# fixtures/calib, `inputs` inputs generated here (a Middlebury crop, a
 # mask, a 16-bit image, robot point pairs, broken files), `out`, `sample`, `synth` what the
 # binary writes. Paths recorded in the JSON are therefore the same for every capture. Two
 # captures must not run at the same time with the same GOLDEN_WORK.
@@ -384,7 +384,7 @@ TMP=$(mktemp -d) || exit 2
 trap 'rm -rf "$TMP"' EXIT
 ln -s "$DATA" "$WORK/data"
 mkdir -p "$WORK/fixtures" "$WORK/inputs" "$WORK"/out/{detect,match,models,locate,eval,calib}
-cp "$REPO"/crates/surfgrasp/tests/fixtures/calib/{left.yaml,right.yaml,rig.xml,intrinsics.yml,extrinsics.yml} "$WORK/fixtures/"
+cp "$REPO"/fixtures/calib/{left.yaml,right.yaml,rig.xml,intrinsics.yml,extrinsics.yml} "$WORK/fixtures/"
 printf 'case\texpect\texit\tstdout\tcommand\n' >"$OUT/cases.tsv"
 UNEXPECTED=0
 declare -A SEEN=()

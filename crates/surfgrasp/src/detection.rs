@@ -3,7 +3,7 @@
 //! confident wrong outline.
 
 use serde::{Deserialize, Serialize};
-use surf::Features;
+use surfgrasp_surf::Features;
 
 use crate::homography::{ransac_within, Homography, Point, RansacParams};
 use crate::matching::{match_features_preferring, Match, MatchParams};

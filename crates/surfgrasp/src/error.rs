@@ -14,7 +14,7 @@ pub enum Error {
     #[error("{context}: {err}")]
     Surf {
         context: String,
-        err: surf::SurfError,
+        err: surfgrasp_surf::SurfError,
     },
     #[error("{0}")]
     Invalid(String),
@@ -22,7 +22,7 @@ pub enum Error {
 
 impl Error {
     /// Wraps a SURF error with the name of the image it concerns.
-    pub fn surf(context: impl std::fmt::Display, source: surf::SurfError) -> Self {
+    pub fn surf(context: impl std::fmt::Display, source: surfgrasp_surf::SurfError) -> Self {
         Error::Surf {
             context: context.to_string(),
             err: source,

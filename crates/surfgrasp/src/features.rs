@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use serde::Serialize;
-use surf::{Features, Mask, SurfParams};
+use surfgrasp_surf::{Features, Mask, SurfParams};
 
 use crate::image_io::GrayImage;
 
@@ -26,15 +26,15 @@ pub fn extract(
     image: &GrayImage,
     params: &SurfParams,
     mask: Option<Mask<'_>>,
-) -> Result<(Features, FeatureTiming), surf::SurfError> {
+) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let ii = image.integral()?;
     let integral = ms(t0);
     let t1 = Instant::now();
-    let kps = surf::detect(&ii, params, mask)?;
+    let kps = surfgrasp_surf::detect(&ii, params, mask)?;
     let detect = ms(t1);
     let t2 = Instant::now();
-    let features = surf::describe(&ii, kps, params);
+    let features = surfgrasp_surf::describe(&ii, kps, params);
     let describe = ms(t2);
     Ok((
         features,
@@ -60,7 +60,7 @@ pub fn extract(
 pub fn extract_upsampled(
     image: &GrayImage,
     params: &SurfParams,
-) -> Result<(Features, FeatureTiming), surf::SurfError> {
+) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let (mut features, mut timing) = extract(&image.upsampled_2x(), params, None)?;
     for k in &mut features.keypoints {

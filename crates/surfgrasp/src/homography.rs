@@ -9,7 +9,7 @@
 use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
 use serde::Serialize;
 
-use crate::synth::rng::Rng;
+use crate::util::Rng;
 
 /// A 2-D point in pixels.
 pub type Point = [f64; 2];

@@ -66,18 +66,18 @@ impl GrayImage {
     }
 
     /// The integral image (the first stage of SURF).
-    pub fn integral(&self) -> Result<surf::IntegralImage, surf::SurfError> {
+    pub fn integral(&self) -> Result<surfgrasp_surf::IntegralImage, surfgrasp_surf::SurfError> {
         match self {
             GrayImage::U8 {
                 width,
                 height,
                 pixels,
-            } => surf::IntegralImage::new(*width, *height, pixels),
+            } => surfgrasp_surf::IntegralImage::new(*width, *height, pixels),
             GrayImage::U16 {
                 width,
                 height,
                 pixels,
-            } => surf::IntegralImage::new(*width, *height, pixels),
+            } => surfgrasp_surf::IntegralImage::new(*width, *height, pixels),
         }
     }
 

@@ -5,7 +5,7 @@
 //! The pipeline, one module per stage, data flowing one way:
 //!
 //! ```text
-//! image file --image_io--> GrayImage --features (the `surf` crate)--> surf::Features
+//! image file --image_io--> GrayImage --features (the `surf` crate)--> surfgrasp_surf::Features
 //! target image --model--> TargetModel (built once, saved, loaded)
 //! (TargetModel, scene Features) --matching--> Vec<Match>
 //!   --homography (RANSAC + refinement) + detection checks--> Detection   (left and right)
@@ -22,11 +22,8 @@
 pub mod calib_io;
 pub mod calibration;
 pub mod camera;
-pub mod dataset;
 pub mod detection;
-pub mod draw;
 pub mod error;
-pub mod eval;
 pub mod features;
 pub mod homography;
 pub mod image_io;
@@ -40,10 +37,10 @@ pub mod rig;
 pub mod robot;
 pub mod rotation;
 pub mod stereo_match;
-pub mod synth;
 pub mod transfer;
 pub mod triangulation;
+pub mod util;
 
 pub use error::Error;
 pub use image_io::GrayImage;
-pub use surf;
+pub use surfgrasp_surf;

@@ -13,7 +13,7 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use surf::Features;
+use surfgrasp_surf::Features;
 
 use crate::detection::{detect_target, DetectParams, Detection};
 use crate::homography::Point;

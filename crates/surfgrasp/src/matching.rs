@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use surf::Features;
+use surfgrasp_surf::Features;
 
 mod screen;
 use screen::Screen;
@@ -355,7 +355,7 @@ pub fn match_features_preferring(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use surf::Keypoint;
+    use surfgrasp_surf::Keypoint;
 
     fn feats(desc: &[[f32; 4]], signs: &[i8]) -> Features {
         Features {

@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use surf::{Features, SurfParams};
+use surfgrasp_surf::{Features, SurfParams};
 
 use crate::error::{Error, Result};
 use crate::features;
@@ -341,7 +341,7 @@ fn add_tilted_view(
         }
     }
     let img = GrayImage::from_u8(vw, vh, view)?;
-    let m = surf::Mask {
+    let m = surfgrasp_surf::Mask {
         width: vw,
         height: vh,
         data: &mask,
@@ -438,7 +438,7 @@ mod tests {
     #[test]
     fn round_trip_and_corruption() {
         let (w, h) = (200, 150);
-        let img = GrayImage::from_u8(w, h, crate::synth::texture::texture_u8(w, h, 1)).unwrap();
+        let img = GrayImage::from_u8(w, h, surfgrasp_synth::texture::texture_u8(w, h, 1)).unwrap();
         let m = TargetModel::build(&img, &SurfParams::default(), "t.png").unwrap();
         let bytes = m.to_bytes();
         let p = Path::new("t.model");

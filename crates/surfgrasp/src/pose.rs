@@ -18,15 +18,15 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
-use surf::Features;
+use surfgrasp_surf::Features;
 
 use crate::detection::Detection;
 use crate::homography::{Homography, Point};
 use crate::model::TargetModel;
 use crate::rig::StereoRig;
 use crate::robot::RobotTransform;
-use crate::synth::rng::Rng;
 use crate::triangulation::triangulate;
+use crate::util::Rng;
 
 /// A rigid pose: `X_out = rotation X_in + translation`.
 #[derive(Clone, Debug, PartialEq)]

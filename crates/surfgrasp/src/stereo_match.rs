@@ -5,7 +5,7 @@
 //! localisation uses these pairs for the disparity of the target's surface near its centre.
 
 use rayon::prelude::*;
-use surf::Features;
+use surfgrasp_surf::Features;
 
 use crate::matching::two_nearest_among;
 use crate::rig::StereoRig;
@@ -119,7 +119,7 @@ pub fn epipolar_matches(
 mod tests {
     use super::*;
     use crate::camera::Camera;
-    use surf::Keypoint;
+    use surfgrasp_surf::Keypoint;
 
     fn lcg(st: &mut u64) -> f64 {
         *st = st

@@ -30,7 +30,7 @@ use crate::localisation::LocateParams;
 use crate::model::TargetModel;
 use crate::rig::StereoRig;
 use crate::stereo_match::{epipolar_matches, EpipolarParams};
-use surf::Features;
+use surfgrasp_surf::Features;
 
 /// Fewest epipolar pairs on the fitted plane.
 pub const MIN_PLANE_INLIERS: usize = 8;

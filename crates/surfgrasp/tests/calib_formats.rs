@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use surfgrasp::calib_io::opencv::{rig_yaml, FileStorage};
 use surfgrasp::calib_io::{load_rig, load_robot, own};
-use surfgrasp::dataset;
 use surfgrasp::rig::StereoRig;
 use surfgrasp::triangulation::triangulate;
+use surfgrasp_synth::dataset;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/calib")
+        .join("../../fixtures/calib")
         .join(name)
 }
 

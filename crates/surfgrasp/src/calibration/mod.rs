@@ -9,14 +9,13 @@
 //!   --rectify (OpenCV's stereoRectify)--> Rectification (R1 R2 P1 P2 Q)
 //! ```
 //!
-//! `report` draws what a person needs to judge the views. `robot` is the camera-to-robot
+//! `robot` is the camera-to-robot
 //! transform from point pairs.
 
 pub mod camera_fit;
 pub mod chessboard;
 pub mod lm;
 pub mod rectify;
-pub mod report;
 pub mod robot;
 pub mod stereo_fit;
 pub mod views;

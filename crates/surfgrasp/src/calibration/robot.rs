@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use crate::error::{Error, Result};
 use crate::pose::{kabsch, orthogonal_fit, scatter_eigenvalues, spans_plane};
 use crate::robot::RobotTransform;
-use crate::synth::rng::Rng;
+use crate::util::Rng;
 
 /// The outcome of a fit.
 #[derive(Clone, Debug)]

@@ -1,0 +1,186 @@
+//! `surfgrasp bench`: detect+describe timings, medians over repeated runs after a warm-up.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use serde_json::json;
+use surfgrasp::localisation::LocateParams;
+use surfgrasp::pipeline::locate_pair;
+use surfgrasp::{features, image_io, GrayImage};
+use surfgrasp_surf::SurfParams;
+use surfgrasp_synth as synth;
+
+use crate::args::SurfArgs;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Images to time (repeatable). Omitted: the built-in sample texture at 640x480 and 1280x720.
+    #[arg(long)]
+    pub image: Vec<PathBuf>,
+    /// Timed runs per image (after 2 untimed warm-up runs)
+    #[arg(long, default_value_t = 15)]
+    pub runs: usize,
+    /// Time `locate` end to end on the built-in stereo sample instead (a saved target model,
+    /// decoding excluded: features of both images, recognition, triangulation, pose)
+    #[arg(long)]
+    pub locate: bool,
+    /// With --locate: time only the frame where the target is found (`not_found_frame` is
+    /// then null), for quicker comparisons
+    #[arg(long, requires = "locate")]
+    pub found_only: bool,
+    #[command(flatten)]
+    pub surf: SurfArgs,
+}
+
+/// Medians of `locate` on the built-in stereo sample, the work `locate` does per frame.
+fn bench_locate(a: &BenchArgs) -> Result<()> {
+    let params = a.surf.params();
+    let s = synth::stereo_sample::paper_sample()?;
+    let mut model = surfgrasp::model::TargetModel::build(&s.target, &params, "<sample target>")?;
+    model.target_size_m = Some(s.target_size_m);
+    let lp = LocateParams::default();
+    let runs = a.runs.max(1);
+    let (mut feat, mut loc, mut total) = (Vec::new(), Vec::new(), Vec::new());
+    let mut kp = [0, 0];
+    for i in 0..runs + 2 {
+        let run = locate_pair(
+            &model,
+            [&s.left, &s.right],
+            ["<sample left>", "<sample right>"],
+            &s.rig,
+            s.rig.robot.as_ref(),
+            &lp,
+        )?;
+        let out = &run.localisation;
+        anyhow::ensure!(out.found, "the sample was not found: {:?}", out.reason);
+        kp = [run.features[0].len(), run.features[1].len()];
+        if i >= 2 {
+            feat.push(run.timing.features);
+            loc.push(run.timing.recognition_and_triangulation);
+            total.push(run.timing.total);
+        }
+    }
+    let absent = if a.found_only {
+        serde_json::Value::Null
+    } else {
+        absent_frame(&s, &params, runs)?
+    };
+    println!(
+        "{}",
+        json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
+            "keypoints": kp, "target_keypoints": model.features.len(), "params": params,
+            "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)},
+            "min_ms": {"features": min(&feat), "recognition_triangulation_pose": min(&loc), "total": min(&total)},
+            "not_found_frame": absent}})
+    );
+    Ok(())
+}
+
+/// Medians of a frame where the target is absent, so that `locate` also takes its second
+/// look at 2x: the sample's images against a model of the mirrored target (SURF descriptors
+/// are not mirror-invariant, so nothing of it is in the scene).
+fn absent_frame(
+    s: &synth::stereo_sample::StereoSample,
+    params: &SurfParams,
+    runs: usize,
+) -> Result<serde_json::Value> {
+    let model =
+        surfgrasp::model::TargetModel::build(&s.target.mirrored(), params, "<mirrored target>")?;
+    let lp = LocateParams::default();
+    let (mut native, mut retry, mut total) = (Vec::new(), Vec::new(), Vec::new());
+    let n = (runs / 3).max(3);
+    for i in 0..n + 1 {
+        let run = locate_pair(
+            &model,
+            [&s.left, &s.right],
+            ["<sample left>", "<sample right>"],
+            &s.rig,
+            None,
+            &lp,
+        )?;
+        anyhow::ensure!(
+            !run.localisation.found,
+            "the mirrored target was found in the sample"
+        );
+        let t = run.timing;
+        if i >= 1 {
+            native.push(t.features + t.recognition_and_triangulation);
+            retry.push(t.upsampled_retry.unwrap_or(0.0));
+            total.push(t.total);
+        }
+    }
+    Ok(
+        json!({"runs": n, "median_ms": {"native": median(&mut native), "upsampled_retry": median(&mut retry), "total": median(&mut total)}}),
+    )
+}
+
+/// The fastest run: on a shared host, where other tenants take the CPU away (steal time),
+/// it shows what the code costs better than the median does.
+fn min(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn run(a: BenchArgs) -> Result<()> {
+    if a.locate {
+        return bench_locate(&a);
+    }
+    // The peers' comparison settings: OpenCV SURF, threshold 400, 4 octaves, nOctaveLayers 2.
+    let params = a.surf.params_from(SurfParams {
+        threshold: 400.0,
+        ..SurfParams::default()
+    });
+    let mut images: Vec<(String, GrayImage)> = Vec::new();
+    if a.image.is_empty() {
+        for (w, h) in [(640, 480), (1280, 720)] {
+            images.push((
+                format!("<built-in sample {w}x{h}>"),
+                GrayImage::from_u8(
+                    w,
+                    h,
+                    synth::texture::texture_u8(w, h, crate::detect::SAMPLE_SEED),
+                )?,
+            ));
+        }
+    } else {
+        for p in &a.image {
+            images.push((p.display().to_string(), image_io::load_gray(p)?));
+        }
+    }
+    let runs = a.runs.max(1);
+    let mut results = Vec::new();
+    for (name, img) in &images {
+        let mut total = Vec::new();
+        let (mut integral, mut detect, mut describe) = (Vec::new(), Vec::new(), Vec::new());
+        let mut keypoints = 0;
+        for i in 0..runs + 2 {
+            let (f, t) = features::extract(img, &params, None)?;
+            keypoints = f.len();
+            if i >= 2 {
+                total.push(t.total);
+                integral.push(t.integral);
+                detect.push(t.detect);
+                describe.push(t.describe);
+            }
+        }
+        let min = total.iter().cloned().fold(f64::INFINITY, f64::min);
+        results.push(json!({
+            "image": name, "width": img.width(), "height": img.height(),
+            "threads": rayon::current_num_threads(), "runs": runs, "keypoints": keypoints,
+            "median_ms": median(&mut total), "min_ms": min,
+            "median_stage_ms": {"integral": median(&mut integral), "detect": median(&mut detect), "describe": median(&mut describe)},
+        }));
+    }
+    println!("{}", json!({"params": params, "results": results}));
+    Ok(())
+}

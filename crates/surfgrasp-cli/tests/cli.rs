@@ -1,0 +1,375 @@
+//! The command line: JSON contracts and bad input (a clear message, a non-zero exit, no panic).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("surfgrasp-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn assert_clean_failure(out: &Output, must_name: &str, must_say: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "expected failure, got success; stderr: {err}"
+    );
+    assert!(!err.contains("panicked"), "panic: {err}");
+    assert!(
+        err.contains(must_name),
+        "error does not name {must_name}: {err}"
+    );
+    assert!(
+        err.to_lowercase().contains(must_say),
+        "error does not say {must_say}: {err}"
+    );
+}
+
+fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> u8) -> Vec<u8> {
+    let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([f(x, y)]));
+    let mut out = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+        .unwrap();
+    out
+}
+
+#[test]
+fn detect_json_contract_on_the_built_in_sample() {
+    let out = run(&["detect", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["image"]["width"], 640);
+    assert_eq!(v["image"]["height"], 480);
+    assert_eq!(v["descriptor_len"], 64);
+    for k in [
+        "threshold",
+        "octaves",
+        "layers",
+        "initial_step",
+        "upright",
+        "extended",
+        "max_keypoints",
+    ] {
+        assert!(v["params"].get(k).is_some(), "params.{k} missing");
+    }
+    let kps = v["keypoints"].as_array().unwrap();
+    assert!(kps.len() > 100);
+    for k in kps {
+        for f in ["x", "y", "scale", "orientation", "response"] {
+            assert!(k[f].as_f64().unwrap().is_finite());
+        }
+        let s = k["laplacian_sign"].as_i64().unwrap();
+        assert!(s == 1 || s == -1);
+        let o = k["orientation"].as_f64().unwrap();
+        assert!((0.0..std::f64::consts::TAU).contains(&o));
+    }
+    for t in ["integral", "detect", "describe", "total"] {
+        assert!(v["timing_ms"][t].as_f64().unwrap() >= 0.0);
+    }
+}
+
+#[test]
+fn options_reach_the_detector_and_outputs_are_written() {
+    let img = tmp("tex.png");
+    let tex = surfgrasp_synth::texture::texture_u8(300, 200, 4);
+    surfgrasp::image_io::save_gray_png(&img, 300, 200, &tex).unwrap();
+    let npy = tmp("d.npy");
+    let ov = tmp("ov.png");
+    let out = run(&[
+        "detect",
+        img.to_str().unwrap(),
+        "--json",
+        "--extended",
+        "--upright",
+        "--max-keypoints",
+        "25",
+        "--threshold",
+        "50",
+        "--descriptors",
+        npy.to_str().unwrap(),
+        "--overlay",
+        ov.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["descriptor_len"], 128);
+    assert_eq!(v["params"]["threshold"], 50.0);
+    let kps = v["keypoints"].as_array().unwrap();
+    assert_eq!(kps.len(), 25);
+    assert!(kps.iter().all(|k| k["orientation"] == 0.0));
+    let resp: Vec<f64> = kps
+        .iter()
+        .map(|k| k["response"].as_f64().unwrap())
+        .collect();
+    assert!(resp.windows(2).all(|w| w[0] >= w[1]), "strongest first");
+    let bytes = std::fs::read(&npy).unwrap();
+    assert!(std::str::from_utf8(&bytes[10..80])
+        .unwrap()
+        .contains("'shape': (25, 128)"));
+    let overlay = image::open(&ov).unwrap();
+    assert_eq!((overlay.width(), overlay.height()), (300, 200));
+}
+
+#[test]
+fn bad_images_fail_cleanly() {
+    let empty = tmp("empty.png");
+    std::fs::write(&empty, b"").unwrap();
+    assert_clean_failure(
+        &run(&["detect", empty.to_str().unwrap()]),
+        "empty.png",
+        "empty",
+    );
+
+    let text = tmp("text.png");
+    std::fs::write(&text, b"this is not an image\n").unwrap();
+    assert_clean_failure(
+        &run(&["detect", text.to_str().unwrap()]),
+        "text.png",
+        "not a recognised image",
+    );
+
+    let good = png(64, 48, |x, y| ((x * 7 + y * 13) % 256) as u8);
+    let trunc = tmp("trunc.png");
+    std::fs::write(&trunc, &good[..good.len() * 2 / 3]).unwrap();
+    assert_clean_failure(
+        &run(&["detect", trunc.to_str().unwrap()]),
+        "trunc.png",
+        "decode",
+    );
+
+    let mut jpeg = Vec::new();
+    image::DynamicImage::ImageLuma8(image::GrayImage::from_fn(64, 48, |x, y| {
+        image::Luma([((x * y) % 256) as u8])
+    }))
+    .write_to(
+        &mut std::io::Cursor::new(&mut jpeg),
+        image::ImageFormat::Jpeg,
+    )
+    .unwrap();
+    let tj = tmp("trunc.jpg");
+    std::fs::write(&tj, &jpeg[..jpeg.len() / 2]).unwrap();
+    assert_clean_failure(
+        &run(&["detect", tj.to_str().unwrap()]),
+        "trunc.jpg",
+        "decode",
+    );
+
+    let one = tmp("one.png");
+    std::fs::write(&one, png(1, 1, |_, _| 7)).unwrap();
+    assert_clean_failure(
+        &run(&["detect", one.to_str().unwrap()]),
+        "one.png",
+        "smaller than the smallest surf filter",
+    );
+
+    let small = tmp("small.png");
+    std::fs::write(&small, png(8, 40, |x, _| (x * 30) as u8)).unwrap();
+    assert_clean_failure(
+        &run(&["detect", small.to_str().unwrap()]),
+        "small.png",
+        "smaller than the smallest surf filter",
+    );
+
+    let missing = tmp("missing.png");
+    assert_clean_failure(
+        &run(&["detect", missing.to_str().unwrap()]),
+        "missing.png",
+        "no such file",
+    );
+
+    let ok = tmp("ok.png");
+    std::fs::write(&ok, png(40, 30, |_, _| 9)).unwrap();
+    assert_clean_failure(
+        &run(&["detect", ok.to_str().unwrap(), "--octaves", "0"]),
+        "octaves",
+        "must be",
+    );
+    assert_clean_failure(
+        &run(&["detect", ok.to_str().unwrap(), "--threshold", "NaN"]),
+        "threshold",
+        "finite",
+    );
+}
+
+#[test]
+fn constant_image_gives_zero_keypoints() {
+    let flat = tmp("flat.png");
+    std::fs::write(&flat, png(120, 90, |_, _| 200)).unwrap();
+    let out = run(&[
+        "detect",
+        flat.to_str().unwrap(),
+        "--json",
+        "--threshold",
+        "0",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["keypoints"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn same_json_at_one_and_two_threads() {
+    let strip = |o: Output| {
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v.as_object_mut().unwrap().remove("timing_ms");
+        v
+    };
+    let one = strip(run(&["--threads", "1", "detect", "--json"]));
+    let two = strip(run(&["--threads", "2", "detect", "--json"]));
+    assert_eq!(one, two);
+}
+
+fn box_pair() -> Option<(String, String)> {
+    let dir = surfgrasp_synth::dataset::require("opencv-box")?;
+    Some((
+        dir.join("box.png").display().to_string(),
+        dir.join("box_in_scene.png").display().to_string(),
+    ))
+}
+
+#[test]
+fn match_json_contract_and_saved_model() {
+    let Some((target, scene)) = box_pair() else {
+        return;
+    };
+    let out = run(&["match", &target, &scene, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], true);
+    assert!(v["reason"].is_null());
+    for k in ["width", "height", "keypoints"] {
+        assert!(v["target"][k].as_u64().unwrap() > 0 && v["scene"][k].as_u64().unwrap() > 0);
+    }
+    assert!(
+        v["inliers"].as_u64().unwrap() >= 12
+            && v["matches"].as_u64().unwrap() >= v["inliers"].as_u64().unwrap()
+    );
+    assert!(v["inlier_rms_px"].as_f64().unwrap() < 3.0);
+    assert_eq!(v["homography"].as_array().unwrap().len(), 3);
+    assert_eq!(v["corners"].as_array().unwrap().len(), 4);
+    assert_eq!(v["center"].as_array().unwrap().len(), 2);
+    assert_eq!(v["corner_mean"].as_array().unwrap().len(), 2);
+    for t in ["features", "match", "ransac", "total"] {
+        assert!(v["timing_ms"][t].as_f64().unwrap() >= 0.0);
+    }
+    // A saved model gives the same recognition as the image it was built from.
+    let model = tmp("box.model");
+    let b = run(&[
+        "model",
+        "build",
+        &target,
+        "-o",
+        model.to_str().unwrap(),
+        "--target-size",
+        "0.20x0.14",
+    ]);
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let m = run(&[
+        "match",
+        model.to_str().unwrap(),
+        &scene,
+        "--json",
+        "--overlay",
+        tmp("m.png").to_str().unwrap(),
+    ]);
+    let w: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    for k in [
+        "found",
+        "matches",
+        "inliers",
+        "homography",
+        "corners",
+        "center",
+        "corner_mean",
+    ] {
+        assert_eq!(v[k], w[k], "{k}");
+    }
+    assert!(image::open(tmp("m.png")).is_ok());
+}
+
+#[test]
+fn match_bad_inputs() {
+    let Some((target, scene)) = box_pair() else {
+        return;
+    };
+    let blank = tmp("blank.png");
+    std::fs::write(&blank, png(120, 90, |_, _| 128)).unwrap();
+    assert_clean_failure(
+        &run(&["match", blank.to_str().unwrap(), &scene]),
+        "blank.png",
+        "target has no features",
+    );
+
+    let model = tmp("corrupt.model");
+    let b = run(&["model", "build", &target, "-o", model.to_str().unwrap()]);
+    assert!(b.status.success());
+    let bytes = std::fs::read(&model).unwrap();
+    std::fs::write(&model, &bytes[..bytes.len() / 3]).unwrap();
+    assert_clean_failure(
+        &run(&["match", model.to_str().unwrap(), &scene]),
+        "corrupt.model",
+        "corrupt model",
+    );
+    std::fs::write(&model, b"surfgrasp-model 1\n{\"width\": 3}").unwrap();
+    assert_clean_failure(
+        &run(&["match", model.to_str().unwrap(), &scene]),
+        "corrupt.model",
+        "corrupt model",
+    );
+
+    let text = tmp("scene.png");
+    std::fs::write(&text, b"not an image").unwrap();
+    assert_clean_failure(
+        &run(&["match", &target, text.to_str().unwrap()]),
+        "scene.png",
+        "not a recognised image",
+    );
+    assert_clean_failure(
+        &run(&[
+            "model",
+            "build",
+            &target,
+            "-o",
+            model.to_str().unwrap(),
+            "--target-size",
+            "0.2x-1",
+        ]),
+        "target-size",
+        "expected",
+    );
+
+    // A scene without the target: a clean "not found" with a reason, exit 0.
+    let flat = tmp("flat_scene.png");
+    std::fs::write(
+        &flat,
+        png(320, 240, |x, y| ((x / 7 + y / 5) % 2 * 90 + 60) as u8),
+    )
+    .unwrap();
+    let out = run(&["match", &target, flat.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], false);
+    assert!(v["reason"].as_str().unwrap().len() > 5);
+    assert!(v["homography"].is_null() && v["center"].is_null());
+}

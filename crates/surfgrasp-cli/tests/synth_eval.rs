@@ -1,0 +1,421 @@
+//! `surfgrasp synth` and `surfgrasp eval`: the renderer's ground truth checked independently
+//! (the projected 3D edges of the front face against the rendered edges), the figures of the
+//! evaluation issue on small generated sets, determinism, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use nalgebra::{Rotation3, Vector3};
+use serde_json::Value;
+use surfgrasp::camera::Camera;
+use surfgrasp::rotation::{rot_x, rot_y};
+use surfgrasp_synth::render::{render, BoxObject, Texture, World};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("surfgrasp-synth-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn flat(v: f32) -> Texture {
+    Texture {
+        width: 4,
+        height: 4,
+        pixels: vec![v; 16],
+    }
+}
+
+/// Renders a white front face on black and compares, row by row, the face's left and right
+/// edges (from the coverage of each row: the rendered image is the area fraction) with the
+/// projection of its true 3D left and right edges through the camera, distortion included.
+fn edge_errors(cam: &Camera) -> (f64, f64, usize) {
+    let (w, h) = (0.1, 0.075);
+    let centre = Vector3::new(0.01, -0.005, 0.42);
+    let axes = Rotation3::from_matrix_unchecked(rot_y(0.5) * rot_x(-0.3));
+    let world = World {
+        textures: vec![flat(255.0), flat(0.0)],
+        target: Some(BoxObject {
+            centre,
+            axes,
+            size: [w, h, 0.05],
+            front: 0,
+            sides: 1,
+            side_px_per_m: 100.0,
+            shade: [1.0; 6],
+        }),
+        surfaces: vec![],
+        background: 0.0,
+    };
+    let img = render(&world, cam, (&Rotation3::identity(), &Vector3::zeros()), 6);
+    // The projected 3D edge x = -w/2 (left) and x = +w/2 (right), sampled finely.
+    let edge = |sx: f64| -> Vec<[f64; 2]> {
+        (0..=4000)
+            .map(|i| {
+                let y = (i as f64 / 4000.0 - 0.5) * h;
+                cam.project(&(centre + axes * Vector3::new(sx * w / 2.0, y, 0.0)))
+                    .unwrap()
+            })
+            .collect()
+    };
+    let at_row = |e: &[[f64; 2]], row: f64| -> Option<f64> {
+        e.windows(2)
+            .find(|p| (p[0][1] - row) * (p[1][1] - row) <= 0.0)
+            .map(|p| {
+                let t = (row - p[0][1]) / (p[1][1] - p[0][1]);
+                p[0][0] + t * (p[1][0] - p[0][0])
+            })
+    };
+    let (le, re) = (edge(-1.0), edge(1.0));
+    let (mut worst, mut sum, mut n) = (0.0f64, 0.0, 0);
+    for row in 0..cam.height {
+        let r = row as f64;
+        let (Some(xl), Some(xr)) = (at_row(&le, r), at_row(&re, r)) else {
+            continue;
+        };
+        // Stay clear of the corners, where the top and bottom edges enter the row too.
+        let near_corner = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+            .iter()
+            .any(|(a, b)| {
+                let c = cam
+                    .project(&(centre + axes * Vector3::new(a * w / 2.0, b * h / 2.0, 0.0)))
+                    .unwrap();
+                (c[1] - r).abs() < 3.0
+            });
+        if near_corner || xr - xl < 10.0 {
+            continue;
+        }
+        let mid = ((xl + xr) / 2.0).round() as usize;
+        let cov = |x: usize| img[row * cam.width + x] as f64 / 255.0;
+        // Left edge: everything from the image border to the middle column is covered from the
+        // edge on, so the edge is (mid + 0.5) minus the summed coverage; likewise on the right.
+        let left_sum: f64 = (0..=mid).map(cov).sum();
+        let right_sum: f64 = (mid + 1..cam.width).map(cov).sum();
+        let (el, er) = (mid as f64 + 0.5 - left_sum, mid as f64 + 0.5 + right_sum);
+        for e in [(el - xl).abs(), (er - xr).abs()] {
+            worst = worst.max(e);
+            sum += e;
+            n += 1;
+        }
+    }
+    (worst, sum / n as f64, n)
+}
+
+#[test]
+fn rendered_face_edges_are_where_the_rig_projects_them() {
+    let pinhole = Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480);
+    let (worst, mean, n) = edge_errors(&pinhole);
+    println!("pinhole: {n} edge samples, mean {mean:.3} px, worst {worst:.3} px");
+    assert!(n > 200 && worst < 0.5 && mean < 0.1, "{worst} {mean}");
+    let distorted = Camera {
+        distortion: [-0.25, 0.1, 0.001, -0.001, 0.0],
+        ..pinhole
+    };
+    let (worst, mean, n) = edge_errors(&distorted);
+    println!("distorted: {n} edge samples, mean {mean:.3} px, worst {worst:.3} px");
+    assert!(n > 200 && worst < 0.5 && mean < 0.1, "{worst} {mean}");
+}
+
+fn summary(report: &Value, subset: &str) -> (u64, u64, u64, f64, f64, f64) {
+    let s = &report["subsets"][subset];
+    let e = &s["error_mm"];
+    (
+        s["found"].as_u64().unwrap(),
+        s["present"].as_u64().unwrap(),
+        s["false_positives"].as_u64().unwrap(),
+        e["median"].as_f64().unwrap(),
+        e["p95"].as_f64().unwrap(),
+        e["max"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn paper_preset_all_nine_found_within_two_millimetres() {
+    let d = dir("paper");
+    ok(&["synth", "--out", s(&d), "--preset", "paper"]);
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap();
+    for k in [
+        "target",
+        "target_size_m",
+        "box_depth_m",
+        "rig",
+        "robot",
+        "scenes",
+    ] {
+        assert!(m.get(k).is_some(), "manifest lacks {k}");
+    }
+    let sc = m["scenes"].as_array().unwrap();
+    assert_eq!(sc.len(), 9);
+    // L01 is the paper's reference position: (0, 0, -32.5) cm in the robot frame.
+    let r: Vec<f64> = serde_json::from_value(sc[0]["robot_xyz_m"].clone()).unwrap();
+    assert!((r[0]).abs() < 1e-12 && r[1].abs() < 1e-12 && (r[2] + 0.325).abs() < 1e-12);
+    let rep = d.join("report");
+    let v: Value = serde_json::from_str(&ok(&[
+        "eval",
+        s(&d.join("manifest.json")),
+        "--json",
+        "--report",
+        s(&rep),
+    ]))
+    .unwrap();
+    let (found, present, _, median, _, max) = summary(&v, "all");
+    println!(
+        "paper preset, default method: {found}/{present}, median {median:.3} mm, max {max:.3} mm"
+    );
+    assert_eq!((found, present), (9, 9));
+    assert!(max < 2.0, "max {max} mm");
+    // Robot-frame errors per scene below 2 mm too (the frames differ by a rotation only).
+    for sc in v["scenes"].as_array().unwrap() {
+        let e: Vec<f64> = serde_json::from_value(sc["robot_error_mm"].clone()).unwrap();
+        assert!(e.iter().map(|x| x * x).sum::<f64>().sqrt() < 2.0);
+    }
+    for f in [
+        "report.json",
+        "positions.png",
+        "error_vs_distance.png",
+        "error_vs_tilt.png",
+        "error_vs_spin.png",
+    ] {
+        assert!(rep.join(f).is_file(), "{f} missing");
+    }
+    let p: Value = serde_json::from_str(&ok(&[
+        "eval",
+        s(&d.join("manifest.json")),
+        "--json",
+        "--method",
+        "paper",
+    ]))
+    .unwrap();
+    assert_eq!(p["method"], "paper");
+    let (found, _, _, median, _, max) = summary(&p, "all");
+    println!("paper preset, paper method: {found}/9, median {median:.3} mm, max {max:.3} mm");
+    let text = ok(&["eval", s(&d.join("manifest.json"))]);
+    assert!(
+        text.contains("Table 1") && text.contains("Table 2") && text.contains("L09"),
+        "{text}"
+    );
+}
+
+#[test]
+fn random_preset_small_set_meets_the_targets() {
+    let d = dir("random");
+    ok(&[
+        "synth",
+        "--out",
+        s(&d),
+        "--count",
+        "20",
+        "--seed",
+        "3",
+        "--distance",
+        "0.25,0.6",
+        "--max-tilt",
+        "50",
+    ]);
+    let v: Value =
+        serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
+    let (found, present, fp, median, p95, max) = summary(&v, "tilt_le_50deg_distance_le_0.6m");
+    println!("random, 20 scenes: {found}/{present} found, {fp} false positives, median {median:.3} p95 {p95:.3} max {max:.3} mm");
+    assert!(
+        v["summary"]["absent"].as_u64().unwrap() >= 1,
+        "the set should hold target-absent scenes"
+    );
+    assert!(found as f64 >= 0.98 * present as f64, "{found}/{present}");
+    assert_eq!(fp, 0);
+    assert!(median < 1.0 && p95 < 3.0, "{median} {p95}");
+    // Orientation of the face's pose (the pose issue's targets).
+    let o = &v["subsets"]["tilt_le_50deg"]["orientation_error_deg"];
+    let (om, op) = (o["median"].as_f64().unwrap(), o["p95"].as_f64().unwrap());
+    println!("random, 20 scenes: orientation median {om:.3} p95 {op:.3} deg");
+    assert!(om < 1.0 && op < 3.0, "{om} {op}");
+}
+
+/// Stereo transfer (`transfer.rs`): on the first 40 scenes of the 300-scene set (seed 1),
+/// where several far or tilted targets give one camera no usable homography, every target
+/// found by carrying the outline over from the other view lies within 3 mm of the truth, and
+/// no target-absent scene is found.
+#[test]
+fn stereo_transfer_finds_one_view_targets_accurately() {
+    let d = dir("transfer");
+    ok(&["synth", "--out", s(&d), "--count", "40", "--seed", "1"]);
+    let v: Value =
+        serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
+    let scenes = v["scenes"].as_array().unwrap();
+    let transferred: Vec<&Value> = scenes
+        .iter()
+        .filter(|s| s["transferred"].is_string())
+        .collect();
+    for s in &transferred {
+        let e = s["error_mm"].as_f64().unwrap();
+        println!("{}: {e:.2} mm, {}", s["name"], s["transferred"]);
+        assert!(s["found"].as_bool().unwrap() && s["present"].as_bool().unwrap());
+        assert!(e < 3.0, "{}: {e} mm", s["name"]);
+    }
+    assert!(transferred.len() >= 3, "{} transferred", transferred.len());
+    assert!(scenes
+        .iter()
+        .all(|s| s["present"].as_bool().unwrap() || !s["found"].as_bool().unwrap()));
+}
+
+/// The second look at 2x (`pipeline.rs`): on far (0.9-1.0 m), tilted scenes, where several
+/// targets keep too few features at the native resolution, the retry finds at least three
+/// more, each within 3 mm of the truth; it finds no target-absent scene; and every scene the
+/// native pass found is reported exactly as without the retry.
+#[test]
+fn upsampled_retry_finds_far_targets_and_changes_nothing_found() {
+    let d = dir("far");
+    ok(&[
+        "synth",
+        "--out",
+        s(&d),
+        "--count",
+        "16",
+        "--seed",
+        "6",
+        "--distance",
+        "0.9,1.0",
+        "--max-tilt",
+        "60",
+        "--absent-fraction",
+        "0.25",
+    ]);
+    let m = d.join("manifest.json");
+    let eval = |extra: &[&str]| -> Value {
+        let mut args = vec!["eval", s(&m), "--json"];
+        args.extend_from_slice(extra);
+        serde_json::from_str(&ok(&args)).unwrap()
+    };
+    let (with, without) = (eval(&[]), eval(&["--no-upsampled-retry"]));
+    let (a, b) = (
+        with["scenes"].as_array().unwrap(),
+        without["scenes"].as_array().unwrap(),
+    );
+    assert!(a.iter().any(|s| !s["present"].as_bool().unwrap()));
+    let mut recovered = 0;
+    for (x, y) in a.iter().zip(b) {
+        let found = |s: &Value| s["found"].as_bool().unwrap();
+        assert!(
+            x["present"].as_bool().unwrap() || !found(x),
+            "{}: false positive",
+            x["name"]
+        );
+        assert!(!y["upsampled"].as_bool().unwrap());
+        if found(y) {
+            assert!(!x["upsampled"].as_bool().unwrap());
+            assert_eq!(x["camera_m"], y["camera_m"], "{}", x["name"]);
+            assert_eq!(x["orientation_error_deg"], y["orientation_error_deg"]);
+        } else if found(x) {
+            assert!(x["upsampled"].as_bool().unwrap());
+            let e = x["error_mm"].as_f64().unwrap();
+            println!(
+                "{}: found at 2x, {e:.2} mm at {:.2} m",
+                x["name"], x["distance_m"]
+            );
+            assert!(e < 3.0, "{}: {e} mm", x["name"]);
+            recovered += 1;
+        } else {
+            let why = x["reason"].as_str().unwrap();
+            assert!(why.contains("upsampled 2x"), "{why}");
+        }
+    }
+    assert!(recovered >= 3, "{recovered} recovered by the retry");
+}
+
+#[test]
+fn synth_is_deterministic_at_any_thread_count() {
+    let (a, b) = (dir("det1"), dir("det2"));
+    ok(&[
+        "--threads",
+        "1",
+        "synth",
+        "--out",
+        s(&a),
+        "--count",
+        "2",
+        "--seed",
+        "9",
+    ]);
+    ok(&[
+        "--threads",
+        "2",
+        "synth",
+        "--out",
+        s(&b),
+        "--count",
+        "2",
+        "--seed",
+        "9",
+    ]);
+    for f in [
+        "manifest.json",
+        "rig.yml",
+        "robot.yaml",
+        "target.png",
+        "scenes/S0001_left.png",
+        "scenes/S0002_right.png",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let c = dir("det3");
+    ok(&["synth", "--out", s(&c), "--count", "2", "--seed", "10"]);
+    assert_ne!(
+        std::fs::read(a.join("scenes/S0001_left.png")).unwrap(),
+        std::fs::read(c.join("scenes/S0001_left.png")).unwrap()
+    );
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    let fail = |args: &[&str], name: &str| {
+        let out = run(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && !err.contains("panicked") && err.contains(name),
+            "{args:?}: {err}"
+        );
+    };
+    fail(
+        &["eval", "/nonexistent/manifest.json"],
+        "/nonexistent/manifest.json",
+    );
+    let d = dir("bad");
+    fail(
+        &["synth", "--out", s(&d), "--distance", "1.0,0.5"],
+        "--distance",
+    );
+    fail(&["synth", "--out", s(&d), "--max-tilt", "95"], "--max-tilt");
+    fail(
+        &["synth", "--out", s(&d), "--distortion", "0.1,0.2"],
+        "--distortion",
+    );
+    ok(&["synth", "--out", s(&d), "--count", "1", "--seed", "2"]);
+    std::fs::remove_file(d.join("scenes/S0001_right.png")).unwrap();
+    fail(&["eval", s(&d.join("manifest.json"))], "S0001_right.png");
+    std::fs::write(d.join("manifest.json"), "{\"not\": 1}").unwrap();
+    fail(&["eval", s(&d.join("manifest.json"))], "manifest.json");
+}

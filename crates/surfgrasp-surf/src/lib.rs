@@ -1,0 +1,397 @@
+//! SURF: Speeded-Up Robust Features (H. Bay, A. Ess, T. Tuytelaars, L. Van Gool, "SURF:
+//! Speeded Up Robust Features", CVIU 110(3), 2008).
+//!
+//! The stages, each in its own module, with data flowing one way:
+//!
+//! ```text
+//! pixels --IntegralImage::new--> IntegralImage            (integral)
+//!        --detect-->             Vec<Keypoint>            (hessian: response layers,
+//!                                                          extrema: 3x3x3 maxima + interpolation)
+//!        --describe-->           Features                 (orientation, descriptor)
+//! ```
+//!
+//! [`detect_and_describe`] runs them all. Coordinates follow OpenCV: the centre of pixel
+//! column `i`, row `j` is `(i, j)`; angles are radians.
+//!
+//! ```
+//! let (w, h) = (64usize, 64usize);
+//! let pixels: Vec<u8> = (0..w * h)
+//!     .map(|i| {
+//!         let (x, y) = ((i % w) as i64 - 32, (i / w) as i64 - 32);
+//!         if x * x + y * y < 36 { 255 } else { 0 }
+//!     })
+//!     .collect();
+//! let f = surfgrasp_surf::detect_and_describe(w, h, &pixels, &surfgrasp_surf::SurfParams::default(), None).unwrap();
+//! assert!(!f.keypoints.is_empty());
+//! assert_eq!(f.descriptors.len(), f.keypoints.len() * 64);
+//! ```
+
+pub mod atan;
+pub mod descriptor;
+pub mod extrema;
+pub mod haar;
+pub mod hessian;
+pub mod integral;
+pub mod orientation;
+pub mod params;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use integral::{IntegralImage, Intensity, Rect};
+pub use params::SurfParams;
+
+use hessian::{filter_size, hessian_at, ResponseLayer};
+
+/// Most response grids that [`detect`] keeps on a thread between calls, and the size in
+/// values up to which it keeps them whatever the call: three grids of up to 4 Mi values
+/// (48 MB in all) cover a 2048x2048 image's first octave. A robot calls `detect` on every
+/// frame, and the system allocator returns large freed blocks to the kernel, so without this
+/// each frame clears fresh grids and faults their pages in again (on a 640x480 frame, about
+/// 1200 page faults, a tenth of the CPU time of detect and describe). Larger grids are kept
+/// only while the calls need them (see [`keep_for_next_call`]): on a 4096x3072 image, fresh
+/// grids cost 56,000 page faults per frame and took detection from 15 to 24 ms per Mpx.
+const KEPT_GRIDS: usize = 3;
+const KEPT_GRID_VALUES: usize = 4 << 20;
+
+std::thread_local! {
+    static SPARE_GRIDS: std::cell::RefCell<Vec<Vec<f32>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The largest of `spare` (so that the first octave's grid needs no growing), or a new one.
+fn take_largest(spare: &mut Vec<Vec<f32>>) -> Vec<f32> {
+    match (0..spare.len()).max_by_key(|&i| spare[i].capacity()) {
+        Some(i) => spare.swap_remove(i),
+        None => Vec::new(),
+    }
+}
+
+/// Keeps the largest `KEPT_GRIDS` of `spare` for the next call on this thread, dropping
+/// those larger than both `KEPT_GRID_VALUES` and twice `need`, the values of the largest grid
+/// this call used (its first octave's). A loop over large frames thus reuses its grids, and
+/// the first call on a smaller image releases them: what stays between calls is at most
+/// what the last call held at its peak. (Twice, because a grown buffer's capacity may exceed
+/// the request: `Vec` at least doubles.)
+fn keep_for_next_call(mut spare: Vec<Vec<f32>>, need: usize) {
+    spare.retain(|g| worth_keeping(g.capacity(), need, KEPT_GRID_VALUES));
+    spare.sort_by_key(|g| std::cmp::Reverse(g.capacity()));
+    spare.truncate(KEPT_GRIDS);
+    SPARE_GRIDS.with(|s| *s.borrow_mut() = spare);
+}
+
+/// The rule of both per-thread buffer pools (response grids, integral tables): a buffer of
+/// `capacity` stays for the next frame when it is within the fixed `bound`, or at most twice
+/// `need`, what the current frame asks for (a grown `Vec` may hold up to twice its request).
+pub(crate) fn worth_keeping(capacity: usize, need: usize, bound: usize) -> bool {
+    capacity <= bound.max(2 * need)
+}
+
+/// Frees the response grids and the integral-image table that [`detect`] and
+/// [`IntegralImage::new`] keep on the calling thread for the next frame. A program that
+/// analyses one image and goes on to other work calls it to give that memory back; a camera
+/// loop never needs to.
+pub fn release_thread_buffers() {
+    SPARE_GRIDS.with(|s| s.borrow_mut().clear());
+    integral::release_spare_table();
+}
+
+/// The smallest filter's size; no image smaller than this in either side can be analysed.
+pub const MIN_IMAGE_SIDE: usize = 9;
+
+/// Errors of the SURF stage. Messages name the offending value.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SurfError {
+    #[error("the image is empty ({width}x{height})")]
+    EmptyImage { width: usize, height: usize },
+    #[error("the image is {width}x{height}, smaller than the smallest SURF filter ({MIN_IMAGE_SIDE}x{MIN_IMAGE_SIDE})")]
+    ImageTooSmall { width: usize, height: usize },
+    #[error("the image is too large ({width}x{height})")]
+    TooLarge { width: usize, height: usize },
+    #[error("pixel buffer holds {actual} values, expected {expected}")]
+    BufferSize { expected: usize, actual: usize },
+    #[error("mask is {mask_width}x{mask_height}, the image {width}x{height}")]
+    MaskSize {
+        mask_width: usize,
+        mask_height: usize,
+        width: usize,
+        height: usize,
+    },
+    #[error("invalid SURF parameter {name}: {reason}")]
+    Parameter { name: String, reason: String },
+}
+
+/// An interest point.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Keypoint {
+    /// Sub-pixel position (pixel centres at integers, x right, y down).
+    pub x: f32,
+    pub y: f32,
+    /// SURF scale `s = 1.2 L / 9` in pixels for the interpolated filter size `L` (the
+    /// standard deviation of the Gaussian the box filters approximate; OpenCV's
+    /// `KeyPoint::size` is `L = 7.5 s`).
+    pub scale: f32,
+    /// Dominant orientation in radians in `[0, 2 pi)`, from +x towards +y; 0 for upright.
+    pub orientation: f32,
+    /// Interpolated Hessian determinant at the maximum (see [`SurfParams::threshold`]).
+    pub response: f32,
+    /// Sign of the Laplacian `Dxx + Dyy`: -1 for a bright blob on a dark background, +1 for a
+    /// dark blob on a bright one. Points of opposite sign never match.
+    pub laplacian_sign: i8,
+}
+
+/// Keypoints and their descriptors, one contiguous row of `descriptor_len` values each.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Features {
+    pub keypoints: Vec<Keypoint>,
+    pub descriptor_len: usize,
+    /// `keypoints.len() * descriptor_len` values, row-major.
+    pub descriptors: Vec<f32>,
+}
+
+impl Features {
+    /// Number of features.
+    pub fn len(&self) -> usize {
+        self.keypoints.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.keypoints.is_empty()
+    }
+
+    /// The descriptor of feature `i`.
+    pub fn descriptor(&self, i: usize) -> &[f32] {
+        &self.descriptors[i * self.descriptor_len..(i + 1) * self.descriptor_len]
+    }
+}
+
+/// A keep-mask: points whose nearest pixel is 0 in the mask are dropped.
+#[derive(Clone, Copy, Debug)]
+pub struct Mask<'a> {
+    pub width: usize,
+    pub height: usize,
+    pub data: &'a [u8],
+}
+
+/// The Fast-Hessian detector (Bay et al. 2008, section 3): the determinant response layers of
+/// every octave, their 3x3x3 maxima above the threshold, interpolated, with the Laplacian
+/// sign; then the optional mask, a total order (strongest first, ties by position and scale,
+/// so the result never depends on the thread count) and the optional cap.
+/// Orientations are 0 until [`describe`] assigns them.
+pub fn detect(
+    ii: &IntegralImage,
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+) -> Result<Vec<Keypoint>, SurfError> {
+    params.validate_for(ii.max_value())?;
+    let (w, h) = (ii.width(), ii.height());
+    if w < MIN_IMAGE_SIDE || h < MIN_IMAGE_SIDE {
+        return Err(SurfError::ImageTooSmall {
+            width: w,
+            height: h,
+        });
+    }
+    if let Some(m) = mask {
+        if m.width != w || m.height != h || m.data.len() != w * h {
+            return Err(SurfError::MaskSize {
+                mask_width: m.width,
+                mask_height: m.height,
+                width: w,
+                height: h,
+            });
+        }
+    }
+    let mut found = Vec::new();
+    // Grids of layers already searched (in this call or an earlier one on this thread),
+    // whose allocations the next layers reuse.
+    let mut spare = SPARE_GRIDS.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    // Layers of the previous octave whose filter size recurs in this one, at this octave's
+    // step (see `ResponseLayer::subsampled`): a fifth of the filtering saved, same values.
+    let mut carried: Vec<ResponseLayer> = Vec::new();
+    for o in 0..params.octaves {
+        if filter_size(o, 2) > w.min(h) {
+            break; // not even the first middle layer's neighbourhood fits
+        }
+        let step = params.initial_step << o;
+        let recurs = |size: usize| (0..params.layers).any(|l| filter_size(o + 1, l) == size);
+        let mut next: Vec<ResponseLayer> = Vec::new();
+        let mut retire = |layer: ResponseLayer, spare: &mut Vec<Vec<f32>>| {
+            if o + 1 < params.octaves && recurs(layer.size) {
+                next.push(layer.subsampled(ii, take_largest(spare)));
+            }
+            spare.push(layer.det);
+        };
+        // A sliding window of three layers keeps peak memory at three response grids (and
+        // at most two quarter-size grids carried to the next octave).
+        let mut win: Vec<ResponseLayer> = Vec::with_capacity(3);
+        for l in 0..params.layers {
+            let size = filter_size(o, l);
+            let layer = match carried.iter().position(|c| c.size == size) {
+                Some(k) => carried.swap_remove(k),
+                None => ResponseLayer::compute_reusing(ii, size, step, take_largest(&mut spare)),
+            };
+            win.push(layer);
+            if win.len() == 3 {
+                found.extend(extrema::find_maxima(
+                    &win[0],
+                    &win[1],
+                    &win[2],
+                    params.threshold,
+                    params.max_interpolation_offset,
+                ));
+                retire(win.remove(0), &mut spare);
+            }
+        }
+        // The next octave's grids are a quarter of these: they fit in these allocations.
+        for layer in win {
+            retire(layer, &mut spare);
+        }
+        spare.extend(carried.drain(..).map(|layer| layer.det));
+        carried = next;
+    }
+    spare.extend(carried.into_iter().map(|layer| layer.det));
+    let (cols, rows) = hessian::grid_dims(w, h, params.initial_step);
+    keep_for_next_call(spare, cols * rows);
+    let mut kps: Vec<Keypoint> = found
+        .into_iter()
+        .filter_map(|e| {
+            let (dxx, dyy, _) = hessian_at(ii, e.sample_size, e.sample_x, e.sample_y)?;
+            Some(Keypoint {
+                x: e.x,
+                y: e.y,
+                scale: 1.2 * e.size / 9.0,
+                orientation: 0.0,
+                response: e.response,
+                laplacian_sign: if dxx + dyy < 0.0 { -1 } else { 1 },
+            })
+        })
+        .filter(|k| match mask {
+            None => true,
+            Some(m) => {
+                let x = (k.x.round().max(0.0) as usize).min(w - 1);
+                let y = (k.y.round().max(0.0) as usize).min(h - 1);
+                m.data[y * w + x] != 0
+            }
+        })
+        .collect();
+    kps.sort_by(|a, b| {
+        b.response
+            .total_cmp(&a.response)
+            .then(a.y.total_cmp(&b.y))
+            .then(a.x.total_cmp(&b.x))
+            .then(a.scale.total_cmp(&b.scale))
+    });
+    if let Some(n) = params.max_keypoints {
+        kps.truncate(n);
+    }
+    Ok(kps)
+}
+
+/// Assigns each keypoint its orientation (unless [`SurfParams::upright`]) and computes its
+/// descriptor (64 or 128 values per [`SurfParams::extended`]). Keypoints are processed in
+/// parallel; each result depends only on its own keypoint, so the output is the same at any
+/// thread count.
+///
+/// They are processed in raster order of their positions (and written back in their own
+/// order): neighbouring keypoints read the same rows of the integral table, which then stay
+/// in cache, where the strength order of `detect` would jump across the image at every step
+/// (on a 12-megapixel image the table is 50 MB).
+pub fn describe(ii: &IntegralImage, mut keypoints: Vec<Keypoint>, params: &SurfParams) -> Features {
+    let len = params.descriptor_len();
+    let mut order: Vec<usize> = (0..keypoints.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (&keypoints[a], &keypoints[b]);
+        ka.y.total_cmp(&kb.y)
+            .then(ka.x.total_cmp(&kb.x))
+            .then(a.cmp(&b))
+    });
+    let mut sorted_desc = vec![0f32; keypoints.len() * len];
+    let mut sorted_ori = vec![0f32; keypoints.len()];
+    sorted_desc
+        .par_chunks_mut(len.max(1))
+        .zip(sorted_ori.par_iter_mut())
+        .zip(order.par_iter())
+        .with_min_len(8)
+        .for_each(|((d, o), &i)| {
+            let k = &keypoints[i];
+            *o = if params.upright {
+                0.0
+            } else {
+                orientation::orientation(ii, k.x, k.y, k.scale)
+            };
+            descriptor::describe(ii, k.x, k.y, k.scale, *o, d);
+        });
+    let mut descriptors = vec![0f32; keypoints.len() * len];
+    for (r, &i) in order.iter().enumerate() {
+        keypoints[i].orientation = sorted_ori[r];
+        descriptors[i * len..(i + 1) * len].copy_from_slice(&sorted_desc[r * len..(r + 1) * len]);
+    }
+    Features {
+        keypoints,
+        descriptor_len: len,
+        descriptors,
+    }
+}
+
+/// Integral image, detection and description of a `width x height` row-major grey image in
+/// one call.
+pub fn detect_and_describe<P: Intensity>(
+    width: usize,
+    height: usize,
+    pixels: &[P],
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+) -> Result<Features, SurfError> {
+    let ii = IntegralImage::new(width, height, pixels)?;
+    let kps = detect(&ii, params, mask)?;
+    Ok(describe(&ii, kps, params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kept_capacities() -> Vec<usize> {
+        SPARE_GRIDS.with(|s| s.borrow().iter().map(|g| g.capacity()).collect())
+    }
+
+    /// Grids beyond `KEPT_GRID_VALUES` stay while the calls need them and go with the first
+    /// smaller call; at most `KEPT_GRIDS` stay, the largest. (The capacities are reserved,
+    /// never written, so the test touches no memory.)
+    #[test]
+    fn large_grids_stay_only_while_needed() {
+        let grids = |caps: &[usize]| -> Vec<Vec<f32>> {
+            caps.iter().map(|&c| Vec::with_capacity(c)).collect()
+        };
+        let big = 3 * KEPT_GRID_VALUES;
+        // A 12-Mpx-like call: its three big grids and a quarter-size one stay, the largest.
+        keep_for_next_call(grids(&[big / 4, big, big, big]), big);
+        let kept = kept_capacities();
+        assert_eq!(kept.len(), KEPT_GRIDS);
+        assert!(kept.iter().all(|&c| c >= big), "{kept:?}");
+        // A grid grown past the request (up to twice) still counts as needed.
+        keep_for_next_call(grids(&[2 * big]), big);
+        assert_eq!(kept_capacities().len(), 1);
+        keep_for_next_call(grids(&[2 * big + 1]), big);
+        assert!(kept_capacities().is_empty());
+        // A VGA call after it: the big grids go, those within the fixed bound stay.
+        let vga = 640 * 480;
+        keep_for_next_call(grids(&[big, KEPT_GRID_VALUES, vga, big]), vga);
+        assert_eq!(kept_capacities(), [KEPT_GRID_VALUES, vga]);
+    }
+
+    /// A real call leaves its grids and table on the thread; `release_thread_buffers` frees
+    /// them all.
+    #[test]
+    fn released_buffers_are_gone() {
+        let (w, h) = (200, 150);
+        let px: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 251) as u8).collect();
+        detect_and_describe(w, h, &px, &SurfParams::default(), None).unwrap();
+        assert!(!kept_capacities().is_empty());
+        assert!(integral::spare_table_capacity() >= (w + 1) * (h + 1));
+        release_thread_buffers();
+        assert!(kept_capacities().is_empty());
+        assert_eq!(integral::spare_table_capacity(), 0);
+    }
+}

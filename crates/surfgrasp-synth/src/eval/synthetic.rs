@@ -1,0 +1,281 @@
+//! Evaluation of `locate` on a synthetic set against its manifest's exact truth: per-scene
+//! errors in the camera and the robot frame, detection rate, false positives, and error
+//! statistics, overall and on the subsets the issues name.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::manifest::{Manifest, ManifestScene};
+use surfgrasp::calib_io::{load_rig, load_robot};
+use surfgrasp::error::Result;
+use surfgrasp::image_io::load_gray;
+use surfgrasp::localisation::LocateParams;
+use surfgrasp::model::TargetModel;
+use surfgrasp::pipeline::locate_pair;
+
+/// One scene's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct SceneResult {
+    pub name: String,
+    pub present: bool,
+    pub found: bool,
+    pub reason: Option<String>,
+    pub truth_camera_m: Option<[f64; 3]>,
+    pub truth_robot_m: Option<[f64; 3]>,
+    pub camera_m: Option<[f64; 3]>,
+    pub robot_m: Option<[f64; 3]>,
+    /// Calculated minus truth, millimetres (present and found only).
+    pub camera_error_mm: Option<[f64; 3]>,
+    pub robot_error_mm: Option<[f64; 3]>,
+    /// Euclidean error, millimetres (the same in both frames: the transform is rigid).
+    pub error_mm: Option<f64>,
+    pub distance_m: Option<f64>,
+    pub tilt_deg: Option<f64>,
+    pub spin_deg: Option<f64>,
+    pub occlusion: f64,
+    pub epipolar_error_px: Option<f64>,
+    /// Angle between the estimated and the true face orientation, degrees (present, found and
+    /// with a pose).
+    pub orientation_error_deg: Option<f64>,
+    /// Why there is no pose, when found without one.
+    pub pose_reason: Option<String>,
+    /// When one view's outline was carried over from the other (stereo transfer), the
+    /// evidence for it.
+    pub transferred: Option<String>,
+    pub inliers: [usize; 2],
+    /// Whether the result is that of the second look at the images upsampled 2x
+    /// ([`surfgrasp::pipeline`]).
+    pub upsampled: bool,
+    /// Features + recognition + triangulation, decoding excluded.
+    pub time_ms: f64,
+}
+
+/// Mean, median, 95th percentile and maximum.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct Stats {
+    pub n: usize,
+    pub mean: Option<f64>,
+    pub median: Option<f64>,
+    pub p95: Option<f64>,
+    pub max: Option<f64>,
+}
+
+impl Stats {
+    /// The statistics of `v`; percentiles by linear interpolation between order statistics.
+    pub fn of(v: &[f64]) -> Stats {
+        if v.is_empty() {
+            return Stats::default();
+        }
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            let x = p * (s.len() - 1) as f64;
+            let (i, f) = (x.floor() as usize, x.fract());
+            s[i] + f * (s[(i + 1).min(s.len() - 1)] - s[i])
+        };
+        Stats {
+            n: s.len(),
+            mean: Some(s.iter().sum::<f64>() / s.len() as f64),
+            median: Some(q(0.5)),
+            p95: Some(q(0.95)),
+            max: Some(s[s.len() - 1]),
+        }
+    }
+}
+
+/// Detection and accuracy over a set of scenes.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scenes: usize,
+    pub present: usize,
+    pub found: usize,
+    pub detection_rate: Option<f64>,
+    pub absent: usize,
+    /// Scenes without the target where something was reported found.
+    pub false_positives: usize,
+    /// Euclidean error, mm.
+    pub error_mm: Stats,
+    /// Per axis |error|, mm, camera frame (x, y, z) and robot frame.
+    pub camera_axis_error_mm: [Stats; 3],
+    pub robot_axis_error_mm: [Stats; 3],
+    /// Orientation error of the face's pose, degrees.
+    pub orientation_error_deg: Stats,
+}
+
+impl Summary {
+    pub fn of<'a>(rows: impl Iterator<Item = &'a SceneResult> + Clone) -> Summary {
+        let present = rows.clone().filter(|r| r.present).count();
+        let found = rows.clone().filter(|r| r.present && r.found).count();
+        let absent = rows.clone().filter(|r| !r.present).count();
+        let fp = rows.clone().filter(|r| !r.present && r.found).count();
+        let errs: Vec<f64> = rows.clone().filter_map(|r| r.error_mm).collect();
+        let axis = |pick: fn(&SceneResult) -> Option<[f64; 3]>, k: usize| {
+            Stats::of(
+                &rows
+                    .clone()
+                    .filter_map(|r| pick(r).map(|e| e[k].abs()))
+                    .collect::<Vec<_>>(),
+            )
+        };
+        Summary {
+            scenes: present + absent,
+            present,
+            found,
+            detection_rate: (present > 0).then(|| found as f64 / present as f64),
+            absent,
+            false_positives: fp,
+            error_mm: Stats::of(&errs),
+            camera_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.camera_error_mm, k)),
+            robot_axis_error_mm: [0, 1, 2].map(|k| axis(|r| r.robot_error_mm, k)),
+            orientation_error_deg: Stats::of(
+                &rows
+                    .clone()
+                    .filter_map(|r| r.orientation_error_deg)
+                    .collect::<Vec<_>>(),
+            ),
+        }
+    }
+}
+
+/// The summary subsets reported beside the whole set: the limits the issues' targets name.
+pub fn subsets(rows: &[SceneResult]) -> Vec<(String, Summary)> {
+    let absent = |r: &&SceneResult| !r.present;
+    vec![
+        ("all".into(), Summary::of(rows.iter())),
+        (
+            "tilt_le_50deg".into(),
+            Summary::of(
+                rows.iter()
+                    .filter(|r| absent(r) || r.tilt_deg.is_some_and(|t| t <= 50.0)),
+            ),
+        ),
+        (
+            "distance_le_0.6m".into(),
+            Summary::of(
+                rows.iter()
+                    .filter(|r| absent(r) || r.distance_m.is_some_and(|d| d <= 0.6)),
+            ),
+        ),
+        (
+            "tilt_le_50deg_distance_le_0.6m".into(),
+            Summary::of(rows.iter().filter(|r| {
+                absent(r)
+                    || (r.tilt_deg.is_some_and(|t| t <= 50.0)
+                        && r.distance_m.is_some_and(|d| d <= 0.6))
+            })),
+        ),
+    ]
+}
+
+fn v3(a: Option<[f64; 3]>) -> Option<Vector3<f64>> {
+    a.map(Vector3::from)
+}
+
+/// Runs `locate` on every scene of a manifest (scenes in parallel; results in manifest order)
+/// with the manifest's rig, or with `rig_files` when given (a calibrated rig, to measure what
+/// calibration costs in accuracy). `progress` is called once per scene.
+pub fn evaluate(
+    manifest_path: &Path,
+    rig_files: Option<&[std::path::PathBuf]>,
+    params: &LocateParams,
+    surf: &surfgrasp_surf::SurfParams,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Manifest, Vec<SceneResult>)> {
+    let m = Manifest::load(manifest_path)?;
+    let base = manifest_path.parent().unwrap_or(Path::new("."));
+    let rig = match rig_files {
+        Some(files) => load_rig(files)?,
+        None => load_rig(&[base.join(&m.rig)])?,
+    };
+    let robot = load_robot(&base.join(&m.robot))?;
+    let (mut model, _) = TargetModel::load_or_build(&base.join(&m.target), surf)?;
+    model.target_size_m = Some(m.target_size_m);
+    let rows = m
+        .scenes
+        .par_iter()
+        .map(|s| {
+            let r = one(base, s, &model, &rig, &robot, params);
+            progress();
+            r
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((m, rows))
+}
+
+fn one(
+    base: &Path,
+    s: &ManifestScene,
+    model: &TargetModel,
+    rig: &surfgrasp::rig::StereoRig,
+    robot: &surfgrasp::robot::RobotTransform,
+    params: &LocateParams,
+) -> Result<SceneResult> {
+    let (lp, rp) = (base.join(&s.left), base.join(&s.right));
+    let (li, ri) = (load_gray(&lp)?, load_gray(&rp)?);
+    let mut rig = rig.clone();
+    rig.fit_image_sizes(
+        (li.width(), li.height(), &lp.display().to_string()),
+        (ri.width(), ri.height(), &rp.display().to_string()),
+        "the manifest's rig",
+    )?;
+    let (ln, rn) = (lp.display().to_string(), rp.display().to_string());
+    let run = locate_pair(model, [&li, &ri], [&ln, &rn], &rig, Some(robot), params)?;
+    let (loc, time_ms) = (&run.localisation, run.timing.total);
+    let arr = |v: Option<Vector3<f64>>| v.map(|v| [v.x, v.y, v.z]);
+    let diff = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| match (a, b) {
+        (Some(a), Some(b)) if s.present => Some(((a - b) * 1e3).into()),
+        _ => None,
+    };
+    let ce: Option<[f64; 3]> = diff(loc.camera_xyz, v3(s.camera_xyz_m));
+    Ok(SceneResult {
+        name: s.name.clone(),
+        present: s.present,
+        found: loc.found,
+        reason: loc.reason.clone(),
+        truth_camera_m: s.camera_xyz_m,
+        truth_robot_m: s.robot_xyz_m,
+        camera_m: arr(loc.camera_xyz),
+        robot_m: arr(loc.robot_xyz),
+        camera_error_mm: ce,
+        robot_error_mm: diff(loc.robot_xyz, v3(s.robot_xyz_m)),
+        error_mm: ce.map(|e| Vector3::from(e).norm()),
+        distance_m: s.distance_m,
+        tilt_deg: s.tilt_deg,
+        spin_deg: s.spin_deg,
+        occlusion: s.occlusion,
+        epipolar_error_px: loc.point.as_ref().map(|p| p.epipolar_error_px),
+        orientation_error_deg: match (&loc.pose, s.camera_quaternion_xyzw) {
+            (Some(p), Some(q)) if s.present => {
+                surfgrasp::rotation::from_quaternion_xyzw(q, "manifest")
+                    .ok()
+                    .map(|truth| surfgrasp::pose::rotation_error_deg(&p.camera.rotation, &truth))
+            }
+            _ => None,
+        },
+        pose_reason: loc.pose_reason.clone(),
+        transferred: loc.transferred.clone(),
+        inliers: [loc.left.inliers.len(), loc.right.inliers.len()],
+        upsampled: run.upsampled,
+        time_ms,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_of_a_known_sample() {
+        let s = Stats::of(&[4.0, 1.0, 3.0, 2.0, 5.0]);
+        assert_eq!(s.n, 5);
+        assert_eq!(s.mean, Some(3.0));
+        assert_eq!(s.median, Some(3.0));
+        assert_eq!(s.max, Some(5.0));
+        // p95 of 1..5: position 0.95 * 4 = 3.8 -> 4 + 0.8.
+        assert!((s.p95.unwrap() - 4.8).abs() < 1e-12);
+        assert_eq!(Stats::of(&[]).n, 0);
+    }
+}

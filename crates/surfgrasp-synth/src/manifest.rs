@@ -1,0 +1,160 @@
+//! The manifest of a synthetic set (`manifest.json`), written by `surfgrasp synth` and read by
+//! `surfgrasp eval`; paths are relative to the manifest.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::calibration_views::{BoardView, CalibrationSet, BOARD, SQUARE_M};
+use super::render::Texture;
+use super::workspace::{preset_robot, set_rig, RenderedScene, SynthParams};
+use surfgrasp::calib_io::opencv::rig_yaml;
+use surfgrasp::calib_io::robot::robot_yaml;
+use surfgrasp::error::{Error, Result};
+use surfgrasp::image_io::save_gray_png;
+
+/// One scene's entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ManifestScene {
+    pub name: String,
+    pub left: String,
+    pub right: String,
+    pub present: bool,
+    pub camera_xyz_m: Option<[f64; 3]>,
+    pub robot_xyz_m: Option<[f64; 3]>,
+    /// The target frame in the camera frame (x along the target image's columns, y its rows,
+    /// z into the face).
+    pub camera_quaternion_xyzw: Option<[f64; 4]>,
+    pub distance_m: Option<f64>,
+    pub tilt_deg: Option<f64>,
+    pub spin_deg: Option<f64>,
+    pub occlusion: f64,
+}
+
+/// The whole manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub target: String,
+    pub target_size_m: [f64; 2],
+    pub box_depth_m: f64,
+    pub rig: String,
+    pub robot: String,
+    pub scenes: Vec<ManifestScene>,
+    /// How the set was made (preset, seed, ranges), for the record.
+    #[serde(default)]
+    pub generator: serde_json::Value,
+    /// Chessboard views of the same rig, for `calibrate stereo` (when rendered).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationSet>,
+}
+
+impl Manifest {
+    /// Reads a manifest; the error names the file.
+    pub fn load(path: &Path) -> Result<Manifest> {
+        let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
+            path: path.to_path_buf(),
+            err,
+        })?;
+        serde_json::from_str(&text)
+            .map_err(|e| Error::Invalid(format!("{}: not a synth manifest: {e}", path.display())))
+    }
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |err| Error::Io {
+        path: path.to_path_buf(),
+        err,
+    }
+}
+
+/// Writes a rendered set into `dir` and returns its manifest.
+pub fn write_set(
+    dir: &Path,
+    p: &SynthParams,
+    face: &Texture,
+    scenes: &[RenderedScene],
+    calibration: Option<CalibrationSet>,
+    generator: serde_json::Value,
+) -> Result<Manifest> {
+    std::fs::create_dir_all(dir.join("scenes")).map_err(io(dir))?;
+    let face_u8: Vec<u8> = face
+        .pixels
+        .iter()
+        .map(|v| v.round().clamp(0.0, 255.0) as u8)
+        .collect();
+    save_gray_png(&dir.join("target.png"), face.width, face.height, &face_u8)?;
+    let rig = set_rig(p);
+    let rig_path = dir.join("rig.yml");
+    std::fs::write(&rig_path, rig_yaml(&rig, &[])).map_err(io(&rig_path))?;
+    let robot_path = dir.join("robot.yaml");
+    std::fs::write(&robot_path, robot_yaml(&preset_robot())).map_err(io(&robot_path))?;
+    let (w, h) = (rig.left.width, rig.left.height);
+    let mut entries = Vec::with_capacity(scenes.len());
+    for s in scenes {
+        let t = &s.truth;
+        let (l, r) = (
+            format!("scenes/{}_left.png", t.name),
+            format!("scenes/{}_right.png", t.name),
+        );
+        save_gray_png(&dir.join(&l), w, h, &s.left)?;
+        save_gray_png(&dir.join(&r), w, h, &s.right)?;
+        let arr = |v: Option<nalgebra::Vector3<f64>>| v.map(|v| [v.x, v.y, v.z]);
+        entries.push(ManifestScene {
+            name: t.name.clone(),
+            left: l,
+            right: r,
+            present: t.present,
+            camera_xyz_m: arr(t.camera_xyz),
+            robot_xyz_m: arr(t.robot_xyz),
+            camera_quaternion_xyzw: t.quaternion_xyzw(),
+            distance_m: t.distance_m,
+            tilt_deg: t.tilt_deg,
+            spin_deg: t.spin_deg,
+            occlusion: t.occlusion,
+        });
+    }
+    let m = Manifest {
+        target: "target.png".into(),
+        target_size_m: [
+            p.face_width_m,
+            p.face_width_m * face.height as f64 / face.width as f64,
+        ],
+        box_depth_m: p.box_depth_m,
+        rig: "rig.yml".into(),
+        robot: "robot.yaml".into(),
+        scenes: entries,
+        generator,
+        calibration,
+    };
+    let mp: PathBuf = dir.join("manifest.json");
+    std::fs::write(
+        &mp,
+        serde_json::to_string_pretty(&m).expect("serialises") + "\n",
+    )
+    .map_err(io(&mp))?;
+    Ok(m)
+}
+
+/// Writes calibration views into `dir/calibration/` (`left_01.png`, `right_01.png`, ...) and
+/// returns their manifest entry.
+pub fn write_calibration_views(dir: &Path, views: &[BoardView]) -> Result<CalibrationSet> {
+    let sub = dir.join("calibration");
+    std::fs::create_dir_all(&sub).map_err(io(&sub))?;
+    let mut set = CalibrationSet {
+        board: [BOARD.cols, BOARD.rows],
+        square_m: SQUARE_M,
+        left: Vec::new(),
+        right: Vec::new(),
+    };
+    for (i, v) in views.iter().enumerate() {
+        let (l, r) = (
+            format!("calibration/left_{:02}.png", i + 1),
+            format!("calibration/right_{:02}.png", i + 1),
+        );
+        save_gray_png(&dir.join(&l), v.width, v.height, &v.left)?;
+        save_gray_png(&dir.join(&r), v.width, v.height, &v.right)?;
+        set.left.push(l);
+        set.right.push(r);
+    }
+    Ok(set)
+}

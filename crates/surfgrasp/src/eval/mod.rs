@@ -1,9 +1,0 @@
-//! Evaluation against ground truth that ships with public datasets.
-
-pub mod homography_file;
-pub mod mapping_error;
-pub mod middlebury;
-pub mod pfm;
-pub mod plot;
-pub mod repeatability;
-pub mod synthetic;

@@ -1,0 +1,5 @@
+//! Small tools the stages share.
+
+pub mod rng;
+
+pub use rng::Rng;
