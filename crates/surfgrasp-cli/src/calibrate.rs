@@ -89,7 +89,7 @@ fn robot(a: RobotArgs) -> Result<()> {
         "pairs": pairs.len(), "inliers": f.inliers.len(), "outliers": outliers,
         "rms_m": f.rms_m, "max_m": f.max_m, "reflection_needed": f.reflection_needed,
         "reflection_rms_m": f.reflection_rms_m,
-        "translation_m": f.transform.translation.as_slice(), "rotation": {"matrix": rows},
+        "translation_m": f.transform.translation.vector.as_slice(), "rotation": {"matrix": rows},
         "residuals_m": f.residuals_m,
         "coplanar": f.coplanar, "usable": f.unusable.is_none(),
     });
@@ -132,7 +132,7 @@ fn robot(a: RobotArgs) -> Result<()> {
     Ok(())
 }
 
-fn camera_json(c: &surfgrasp::camera::Camera, std: &[f64; 9]) -> serde_json::Value {
+fn camera_json(c: &surfgrasp::geometry::camera::Camera, std: &[f64; 9]) -> serde_json::Value {
     json!({
         "fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy, "distortion": c.distortion,
         "std": {"fx": std[0], "fy": std[1], "cx": std[2], "cy": std[3], "distortion": &std[4..]},
@@ -233,7 +233,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         .zip(&cal.per_view_rms_px)
         .map(|(v, e)| json!({"left": text(&v.left), "right": text(&v.right), "rms_px": {"left": e[0], "right": e[1]}}))
         .collect();
-    let m = rig.rotation.matrix();
+    let m = rig.extrinsics.rotation.matrix();
     let v = json!({
         "views_used": found.used.len(),
         "views_rejected": rejected,
@@ -242,9 +242,9 @@ fn stereo(a: StereoArgs) -> Result<()> {
         "right": camera_json(&rig.right, &cal.std_right),
         "baseline_m": rig.baseline_m(),
         "baseline_std_m": cal.std_baseline_m,
-        "rotation_deg": rig.rotation.angle().to_degrees(),
+        "rotation_deg": rig.extrinsics.rotation.angle().to_degrees(),
         "R": (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect::<Vec<_>>(),
-        "T": rig.translation.as_slice(),
+        "T": rig.extrinsics.translation.vector.as_slice(),
         "image_size": [found.width, found.height],
         "fix_k3": a.fix_k3,
         "per_view": per_view,
@@ -278,7 +278,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         println!(
             "baseline {:.2} mm, rotation {:.3} deg; wrote {}",
             rig.baseline_m() * 1e3,
-            rig.rotation.angle().to_degrees(),
+            rig.extrinsics.rotation.angle().to_degrees(),
             a.output.display()
         );
     }

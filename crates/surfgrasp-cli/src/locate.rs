@@ -8,13 +8,14 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use serde_json::{json, Value};
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
+use surfgrasp::geometry::rotation::quaternion_xyzw;
+use surfgrasp::geometry::rotation::rotation_error_deg;
+use surfgrasp::geometry::{Rigid, RigidExt};
 use surfgrasp::localisation::{Centre, Localisation, LocateParams, Method};
 use surfgrasp::model::TargetModel;
 use surfgrasp::pipeline::{locate_pair, PairResult};
-use surfgrasp::pose::{grasp, rotation_error_deg, Pose};
-use surfgrasp::rig::StereoRig;
-use surfgrasp::robot::RobotTransform;
-use surfgrasp::rotation::quaternion_xyzw;
+use surfgrasp::pose::grasp;
+use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::{image_io, GrayImage};
 use surfgrasp_synth::stereo_sample::{paper_sample, StereoSample};
 
@@ -134,7 +135,7 @@ struct Inputs {
     left: GrayImage,
     right: GrayImage,
     rig: StereoRig,
-    robot: Option<RobotTransform>,
+    robot: Option<Rigid>,
     names: [String; 4],
     sample: Option<StereoSample>,
     target_ms: f64,
@@ -159,7 +160,7 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
         let target_ms = ms(t1);
         let robot = match &a.robot {
             Some(p) => Some(calib_io::load_robot(p)?),
-            None => sample.rig.robot.clone(),
+            None => sample.rig.robot,
         };
         return Ok(Inputs {
             model,
@@ -199,7 +200,7 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     let rig = calib_io::load_rig(&a.rig)?;
     let robot = match &a.robot {
         Some(p) => Some(calib_io::load_robot(p)?),
-        None => rig.robot.clone(),
+        None => rig.robot,
     };
     let t0 = Instant::now();
     let (model, _) = TargetModel::load_or_build(tp, &params)?;
@@ -557,10 +558,10 @@ fn pose_json(inp: &Inputs, loc: &Localisation) -> Value {
     let Some(p) = &loc.pose else {
         return Value::Null;
     };
-    let one = |q: &Pose| json!({"position_m": q.translation.as_slice(), "quaternion_xyzw": quaternion_xyzw(&q.rotation)});
+    let one = |q: &Rigid| json!({"position_m": q.translation.vector.as_slice(), "quaternion_xyzw": quaternion_xyzw(&q.rotation)});
     json!({
         "camera": one(&p.camera),
-        "robot": inp.robot.as_ref().map(|r| one(&p.camera.in_robot(r))),
+        "robot": inp.robot.as_ref().map(|r| one(&(*r * p.camera))),
         "std_position_m": p.std_position_m,
         "std_rotation_deg": p.std_rotation_deg,
         "reprojection_rms_px": p.reprojection_rms_px,
@@ -568,7 +569,7 @@ fn pose_json(inp: &Inputs, loc: &Localisation) -> Value {
         "points_used": p.points_used,
         "monocular": p.monocular.as_ref().map(|m| json!({
             "camera": one(m),
-            "position_difference_m": (m.translation - p.camera.translation).norm(),
+            "position_difference_m": (m.translation.vector - p.camera.translation.vector).norm(),
             "rotation_difference_deg": rotation_error_deg(&m.rotation, &p.camera.rotation),
         })),
     })
@@ -580,8 +581,8 @@ fn grasp_json(inp: &Inputs, loc: &Localisation, depth: f64) -> Value {
         return Value::Null;
     };
     let (pose, frame) = match &inp.robot {
-        Some(r) => (p.camera.in_robot(r), "robot"),
-        None => (p.camera.clone(), "camera"),
+        Some(r) => (*r * p.camera, "robot"),
+        None => (p.camera, "camera"),
     };
     let g = grasp(&pose, size, depth);
     let v = |x: &nalgebra::Vector3<f64>| [x.x, x.y, x.z];
@@ -622,7 +623,7 @@ fn overlay(out: &Path, inp: &Inputs, loc: &Localisation) -> Result<()> {
     }
     if let (Some(p), Some(size)) = (&loc.pose, inp.model.target_size_m) {
         let len = 0.5 * size[0].min(size[1]);
-        let o = inp.rig.left.project(&p.camera.translation);
+        let o = inp.rig.left.project(&p.camera.translation.vector);
         for (k, colour) in [(0, [255, 0, 0]), (1, [0, 200, 0]), (2, [40, 90, 255])] {
             let mut e = nalgebra::Vector3::zeros();
             e[k] = len;

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use surfgrasp::geometry::rigid;
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
@@ -13,10 +14,10 @@ use surfgrasp::calibration::camera_fit::FitOptions;
 use surfgrasp::calibration::chessboard::{find_chessboard, BoardSize};
 use surfgrasp::calibration::rectify::stereo_rectify;
 use surfgrasp::calibration::stereo_fit::calibrate_stereo;
-use surfgrasp::camera::Camera;
-use surfgrasp::homography::Point;
+use surfgrasp::geometry::camera::Camera;
+use surfgrasp::geometry::Point;
 use surfgrasp::image_io::load_gray;
-use surfgrasp::rig::StereoRig;
+use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp_synth::dataset::require;
 
 const PAIRS: [&str; 13] = [
@@ -155,7 +156,7 @@ fn reproduces_opencv(
         "baseline",
     );
     close(
-        cal.rig.rotation.angle().to_degrees(),
+        cal.rig.extrinsics.rotation.angle().to_degrees(),
         f(&joint["rotation_deg"]),
         1e-3,
         "rotation",
@@ -183,8 +184,7 @@ fn rectification_matches_opencv_stereo_rectify() {
     let rig = StereoRig::new(
         opencv_camera(&fx["left"]),
         opencv_camera(&fx["right"]),
-        rot,
-        Vector3::new(t[0], t[1], t[2]),
+        rigid(rot, Vector3::new(t[0], t[1], t[2])),
         "fixture",
     )
     .unwrap();
@@ -478,15 +478,18 @@ fn synthetic_rig_recovered_and_the_loop_closes_through_eval() {
         assert!(d < 0.5, "{side} undistortion maps differ by {d} px");
     }
     assert!((est.baseline_m() / truth.baseline_m() - 1.0).abs() < 0.003);
-    let rot_err =
-        nalgebra::UnitQuaternion::from_rotation_matrix(&(est.rotation.inverse() * truth.rotation))
-            .angle()
-            .to_degrees();
+    let rot_err = nalgebra::UnitQuaternion::from_rotation_matrix(
+        &(est.extrinsics.rotation.inverse() * truth.extrinsics.rotation),
+    )
+    .angle()
+    .to_degrees();
     assert!(rot_err < 0.1, "rotation off by {rot_err} deg");
     let dir_err = est
+        .extrinsics
         .translation
+        .vector
         .normalize()
-        .dot(&truth.translation.normalize())
+        .dot(&truth.extrinsics.translation.vector.normalize())
         .clamp(-1.0, 1.0)
         .acos()
         .to_degrees();

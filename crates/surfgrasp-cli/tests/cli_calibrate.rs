@@ -97,8 +97,8 @@ fn known_transform_recovered_and_outliers_flagged() {
     let r_true = Rotation3::from_matrix_unchecked(Matrix3::new(
         0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
     ));
-    let ang = surfgrasp::pose::rotation_error_deg(&t.rotation, &r_true);
-    let dt = (t.translation - Vector3::new(0.379, 0.035, -0.325)).norm();
+    let ang = surfgrasp::geometry::rotation::rotation_error_deg(&t.rotation, &r_true);
+    let dt = (t.translation.vector - Vector3::new(0.379, 0.035, -0.325)).norm();
     println!(
         "recovered within {:.3} mm and {ang:.4} deg; RMS {:.3} mm",
         dt * 1e3,

@@ -7,8 +7,8 @@ use std::process::{Command, Output};
 
 use nalgebra::{Rotation3, Vector3};
 use serde_json::Value;
-use surfgrasp::camera::Camera;
-use surfgrasp::rotation::{rot_x, rot_y};
+use surfgrasp::geometry::camera::Camera;
+use surfgrasp::geometry::rotation::{rot_x, rot_y};
 use surfgrasp_synth::render::{render, BoxObject, Texture, World};
 
 fn run(args: &[&str]) -> Output {

@@ -14,7 +14,7 @@ use super::workspace::{
     clutter, face_inside_both, sensor, set_rig, tilted_facing, to_u8, SynthParams,
 };
 use surfgrasp::calibration::chessboard::BoardSize;
-use surfgrasp::rig::StereoRig;
+use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::util::Rng;
 
 /// Inner corners of the rendered board.
@@ -197,7 +197,12 @@ pub fn render_board_view(p: &SynthParams, sheet: &Texture, index: usize) -> Boar
         (&Rotation3::identity(), &Vector3::zeros()),
         ss,
     );
-    let mut right = render(&world, &rig.right, (&rig.rotation, &rig.translation), ss);
+    let mut right = render(
+        &world,
+        &rig.right,
+        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
+        ss,
+    );
     let w = rig.left.width;
     sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
     sensor(&mut right, w, p.blur, p.noise, 0.96, 4.0, &mut rng);

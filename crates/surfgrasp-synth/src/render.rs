@@ -10,7 +10,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
 
-use surfgrasp::camera::Camera;
+use surfgrasp::geometry::camera::Camera;
 
 /// A grey texture, row-major, values in `[0, 255]`.
 #[derive(Clone, Debug)]

@@ -12,13 +12,13 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::texture::{texture_f32, texture_u8};
 use super::warp::{paste, Plane};
-use surfgrasp::camera::Camera;
 use surfgrasp::error::Result;
+use surfgrasp::geometry::camera::Camera;
+use surfgrasp::geometry::rotation::{rot_y, rot_z};
+use surfgrasp::geometry::{rigid, RigidExt};
 use surfgrasp::homography::Homography;
 use surfgrasp::image_io::GrayImage;
-use surfgrasp::rig::StereoRig;
-use surfgrasp::robot::RobotTransform;
-use surfgrasp::rotation::{rot_y, rot_z};
+use surfgrasp::stereo::rig::StereoRig;
 
 /// The sample's images, calibration and truth.
 pub struct StereoSample {
@@ -49,7 +49,7 @@ fn plane_homography(
     s: f64,
     (w, h): (usize, usize),
 ) -> Homography {
-    let k = Matrix3::new(cam.fx, cam.skew, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0);
+    let k = cam.intrinsic_matrix();
     let (ex, ey) = (to_cam.0 * r.column(0) * s, to_cam.0 * r.column(1) * s);
     let origin =
         to_cam.0 * c + to_cam.1 - ex * ((w as f64 - 1.0) / 2.0) - ey * ((h as f64 - 1.0) / 2.0);
@@ -61,13 +61,13 @@ pub fn paper_sample() -> Result<StereoSample> {
     let (w, h) = (640, 480);
     let cam = Camera::pinhole(800.0, 800.0, 319.5, 239.5, w, h);
     let mut rig = StereoRig::rectified(cam, 0.06, "<built-in sample>")?;
-    let robot = RobotTransform {
-        rotation: Rotation3::from_matrix_unchecked(Matrix3::new(
+    let robot = rigid(
+        Rotation3::from_matrix_unchecked(Matrix3::new(
             0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
         )),
-        translation: Vector3::new(0.379, 0.035, -0.325),
-    };
-    rig.robot = Some(robot.clone());
+        Vector3::new(0.379, 0.035, -0.325),
+    );
+    rig.robot = Some(robot);
     let (tw, th) = (240, 180);
     let s = 0.12 / tw as f64;
     let centre = Vector3::new(0.021, 0.012, 0.379);
@@ -96,7 +96,10 @@ pub fn paper_sample() -> Result<StereoSample> {
     };
     let id = (Rotation3::identity(), Vector3::zeros());
     let left = render((&id.0, &id.1), &rig.left);
-    let right = render((&rig.rotation, &rig.translation), &rig.right);
+    let right = render(
+        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
+        &rig.right,
+    );
     Ok(StereoSample {
         target: GrayImage::from_u8(tw, th, texture_u8(tw, th, 7))?,
         left: GrayImage::from_u8(w, h, left)?,

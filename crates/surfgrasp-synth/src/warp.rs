@@ -1,24 +1,22 @@
 //! Pasting a target image into a background through an exact homography, anti-aliased by
 //! supersampling: test scenes whose ground truth is the homography itself.
 
+use surfgrasp::geometry::bilinear;
 use surfgrasp::homography::Homography;
 
 /// Bilinear sample of a `w x h` float image at `(x, y)` (pixel centres at integers); `None`
 /// outside the image's pixel-edge extent `[-0.5, w-0.5] x [-0.5, h-0.5]`. Coordinates beyond
 /// the outermost pixel centres clamp to the edge pixels.
-pub fn bilinear(img: &[f32], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
+pub fn sample_to_edges(img: &[f32], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
     if x < -0.5 || y < -0.5 || x > w as f64 - 0.5 || y > h as f64 - 0.5 {
         return None;
     }
-    let xc = x.clamp(0.0, (w - 1) as f64);
-    let yc = y.clamp(0.0, (h - 1) as f64);
-    let (x0, y0) = (xc.floor() as usize, yc.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = ((xc - x0 as f64) as f32, (yc - y0 as f64) as f32);
-    let p = |xx: usize, yy: usize| img[yy * w + xx];
-    Some(
-        (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
-            + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)),
+    bilinear(
+        img,
+        w,
+        h,
+        x.clamp(0.0, (w - 1) as f64),
+        y.clamp(0.0, (h - 1) as f64),
     )
 }
 
@@ -49,12 +47,13 @@ pub fn paste(target: Plane<'_>, background: Plane<'_>, h: &Homography, ss: usize
                     let py = y as f64 - 0.5 + (sy as f64 + 0.5) / ss as f64;
                     let v = if inv.w([px, py]) > 0.0 {
                         inv.apply([px, py])
-                            .and_then(|q| bilinear(target, tw, th, q[0], q[1]))
+                            .and_then(|q| sample_to_edges(target, tw, th, q[0], q[1]))
                     } else {
                         None
                     };
                     acc += v.unwrap_or_else(|| {
-                        bilinear(background, bw, bh, px, py).unwrap_or(background[y * bw + x])
+                        sample_to_edges(background, bw, bh, px, py)
+                            .unwrap_or(background[y * bw + x])
                     });
                 }
             }

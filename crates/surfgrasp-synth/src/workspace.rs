@@ -11,11 +11,11 @@ use rayon::prelude::*;
 
 use super::render::{render, BoxObject, Surface, Texture, World};
 use super::texture::texture_f32;
-use surfgrasp::camera::Camera;
 use surfgrasp::error::{Error, Result};
-use surfgrasp::rig::StereoRig;
-use surfgrasp::robot::RobotTransform;
-use surfgrasp::rotation::quaternion_xyzw;
+use surfgrasp::geometry::camera::Camera;
+use surfgrasp::geometry::rotation::quaternion_xyzw;
+use surfgrasp::geometry::{rigid, Rigid, RigidExt};
+use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::util::Rng;
 
 /// Which scenes to make.
@@ -141,21 +141,21 @@ pub fn set_rig(p: &SynthParams) -> StereoRig {
         let axis = Unit::new_normalize(Vector3::new(0.2, 1.0, 0.1));
         let r = Rotation3::from_axis_angle(&axis, p.right_rotation_deg.to_radians());
         let centre = rig.right_centre();
-        rig.rotation = r;
-        rig.translation = -(r * centre);
+        rig.extrinsics.rotation = r;
+        rig.extrinsics.translation.vector = -(r * centre);
     }
     rig
 }
 
 /// The paper's camera-to-robot transform (issue 5): `robot = R cam + t`,
 /// `R = [[0,0,-1],[1,0,0],[0,-1,0]]`, `t = (0.379, 0.035, -0.325)` m.
-pub fn preset_robot() -> RobotTransform {
-    RobotTransform {
-        rotation: Rotation3::from_matrix_unchecked(Matrix3::new(
+pub fn preset_robot() -> Rigid {
+    rigid(
+        Rotation3::from_matrix_unchecked(Matrix3::new(
             0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
         )),
-        translation: Vector3::new(0.379, 0.035, -0.325),
-    }
+        Vector3::new(0.379, 0.035, -0.325),
+    )
 }
 
 /// The paper's positions L01-L09 in the robot frame, metres (method.md).
@@ -409,7 +409,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
     let mut right = render(
         &world,
         &rig.right,
-        (&rig.rotation, &rig.translation),
+        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
         p.supersample,
     );
     let (rg, ro) = match p.preset {

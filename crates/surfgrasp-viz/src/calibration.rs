@@ -8,7 +8,7 @@ use imageproc::drawing::{draw_filled_circle_mut, draw_hollow_circle_mut, draw_li
 use crate::draw::gray_to_rgb;
 use crate::plot::{draw_text, Marker, Plot, Series};
 use surfgrasp::calibration::chessboard::BoardSize;
-use surfgrasp::homography::Point;
+use surfgrasp::geometry::Point;
 use surfgrasp::image_io::GrayImage;
 
 /// Colour of row `r` of `n`: a hue sweep from red to blue, as OpenCV's

@@ -5,7 +5,8 @@
 use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
-use crate::homography::{ransac_within, Homography, Point, RansacParams};
+use crate::geometry::Point;
+use crate::homography::{ransac_within, Homography, RansacParams};
 use crate::matching::{match_features_preferring, Match, MatchParams};
 use crate::model::TargetModel;
 

@@ -11,7 +11,7 @@
 //!   --homography (RANSAC + refinement) + detection checks--> Detection   (left and right)
 //! (Detection x 2, StereoRig from calib_io) --localisation--> image points
 //!   --triangulation (camera, rig)--> StereoPoint (left camera frame)
-//!   --robot (RobotTransform, equation 3)--> robot-frame point
+//!   --robot (Rigid, equation 3)--> robot-frame point
 //! ```
 //!
 //! [`pipeline::locate_pair`] runs the stages from two `GrayImage`s to the result, with a
@@ -21,10 +21,10 @@
 
 pub mod calib_io;
 pub mod calibration;
-pub mod camera;
 pub mod detection;
 pub mod error;
 pub mod features;
+pub mod geometry;
 pub mod homography;
 pub mod image_io;
 pub mod localisation;
@@ -33,12 +33,7 @@ pub mod model;
 pub mod npy;
 pub mod pipeline;
 pub mod pose;
-pub mod rig;
-pub mod robot;
-pub mod rotation;
-pub mod stereo_match;
-pub mod transfer;
-pub mod triangulation;
+pub mod stereo;
 pub mod util;
 
 pub use error::Error;

@@ -16,14 +16,14 @@ use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
 use crate::detection::{detect_target, DetectParams, Detection};
-use crate::homography::Point;
+use crate::geometry::Point;
+use crate::geometry::{Rigid, RigidExt};
 use crate::model::TargetModel;
 use crate::pose::{self, face_points, PoseEstimate, SurfacePoint};
-use crate::rig::StereoRig;
-use crate::robot::RobotTransform;
-use crate::stereo_match::{epipolar_matches, EpipolarParams};
-use crate::transfer::{self, keypoints_inside};
-use crate::triangulation::{triangulate, triangulate_paper, StereoPoint};
+use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
+use crate::stereo::rig::StereoRig;
+use crate::stereo::transfer::{self, keypoints_inside};
+use crate::stereo::triangulation::{triangulate, triangulate_paper, StereoPoint};
 
 /// How the 3D point is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -83,7 +83,7 @@ pub struct LocateParams {
     /// Smallest inlier share of the weaker view under the same conditions (default **0.06**).
     pub weak_min_inlier_ratio: f64,
     /// Fewest homography inliers of a view too weak to stand alone from which the other
-    /// view's outline may still be carried over by stereo transfer ([`crate::transfer`])
+    /// view's outline may still be carried over by stereo transfer ([`crate::stereo::transfer`])
     /// (default **6**: on the synthetic sets target-absent scenes never reach more than 5;
     /// the transfer itself then needs a plane of epipolar pairs through the view's inliers
     /// and `weak_min_inliers` of the other view's model matches agreeing).
@@ -157,7 +157,7 @@ pub struct Localisation {
     /// found it: the local centre and the pose both use them.
     pub surface_pairs: Vec<(usize, usize)>,
     /// When one view's outline was carried over from the other by stereo transfer
-    /// ([`crate::transfer`]), the evidence for it.
+    /// ([`crate::stereo::transfer`]), the evidence for it.
     pub transferred: Option<String>,
     /// When the target's surface and the two homographies disagree on the disparity at the
     /// centre (see [`Centre::Local`]): `(surface, homographies)`, pixels.
@@ -212,7 +212,7 @@ pub fn locate(
     left: &Features,
     right: &Features,
     rig: &StereoRig,
-    robot: Option<&RobotTransform>,
+    robot: Option<&Rigid>,
     params: &LocateParams,
 ) -> Localisation {
     let weak = DetectParams {
@@ -228,7 +228,7 @@ pub fn locate(
     );
     let (pre_l, pre_r) = (dl.clone(), dr.clone());
     let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
-    // A view without an outline: carry the other's over (see [`crate::transfer`]), or say why
+    // A view without an outline: carry the other's over (see [`crate::stereo::transfer`]), or say why
     // not. The source is a view found after corroboration or, failing that, a view that
     // found the target with at least `transfer_min_inliers` inliers but was too weak to
     // stand alone (the transfer then brings the other view's evidence).
@@ -464,14 +464,14 @@ fn corroborate(
 }
 
 /// Localises from the two detections (see [`locate`]); `transferred` notes a view whose
-/// outline was carried over from the other ([`crate::transfer`]).
+/// outline was carried over from the other ([`crate::stereo::transfer`]).
 pub fn localise(
     dl: Detection,
     dr: Detection,
     transferred: Option<String>,
     features: (&Features, &Features),
     rig: &StereoRig,
-    robot: Option<&RobotTransform>,
+    robot: Option<&Rigid>,
     params: &LocateParams,
 ) -> Localisation {
     let mut out = Localisation {

@@ -13,6 +13,7 @@ use surfgrasp_surf::{Features, SurfParams};
 
 use crate::error::{Error, Result};
 use crate::features;
+use crate::geometry::bilinear;
 use crate::image_io::GrayImage;
 
 /// First line of a model file.
@@ -291,19 +292,7 @@ fn add_tilted_view(
         return Ok(());
     }
     let mean = src.iter().map(|&v| v as f32).sum::<f32>() / src.len() as f32;
-    let sample = |x: f32, y: f32| -> Option<f32> {
-        if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f32 && y <= (h - 1) as f32) {
-            return None;
-        }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let p = |i: usize, j: usize| src[j * w + i] as f32;
-        Some(
-            (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
-                + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)),
-        )
-    };
+    let sample = |x: f32, y: f32| bilinear(&src, w, h, x as f64, y as f64);
     let mut view = vec![0u8; vw * vh];
     let mut mask = vec![0u8; vw * vh];
     for j in 0..vh {

@@ -17,11 +17,11 @@ use surfgrasp_surf::Features;
 
 use crate::error::{Error, Result};
 use crate::features;
+use crate::geometry::Rigid;
 use crate::image_io::GrayImage;
 use crate::localisation::{locate, Localisation, LocateParams, Method};
 use crate::model::TargetModel;
-use crate::rig::StereoRig;
-use crate::robot::RobotTransform;
+use crate::stereo::rig::StereoRig;
 
 /// Wall-clock times of one pair, milliseconds, decoding excluded.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
@@ -69,7 +69,7 @@ pub fn locate_pair(
     images: [&GrayImage; 2],
     names: [&str; 2],
     rig: &StereoRig,
-    robot: Option<&RobotTransform>,
+    robot: Option<&Rigid>,
     params: &LocateParams,
 ) -> Result<PairResult> {
     // A view's features, or an error naming its image.

@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use surfgrasp::calib_io::opencv::{rig_yaml, FileStorage};
 use surfgrasp::calib_io::{load_rig, load_robot, own};
-use surfgrasp::rig::StereoRig;
-use surfgrasp::triangulation::triangulate;
+use surfgrasp::geometry::RigidExt;
+use surfgrasp::stereo::rig::StereoRig;
+use surfgrasp::stereo::triangulation::triangulate;
 use surfgrasp_synth::dataset;
 
 fn fixture(name: &str) -> PathBuf {
@@ -182,7 +183,10 @@ fn own_yaml_round_trip_and_documented_example() {
     let text = "surfgrasp_rig: 1\nleft:\n  fx: 800.0\n  fy: 800.0\n  cx: 319.5\n  cy: 239.5\n  distortion: [0, 0, 0, 0, 0]\n  image_size: [640, 480]\nbaseline_m: 0.06\nrobot:\n  translation_m: [0.379, 0.035, -0.325]\n  rotation: {matrix: [[0, 0, -1], [1, 0, 0], [0, -1, 0]]}\n";
     let p = tmp("example.yaml", text);
     let rig = load_rig(std::slice::from_ref(&p)).unwrap();
-    assert_eq!(rig.translation, Vector3::new(-0.06, 0.0, 0.0));
+    assert_eq!(
+        rig.extrinsics.translation.vector,
+        Vector3::new(-0.06, 0.0, 0.0)
+    );
     assert_eq!(rig.right, rig.left);
     let robot = rig.robot.unwrap();
     assert!(

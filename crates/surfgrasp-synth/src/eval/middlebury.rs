@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::pfm::{read_pfm, FloatImage};
 use surfgrasp::error::Result;
 use surfgrasp::image_io::{load_gray, GrayImage};
-use surfgrasp::rig::StereoRig;
+use surfgrasp::stereo::rig::StereoRig;
 
 /// One scene: both images, the rig of its calib.txt, the left ground-truth disparity.
 pub struct Scene {

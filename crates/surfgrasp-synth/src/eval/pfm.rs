@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use surfgrasp::error::{Error, Result};
+use surfgrasp::geometry::bilinear;
 
 /// A one-channel float image, rows top to bottom.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,27 +23,11 @@ impl FloatImage {
     }
 
     /// Bilinear value at (x, y) (pixel centres at integers); `None` when outside or when any
-    /// of the four neighbours is not finite.
+    /// of the four neighbours is not finite (Middlebury's unknown disparities).
     pub fn bilinear(&self, x: f64, y: f64) -> Option<f64> {
-        if x < 0.0 || y < 0.0 {
-            return None;
-        }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let mut acc = 0.0;
-        for (dx, dy, w) in [
-            (0, 0, (1.0 - fx) * (1.0 - fy)),
-            (1, 0, fx * (1.0 - fy)),
-            (0, 1, (1.0 - fx) * fy),
-            (1, 1, fx * fy),
-        ] {
-            let v = self.get(x0 + dx, y0 + dy)? as f64;
-            if !v.is_finite() {
-                return None;
-            }
-            acc += w * v;
-        }
-        Some(acc)
+        bilinear(&self.data, self.width, self.height, x, y)
+            .filter(|v| v.is_finite())
+            .map(f64::from)
     }
 }
 

@@ -209,8 +209,8 @@ fn one(
     base: &Path,
     s: &ManifestScene,
     model: &TargetModel,
-    rig: &surfgrasp::rig::StereoRig,
-    robot: &surfgrasp::robot::RobotTransform,
+    rig: &surfgrasp::stereo::rig::StereoRig,
+    robot: &surfgrasp::geometry::Rigid,
     params: &LocateParams,
 ) -> Result<SceneResult> {
     let (lp, rp) = (base.join(&s.left), base.join(&s.right));
@@ -249,9 +249,14 @@ fn one(
         epipolar_error_px: loc.point.as_ref().map(|p| p.epipolar_error_px),
         orientation_error_deg: match (&loc.pose, s.camera_quaternion_xyzw) {
             (Some(p), Some(q)) if s.present => {
-                surfgrasp::rotation::from_quaternion_xyzw(q, "manifest")
+                surfgrasp::geometry::rotation::from_quaternion_xyzw(q, "manifest")
                     .ok()
-                    .map(|truth| surfgrasp::pose::rotation_error_deg(&p.camera.rotation, &truth))
+                    .map(|truth| {
+                        surfgrasp::geometry::rotation::rotation_error_deg(
+                            &p.camera.rotation,
+                            &truth,
+                        )
+                    })
             }
             _ => None,
         },

@@ -3,14 +3,15 @@
 //! millimetres, `width`, `height`. The pair is rectified: `R = I`, `T = (-baseline, 0, 0)`, and
 //! the depth of disparity d is `Z = baseline f / (d + doffs)`.
 
+use crate::geometry::rigid;
 use std::collections::HashMap;
 use std::path::Path;
 
 use nalgebra::{Rotation3, Vector3};
 
-use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::rig::StereoRig;
+use crate::geometry::camera::Camera;
+use crate::stereo::rig::StereoRig;
 
 /// Whether a text is a Middlebury calib.txt.
 pub fn is_calib_txt(text: &str) -> bool {
@@ -100,8 +101,10 @@ pub fn parse(text: &str, path: &Path) -> Result<StereoRig> {
     StereoRig::new(
         to_cam(&c0),
         to_cam(&c1),
-        Rotation3::identity(),
-        Vector3::new(-baseline_mm / 1000.0, 0.0, 0.0),
+        rigid(
+            Rotation3::identity(),
+            Vector3::new(-baseline_mm / 1000.0, 0.0, 0.0),
+        ),
         &file,
     )
 }

@@ -20,7 +20,7 @@ pub mod yaml;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::rig::StereoRig;
+use crate::stereo::rig::StereoRig;
 
 pub use robot::load_robot;
 

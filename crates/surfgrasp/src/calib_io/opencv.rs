@@ -7,6 +7,7 @@
 //! Only top-level matrices and scalars are read; nested maps and sequences are skipped. `R, T`
 //! keep OpenCV's meaning (left frame to right frame) and `T` is taken in metres.
 
+use crate::geometry::rigid;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -14,10 +15,10 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use yaml_rust2::Yaml;
 
 use super::yaml::{self, number};
-use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::rig::StereoRig;
-use crate::rotation;
+use crate::geometry::camera::Camera;
+use crate::geometry::rotation;
+use crate::stereo::rig::StereoRig;
 
 /// A top-level FileStorage value.
 #[derive(Clone, Debug, PartialEq)]
@@ -280,8 +281,7 @@ impl FileStorage {
         StereoRig::new(
             left,
             right,
-            rotation,
-            Vector3::new(t[0], t[1], t[2]),
+            rigid(rotation, Vector3::new(t[0], t[1], t[2])),
             &self.files(),
         )
     }
@@ -322,7 +322,8 @@ fn yaml_matrix(key: &str, rows: usize, cols: usize, data: &[f64]) -> String {
 /// [`FileStorage::rig`]): image size, M1 D1 M2 D2 R T, then any `extra` matrices (R1 R2 P1 P2
 /// Q from rectification, say).
 pub fn rig_yaml(rig: &StereoRig, extra: &[(&str, usize, usize, Vec<f64>)]) -> String {
-    let k = |c: &Camera| vec![c.fx, c.skew, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0];
+    // nalgebra stores column-major; FileStorage rows are row-major.
+    let k = |c: &Camera| c.intrinsic_matrix().transpose().as_slice().to_vec();
     let mut s = String::from("%YAML:1.0\n---\n");
     s += &format!(
         "image_width: {}\nimage_height: {}\n",
@@ -339,12 +340,12 @@ pub fn rig_yaml(rig: &StereoRig, extra: &[(&str, usize, usize, Vec<f64>)]) -> St
     s += &yaml_matrix("D1", 1, d(&rig.left).len(), &d(&rig.left));
     s += &yaml_matrix("M2", 3, 3, &k(&rig.right));
     s += &yaml_matrix("D2", 1, d(&rig.right).len(), &d(&rig.right));
-    let r = rig.rotation.matrix();
+    let r = rig.extrinsics.rotation.matrix();
     let rv: Vec<f64> = (0..3)
         .flat_map(|i| (0..3).map(move |j| r[(i, j)]))
         .collect();
     s += &yaml_matrix("R", 3, 3, &rv);
-    s += &yaml_matrix("T", 3, 1, rig.translation.as_slice());
+    s += &yaml_matrix("T", 3, 1, rig.extrinsics.translation.vector.as_slice());
     for (key, rows, cols, data) in extra {
         s += &yaml_matrix(key, *rows, *cols, data);
     }

@@ -21,15 +21,16 @@
 //!   rotation: {matrix: [[0, 0, -1], [1, 0, 0], [0, -1, 0]]}
 //! ```
 
+use crate::geometry::rigid;
 use std::path::Path;
 
 use nalgebra::Vector3;
 
 use super::robot::{robot_from_node, robot_section, rotation_from_node};
 use super::yaml::{self, Node};
-use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::rig::StereoRig;
+use crate::geometry::camera::Camera;
+use crate::stereo::rig::StereoRig;
 
 /// Whether a parsed YAML document is in this format.
 pub fn is_own(doc: &yaml_rust2::Yaml) -> bool {
@@ -99,8 +100,7 @@ pub fn parse(doc: &yaml_rust2::Yaml, path: &Path) -> Result<StereoRig> {
             StereoRig::new(
                 left,
                 right,
-                nalgebra::Rotation3::identity(),
-                Vector3::new(-v, 0.0, 0.0),
+                rigid(nalgebra::Rotation3::identity(), Vector3::new(-v, 0.0, 0.0)),
                 &file,
             )?
         }
@@ -108,7 +108,12 @@ pub fn parse(doc: &yaml_rust2::Yaml, path: &Path) -> Result<StereoRig> {
             let right = camera(&root.get("right")?)?;
             let rotation = rotation_from_node(&x.get("rotation")?)?;
             let t = x.get("translation_m")?.f64_list(Some(3))?;
-            StereoRig::new(left, right, rotation, Vector3::new(t[0], t[1], t[2]), &file)?
+            StereoRig::new(
+                left,
+                right,
+                rigid(rotation, Vector3::new(t[0], t[1], t[2])),
+                &file,
+            )?
         }
         (None, None) => {
             return Err(Error::Invalid(format!(
@@ -142,19 +147,17 @@ pub fn to_yaml(rig: &StereoRig) -> String {
     };
     let mut s = String::from("# surfgrasp stereo rig (lengths in metres)\nsurfgrasp_rig: 1\n");
     s += &cam(&rig.left, "left");
-    let t = rig.translation;
-    let rectified =
-        rig.rotation == nalgebra::Rotation3::identity() && t.y == 0.0 && t.z == 0.0 && t.x < 0.0;
+    let t = rig.extrinsics.translation.vector;
+    let rectified = rig.extrinsics.rotation == nalgebra::Rotation3::identity()
+        && t.y == 0.0
+        && t.z == 0.0
+        && t.x < 0.0;
     if rectified && rig.left == rig.right {
         s += &format!("baseline_m: {:?}\n", -t.x);
     } else {
         s += &cam(&rig.right, "right");
-        let ex = crate::robot::RobotTransform {
-            rotation: rig.rotation,
-            translation: t,
-        };
         s += "# the right camera's pose: x_right = R x_left + T (OpenCV's meaning)\nextrinsics:\n";
-        s += &robot_section(&ex, "  ");
+        s += &robot_section(&rig.extrinsics, "  ");
     }
     if let Some(r) = &rig.robot {
         s += "# the left camera's pose in the robot frame\nrobot:\n";

@@ -15,8 +15,8 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::yaml::{self, Node};
 use crate::error::{Error, Result};
-use crate::robot::RobotTransform;
-use crate::rotation;
+use crate::geometry::rotation;
+use crate::geometry::{rigid, Rigid};
 
 /// The forms a rotation may take in a file.
 pub const ROTATION_FORMS: [&str; 4] = ["matrix", "quaternion_xyzw", "rpy_deg", "rot_x_y_deg"];
@@ -64,18 +64,15 @@ pub fn rotation_from_node(node: &Node<'_>) -> Result<Rotation3<f64>> {
 }
 
 /// Reads a robot section: `translation_m` and `rotation`.
-pub fn robot_from_node(node: &Node<'_>) -> Result<RobotTransform> {
+pub fn robot_from_node(node: &Node<'_>) -> Result<Rigid> {
     let t = node.get("translation_m")?.f64_list(Some(3))?;
     let rotation = rotation_from_node(&node.get("rotation")?)?;
-    Ok(RobotTransform {
-        rotation,
-        translation: Vector3::new(t[0], t[1], t[2]),
-    })
+    Ok(rigid(rotation, Vector3::new(t[0], t[1], t[2])))
 }
 
 /// Loads a robot file. A rig file in the project's own format with a `robot:` section is
 /// accepted too.
-pub fn load_robot(path: &Path) -> Result<RobotTransform> {
+pub fn load_robot(path: &Path) -> Result<Rigid> {
     let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
         path: path.to_path_buf(),
         err,
@@ -90,7 +87,7 @@ pub fn load_robot(path: &Path) -> Result<RobotTransform> {
 }
 
 /// The robot file for a transform (rotation as a matrix, full precision).
-pub fn robot_yaml(t: &RobotTransform) -> String {
+pub fn robot_yaml(t: &Rigid) -> String {
     format!(
         "# The left camera's pose in the robot's frame: p_robot = R p_camera + translation_m\n{}",
         robot_section(t, "")
@@ -98,7 +95,7 @@ pub fn robot_yaml(t: &RobotTransform) -> String {
 }
 
 /// The `translation_m` / `rotation` lines, each prefixed by `indent`.
-pub fn robot_section(t: &RobotTransform, indent: &str) -> String {
+pub fn robot_section(t: &Rigid, indent: &str) -> String {
     let m = t.rotation.matrix();
     let row = |i: usize| format!("[{:?}, {:?}, {:?}]", m[(i, 0)], m[(i, 1)], m[(i, 2)]);
     format!(

@@ -7,15 +7,16 @@
 //! rectified cameras share one orientation), `X_r = R_r^T X_rect_r`, so
 //! `R = R_r^T R_l` and `T = R_r^T (t_r - t_l)` with `t = (P[0][3] / P[0][0], P[1][3] / P[1][1], 0)`.
 
+use crate::geometry::rigid;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Vector3};
 
 use super::yaml::{self, Node};
-use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::rig::StereoRig;
-use crate::rotation;
+use crate::geometry::camera::Camera;
+use crate::geometry::rotation;
+use crate::stereo::rig::StereoRig;
 
 /// Whether a YAML text is a ROS camera_info file.
 pub fn is_camera_info(text: &str) -> bool {
@@ -117,5 +118,5 @@ pub fn rig(left: CameraInfo, right: CameraInfo) -> Result<StereoRig> {
     let t = rt * (right.offset - left.offset);
     let what = format!("{} + {}", left.file, right.file);
     let rotation = rotation::checked_rotation(rotation, &what).map_err(Error::Invalid)?;
-    StereoRig::new(left.camera, right.camera, rotation, t, &what)
+    StereoRig::new(left.camera, right.camera, rigid(rotation, t), &what)
 }

@@ -1,6 +1,6 @@
 //! One camera's calibration from chessboard views: Zhang's start ([`super::zhang`]), then
 //! Levenberg-Marquardt ([`super::lm`]) over the intrinsics `fx, fy, cx, cy`, the distortion
-//! `k1, k2, p1, p2, k3` (OpenCV's 5-coefficient model, [`crate::camera`]) and every view's
+//! `k1, k2, p1, p2, k3` (OpenCV's 5-coefficient model, [`crate::geometry::camera`]) and every view's
 //! pose, minimising the reprojection error `sum_views sum_corners |x_ij - pi(K, d, R_i, t_i,
 //! X_j)|^2` (Zhang's eq. 14 with his radial model replaced by OpenCV's).
 
@@ -8,8 +8,8 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::lm::{self, Problem};
 use super::zhang;
-use crate::camera::Camera;
-use crate::homography::Point;
+use crate::geometry::camera::Camera;
+use crate::geometry::Point;
 
 /// What the fit estimates beyond the pinhole and `k1, k2, p1, p2`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -29,7 +29,7 @@
 use image::{ImageBuffer, Luma};
 use imageproc::filter::gaussian_blur_f32;
 
-use crate::homography::Point;
+use crate::geometry::{bilinear, Point};
 use crate::image_io::GrayImage;
 
 /// Inner corners per row (`cols`) and per column (`rows`), as OpenCV's `patternSize`.
@@ -131,15 +131,7 @@ impl Plane {
 
     /// Bilinear sample; `None` outside the image.
     fn sample(&self, x: f64, y: f64) -> Option<f32> {
-        if !(x >= 0.0 && y >= 0.0 && x <= (self.w - 1) as f64 && y <= (self.h - 1) as f64) {
-            return None;
-        }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-        let top = self.at(x0, y0) * (1.0 - fx) + self.at(x1, y0) * fx;
-        let bot = self.at(x0, y1) * (1.0 - fx) + self.at(x1, y1) * fx;
-        Some(top * (1.0 - fy) + bot * fy)
+        bilinear(&self.v, self.w, self.h, x, y)
     }
 }
 

@@ -19,8 +19,8 @@
 
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Rotation3, Vector3};
 
-use crate::camera::Camera;
-use crate::rig::StereoRig;
+use crate::geometry::camera::Camera;
+use crate::stereo::rig::StereoRig;
 
 /// OpenCV's `stereoRectify` outputs.
 #[derive(Clone, Debug, PartialEq)]
@@ -99,13 +99,13 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
     if w <= 0.0 || h <= 0.0 {
         return Err("rectification needs the image size".into());
     }
-    let half = Rotation3::new(-0.5 * rig.rotation.scaled_axis());
-    let t = half * rig.translation;
+    let half = Rotation3::new(-0.5 * rig.extrinsics.rotation.scaled_axis());
+    let t = half * rig.extrinsics.translation.vector;
     // Only horizontal rigs are supported (OpenCV also handles vertical ones).
     if t.y.abs() > t.x.abs() {
         return Err(format!(
             "the baseline runs mostly along y (T = {:?}): rectification of vertical rigs is not supported",
-            rig.translation.as_slice()
+            rig.extrinsics.translation.vector.as_slice()
         ));
     }
     let c = t.x;
@@ -119,7 +119,7 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
     };
     let r1 = (wr * half.inverse()).into_inner();
     let r2 = (wr * half).into_inner();
-    let tn = r2 * rig.translation;
+    let tn = r2 * rig.extrinsics.translation.vector;
     let mut f = 0.5 * (rig.left.fy + rig.right.fy);
     let cams = [(&rig.left, &r1), (&rig.right, &r2)];
     let mut cc = [[0.0; 2]; 2];
@@ -200,6 +200,7 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::rigid;
     use nalgebra::{Unit, Vector4};
 
     /// Through the rectification, a point's two pixels lie on one row, and `Q` maps the
@@ -215,7 +216,8 @@ mod tests {
             2f64.to_radians(),
         );
         let t = -(r * Vector3::new(0.08, 0.002, -0.001));
-        let rig = StereoRig::new(cam(700.0, 318.0), cam(710.0, 325.0), r, t, "test").unwrap();
+        let rig =
+            StereoRig::new(cam(700.0, 318.0), cam(710.0, 325.0), rigid(r, t), "test").unwrap();
         for alpha in [None, Some(0.0), Some(1.0)] {
             let rect = stereo_rectify(&rig, alpha).unwrap();
             let (f, cx, cy) = (rect.p1[(0, 0)], rect.p1[(0, 2)], rect.p1[(1, 2)]);

@@ -9,15 +9,15 @@ use std::path::Path;
 use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
-use crate::pose::{kabsch, orthogonal_fit, scatter_eigenvalues, spans_plane};
-use crate::robot::RobotTransform;
+use crate::geometry::rigid::{kabsch, orthogonal_fit, scatter_eigenvalues, spans_plane};
+use crate::geometry::{rigid, Rigid, RigidExt};
 use crate::util::Rng;
 
 /// The outcome of a fit.
 #[derive(Clone, Debug)]
 pub struct RobotFit {
     /// The transform (always a proper rotation), fitted to the inliers.
-    pub transform: RobotTransform,
+    pub transform: Rigid,
     /// Indices (into the pairs) of inliers and outliers.
     pub inliers: Vec<usize>,
     pub outliers: Vec<usize>,
@@ -134,11 +134,8 @@ pub fn fit(
             "the pairs are collinear: the rotation about their line is undetermined".into(),
         );
     }
-    let residual = |t: &RobotTransform, i: usize| (t.apply(&cam[i]) - rob[i]).norm();
-    let as_transform = |p: crate::pose::Pose| RobotTransform {
-        rotation: p.rotation,
-        translation: p.translation,
-    };
+    let residual = |t: &Rigid, i: usize| (t.apply(&cam[i]) - rob[i]).norm();
+    let as_transform = |p: crate::geometry::Rigid| rigid(p.rotation, p.translation.vector);
     // Exhaustive over triples when few (deterministic and complete), sampled otherwise.
     let mut triples = Vec::new();
     if n <= 30 {
@@ -226,13 +223,10 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rotation::from_rpy;
+    use crate::geometry::rotation::from_rpy;
 
-    fn truth() -> RobotTransform {
-        RobotTransform {
-            rotation: from_rpy(0.4, -0.2, 2.1),
-            translation: Vector3::new(0.379, 0.035, -0.325),
-        }
+    fn truth() -> Rigid {
+        rigid(from_rpy(0.4, -0.2, 2.1), Vector3::new(0.379, 0.035, -0.325))
     }
 
     /// Pairs over a work volume, with noise of about `noise` metres per axis and, optionally,
@@ -271,8 +265,8 @@ mod tests {
         let f = fit(&pairs(0.001, true), 0.005).unwrap();
         assert_eq!(f.outliers, vec![3, 8]);
         let t = truth();
-        let ang = crate::pose::rotation_error_deg(&f.transform.rotation, &t.rotation);
-        let dt = (f.transform.translation - t.translation).norm();
+        let ang = crate::geometry::rotation::rotation_error_deg(&f.transform.rotation, &t.rotation);
+        let dt = (f.transform.translation.vector - t.translation.vector).norm();
         assert!(ang < 0.3 && dt < 0.002, "{ang} deg, {dt} m");
         assert!(!f.reflection_needed);
         assert!(f.rms_m < 0.003);

@@ -5,6 +5,7 @@
 //! board's pose in the left camera per view, and `R, T`, on the reprojection error in both
 //! images (what OpenCV's `stereoCalibrate` does with `CALIB_USE_INTRINSIC_GUESS`).
 
+use crate::geometry::rigid;
 use nalgebra::{Rotation3, Vector3};
 
 use super::camera_fit::{
@@ -12,9 +13,9 @@ use super::camera_fit::{
     CameraCalibration, FitOptions, ViewPose, N_INTRINSICS,
 };
 use super::lm::{self, Problem};
-use crate::camera::Camera;
-use crate::homography::Point;
-use crate::rig::StereoRig;
+use crate::geometry::camera::Camera;
+use crate::geometry::Point;
+use crate::stereo::rig::StereoRig;
 
 /// Parameter layout of the joint fit.
 const LEFT: usize = 0;
@@ -229,8 +230,7 @@ pub fn calibrate_stereo(
     let rig = StereoRig::new(
         cam(kl),
         cam(kr),
-        rotation,
-        translation,
+        rigid(rotation, translation),
         "the calibrated rig",
     )
     .map_err(|e| e.to_string())?;

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::chessboard::{find_chessboard, BoardSize};
 use crate::error::{Error, Result};
-use crate::homography::Point;
+use crate::geometry::Point;
 use crate::image_io::{load_gray, GrayImage};
 
 /// A pair whose board was found whole in both images.

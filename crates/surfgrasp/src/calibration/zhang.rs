@@ -12,7 +12,9 @@
 
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
-use crate::homography::{dlt, null_vector, refine, Homography, Point};
+use crate::geometry::camera::intrinsic_matrix;
+use crate::geometry::Point;
+use crate::homography::{dlt, null_vector, plane_pose, refine, Homography, PlaneScale};
 
 /// Pinhole intrinsics `(fx, fy, cx, cy)`.
 pub type Pinhole = [f64; 4];
@@ -124,27 +126,8 @@ fn fixed_centre(hn: &[Matrix3<f64>]) -> Option<Pinhole> {
 /// The board's pose in the camera frame from its homography and the intrinsics (Zhang's
 /// eq. 11): `X_cam = R X_board + t`, with the board in front of the camera.
 pub fn pose(k: Pinhole, h: &Homography) -> Option<(Rotation3<f64>, Vector3<f64>)> {
-    let kinv = Matrix3::new(k[0], 0.0, k[2], 0.0, k[1], k[3], 0.0, 0.0, 1.0).try_inverse()?;
-    let a = kinv * h.0;
-    let mut lambda = 1.0 / a.column(0).norm();
-    if a[(2, 2)] * lambda < 0.0 {
-        lambda = -lambda;
-    }
-    let r1: Vector3<f64> = a.column(0) * lambda;
-    let r2: Vector3<f64> = a.column(1) * lambda;
-    let t: Vector3<f64> = a.column(2) * lambda;
-    let q = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]);
-    let svd = q.svd(true, true);
-    let (u, vt) = (svd.u?, svd.v_t?);
-    let mut r = u * vt;
-    if r.determinant() < 0.0 {
-        return None;
-    }
-    if !r.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    r = r.map(|x| if x.abs() < 1e-300 { 0.0 } else { x });
-    Some((Rotation3::from_matrix_unchecked(r), t))
+    let kinv = intrinsic_matrix(k[0], k[1], k[2], k[3], 0.0).try_inverse()?;
+    plane_pose(&(kinv * h.0), PlaneScale::FirstColumn).map(|p| (p.rotation, p.translation.vector))
 }
 
 #[cfg(test)]
@@ -155,7 +138,7 @@ mod tests {
     #[test]
     fn recovers_intrinsics_and_poses_from_exact_homographies() {
         let k = [820.0, 810.0, 330.0, 250.0];
-        let km = Matrix3::new(k[0], 0.0, k[2], 0.0, k[1], k[3], 0.0, 0.0, 1.0);
+        let km = intrinsic_matrix(k[0], k[1], k[2], k[3], 0.0);
         let poses = [
             (Vector3::new(0.3, -0.2, 0.1), Vector3::new(-0.1, -0.05, 0.5)),
             (

@@ -79,6 +79,16 @@ pub fn checked_rotation(m: Matrix3<f64>, what: &str) -> Result<Rotation3<f64>, S
     Ok(Rotation3::from_matrix_unchecked(m))
 }
 
+/// The angle of the rotation between `a` and `b`, degrees, accurate also for tiny angles
+/// (`|A^T B - I|_F = 2 sqrt(2) sin(angle / 2)`; the trace formula loses half the digits there).
+pub fn rotation_error_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
+    let d = (a.inverse() * b).into_inner() - Matrix3::identity();
+    (2.0 * (d.norm() / (2.0 * std::f64::consts::SQRT_2))
+        .min(1.0)
+        .asin())
+    .to_degrees()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

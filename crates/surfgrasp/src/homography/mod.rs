@@ -6,13 +6,11 @@
 //! A homography `H` maps a target point `p = (x, y)` to `H(p) = (h1 p / h3 p)` in
 //! homogeneous coordinates, `p~ = (x, y, 1)`.
 
-use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Vector3};
 use serde::Serialize;
 
+use crate::geometry::{rigid, Point, Rigid};
 use crate::util::Rng;
-
-/// A 2-D point in pixels.
-pub type Point = [f64; 2];
 
 /// A homography (see [`Homography::new`] for its normalisation).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,6 +91,50 @@ impl Homography {
         let j = self.jacobian(p);
         j[0][0] * j[1][1] - j[0][1] * j[1][0]
     }
+}
+
+/// How [`plane_pose`] fixes the scale `lambda` of `K^-1 H = lambda [r1 r2 t]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlaneScale {
+    /// `lambda = 1 / |m1|`, Zhang's eq. 11 as published: the calibration's start (which
+    /// Levenberg-Marquardt then refines, and whose results the OpenCV fixtures pin).
+    FirstColumn,
+    /// `lambda = 2 / (|m1| + |m2|)`: both columns weigh alike, so a homography fitted with
+    /// more error along one axis of the plane does not scale the translation by that
+    /// column alone (the monocular pose cross-check).
+    MeanOfColumns,
+}
+
+/// The pose of a plane from its homography in normalised camera coordinates, `K^-1 H`, where
+/// `H` maps the plane's metric coordinates `(X, Y)` (`Z = 0`) to pixels: `K^-1 H` is
+/// `lambda [r1 r2 t]` (Zhang 2000, eq. 11) with columns `m1, m2, m3`, `|lambda|` as `scale`
+/// says, and its sign such that the plane lies in front of the camera (`t_z > 0`). The
+/// rotation is the one nearest to `[r1 r2 r1 x r2]` (the SVD's `U V^T`). `None` for a
+/// decomposition that is not a proper rotation or not finite.
+pub fn plane_pose(k_inv_h: &Matrix3<f64>, scale: PlaneScale) -> Option<Rigid> {
+    let m = k_inv_h;
+    let (m1, m2, m3) = (
+        m.column(0).into_owned(),
+        m.column(1).into_owned(),
+        m.column(2).into_owned(),
+    );
+    let mut lambda = match scale {
+        PlaneScale::FirstColumn => 1.0 / m1.norm(),
+        PlaneScale::MeanOfColumns => 2.0 / (m1.norm() + m2.norm()),
+    };
+    if m3.z * lambda < 0.0 {
+        lambda = -lambda;
+    }
+    let (r1, r2, t) = (m1 * lambda, m2 * lambda, m3 * lambda);
+    let q = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]);
+    let svd = q.svd(true, true);
+    let r = svd.u? * svd.v_t?;
+    if !(r.determinant() > 0.0 && r.iter().chain(t.iter()).all(|x| x.is_finite())) {
+        return None;
+    }
+    // Denormal-small entries to zero, so that exact rotations stay exact.
+    let r = r.map(|x| if x.abs() < 1e-300 { 0.0 } else { x });
+    Some(rigid(Rotation3::from_matrix_unchecked(r), t))
 }
 
 /// Similarity that moves the centroid to the origin and the mean distance to sqrt(2).

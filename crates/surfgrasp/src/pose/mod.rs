@@ -21,39 +21,20 @@ use rayon::prelude::*;
 use surfgrasp_surf::Features;
 
 use crate::detection::Detection;
-use crate::homography::{Homography, Point};
+use crate::geometry::rigid::{kabsch, kabsch3, spans_plane};
+use crate::geometry::Point;
+use crate::geometry::{rigid, Rigid, RigidExt};
+use crate::homography::{plane_pose, Homography, PlaneScale};
 use crate::model::TargetModel;
-use crate::rig::StereoRig;
-use crate::robot::RobotTransform;
-use crate::triangulation::triangulate;
+use crate::stereo::rig::StereoRig;
+use crate::stereo::triangulation::triangulate;
 use crate::util::Rng;
-
-/// A rigid pose: `X_out = rotation X_in + translation`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Pose {
-    pub rotation: Rotation3<f64>,
-    pub translation: Vector3<f64>,
-}
-
-impl Pose {
-    /// The pose seen from the robot frame.
-    pub fn in_robot(&self, robot: &RobotTransform) -> Pose {
-        Pose {
-            rotation: robot.rotation * self.rotation,
-            translation: robot.apply(&self.translation),
-        }
-    }
-
-    pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        self.rotation * p + self.translation
-    }
-}
 
 /// The stereo pose and what is known of its quality.
 #[derive(Clone, Debug)]
 pub struct PoseEstimate {
     /// Target frame -> left camera frame.
-    pub camera: Pose,
+    pub camera: Rigid,
     /// Standard deviations of the face centre (camera axes), metres.
     pub std_position_m: [f64; 3],
     /// Standard deviations of small rotations about the camera axes, degrees.
@@ -64,121 +45,7 @@ pub struct PoseEstimate {
     pub points_triangulated: usize,
     pub points_used: usize,
     /// Zhang's decomposition of the left homography (distortion ignored): a cross-check.
-    pub monocular: Option<Pose>,
-}
-
-/// The orthogonal matrix `Q` and translation `t` minimising `sum |Q a_i + t - b_i|^2`, and the
-/// singular values of the cross-covariance (descending): with `proper`, `Q` is the best
-/// rotation (Kabsch/Umeyama without scale; Umeyama 1991, eq. 39-40), else the best rotation
-/// or reflection. `None` for fewer than 3 points or mismatched lengths.
-pub fn orthogonal_fit(
-    a: &[Vector3<f64>],
-    b: &[Vector3<f64>],
-    proper: bool,
-) -> Option<(Matrix3<f64>, Vector3<f64>, Vector3<f64>)> {
-    if a.len() < 3 || a.len() != b.len() {
-        return None;
-    }
-    let n = a.len() as f64;
-    let ca = a.iter().sum::<Vector3<f64>>() / n;
-    let cb = b.iter().sum::<Vector3<f64>>() / n;
-    let mut h = Matrix3::zeros();
-    for (p, q) in a.iter().zip(b) {
-        h += (p - ca) * (q - cb).transpose();
-    }
-    let svd = h.svd(true, true);
-    let (u, vt) = (svd.u?, svd.v_t?);
-    let v = vt.transpose();
-    let d = if proper {
-        (v * u.transpose()).determinant().signum()
-    } else {
-        1.0
-    };
-    let q = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
-    Some((q, cb - q * ca, svd.singular_values))
-}
-
-/// Kabsch/Umeyama without scale: the rotation and translation minimising
-/// `sum |R a_i + t - b_i|^2`; `None` for fewer than 3 points or a degenerate (collinear) set.
-pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Pose> {
-    let (r, t, s) = orthogonal_fit(a, b, true)?;
-    // Collinear sets leave the rotation about their line undetermined.
-    if s[1] <= 1e-9 * s[0].max(1e-300) {
-        return None;
-    }
-    Some(Pose {
-        rotation: Rotation3::from_matrix_unchecked(r),
-        translation: t,
-    })
-}
-
-/// [`kabsch`] for exactly three points, in closed form (no SVD): the pose RANSAC's 300
-/// hypotheses (on the built-in sample at 1 thread the RANSAC went from about 1.5 to 1.05 ms).
-///
-/// Three centred points lie in a plane through the origin, so the cross-covariance
-/// `H = sum a_i b_i^T` has rank 2 and its null vectors are the two triangles' normals; the
-/// optimal rotation (Umeyama 1991) maps `n_a` to `n_b` or to `-n_b`. With the normals taken
-/// in vertex order, `(p1 - p0) x (p2 - p0)`, it is `n_b`: written in complex coordinates of
-/// their planes, centred triangles are `a_k = A w^k + A' w^-k` (`w = e^(2 pi i / 3)`), and
-/// the fit by a rotation in the plane beats the fit by a reflection exactly when
-/// `(|A|^2 - |A'|^2) (|B|^2 - |B'|^2) > 0`, i.e. when the two orientations agree. After a
-/// rotation `R1` taking `n_a` to `n_b`, what remains is a rotation by `theta` about `n_b`,
-/// and `sum b_i . R(theta) R1 a_i = C cos(theta) + S sin(theta)` with
-/// `C = sum (R1 a_i) . b_i` and `S = sum n_b . ((R1 a_i) x b_i)`, largest at
-/// `theta = atan2(S, C)`. `None` for a (nearly) collinear triple, as [`kabsch`].
-pub fn kabsch3(a: &[Vector3<f64>; 3], b: &[Vector3<f64>; 3]) -> Option<Pose> {
-    let ca = (a[0] + a[1] + a[2]) / 3.0;
-    let cb = (b[0] + b[1] + b[2]) / 3.0;
-    let (pa, pb) = (a.map(|p| p - ca), b.map(|p| p - cb));
-    let normal = |p: &[Vector3<f64>; 3]| {
-        let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
-        let n = e1.cross(&e2);
-        // |e1 x e2| = |e1| |e2| sin(angle): collinear below a relative 1e-9.
-        (n.norm() > 1e-9 * (e1.norm_squared() + e2.norm_squared())).then(|| n.normalize())
-    };
-    let (na, nb) = (normal(&pa)?, normal(&pb)?);
-    let r1 = Rotation3::rotation_between(&na, &nb).unwrap_or_else(|| {
-        // Opposite normals: half a turn about any axis in the plane.
-        let axis = if na.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        Rotation3::new(na.cross(&axis).normalize() * std::f64::consts::PI)
-    });
-    let (mut c, mut sn) = (0.0, 0.0);
-    for (p, q) in pa.iter().zip(&pb) {
-        let r = r1 * p;
-        c += r.dot(q);
-        sn += nb.dot(&r.cross(q));
-    }
-    let rotation = Rotation3::new(nb * sn.atan2(c)) * r1;
-    Some(Pose {
-        translation: cb - rotation * ca,
-        rotation,
-    })
-}
-
-/// Eigenvalues of the points' scatter matrix `sum (p - c)(p - c)^T`, ascending: how far the
-/// set extends along its three principal axes (squared).
-pub fn scatter_eigenvalues(pts: &[Vector3<f64>]) -> [f64; 3] {
-    let c = pts.iter().sum::<Vector3<f64>>() / pts.len().max(1) as f64;
-    let mut m = Matrix3::zeros();
-    for p in pts {
-        m += (p - c) * (p - c).transpose();
-    }
-    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-    e.sort_by(f64::total_cmp);
-    [e[0], e[1], e[2]]
-}
-
-/// Whether the points span a plane (not all on one line), relative to their extent.
-pub fn spans_plane(pts: &[Vector3<f64>]) -> bool {
-    if pts.len() < 3 {
-        return false;
-    }
-    let e = scatter_eigenvalues(pts);
-    e[1] > 1e-6 * e[2].max(1e-300)
+    pub monocular: Option<Rigid>,
 }
 
 /// One correspondence: the point on the face (target frame, metres) and its two pixels.
@@ -253,7 +120,12 @@ pub fn face_points(
 
 /// Reprojection residuals of the face points under a pose, `[lx, ly, rx, ry]` per point,
 /// in pixels, or divided by each point's `sigma` when `whiten`.
-fn residuals_of(rig: &StereoRig, pose: &Pose, pts: &[FacePoint], whiten: bool) -> Option<Vec<f64>> {
+fn residuals_of(
+    rig: &StereoRig,
+    pose: &Rigid,
+    pts: &[FacePoint],
+    whiten: bool,
+) -> Option<Vec<f64>> {
     let mut r = Vec::with_capacity(pts.len() * 4);
     for p in pts {
         let x = pose.apply(&p.target);
@@ -281,7 +153,7 @@ type PlanePoint = (Vector3<f64>, f64);
 /// points' reprojection errors, then each surface point's distance to the face plane.
 fn residuals(
     rig: &StereoRig,
-    pose: &Pose,
+    pose: &Rigid,
     pts: &[FacePoint],
     plane: &[PlanePoint],
 ) -> Option<Vec<f64>> {
@@ -290,24 +162,24 @@ fn residuals(
     r.extend(
         plane
             .iter()
-            .map(|(q, s)| n.dot(&(q - pose.translation)) / s),
+            .map(|(q, s)| n.dot(&(q - pose.translation.vector)) / s),
     );
     Some(r)
 }
 
 /// `pose` perturbed by a small rotation `w` (axis-angle, left-multiplied) and translation `dt`.
-fn perturbed(pose: &Pose, w: &Vector3<f64>, dt: &Vector3<f64>) -> Pose {
-    Pose {
-        rotation: Rotation3::new(*w) * pose.rotation,
-        translation: pose.translation + dt,
-    }
+fn perturbed(pose: &Rigid, w: &Vector3<f64>, dt: &Vector3<f64>) -> Rigid {
+    rigid(
+        Rotation3::new(*w) * pose.rotation,
+        pose.translation.vector + dt,
+    )
 }
 
 /// The Jacobian of [`residuals`] with respect to the perturbation `(w, dt)` of
 /// [`perturbed`], at zero, in closed form (`m x 6`, `m` the residuals' count).
 ///
 /// A face point `X = R a + t` moves by `dX = w x (R a) + dt`; a pixel residual row `g`
-/// (a row of [`crate::camera::Camera::project_with_jacobian`], times the left-to-right
+/// (a row of [`crate::geometry::camera::Camera::project_with_jacobian`], times the left-to-right
 /// rotation for the right image, divided by the point's sigma) then changes by
 /// `g . dX = ((R a) x g) . w + g . dt`. A surface point's distance to the plane,
 /// `n . (q - t) / s` with `n = R z`, changes by `(n x (q - t)) . w / s - n . dt / s`.
@@ -315,13 +187,13 @@ fn perturbed(pose: &Pose, w: &Vector3<f64>, dt: &Vector3<f64>) -> Pose {
 /// iteration; the test below holds the two to each other.
 fn jacobian(
     rig: &StereoRig,
-    pose: &Pose,
+    pose: &Rigid,
     pts: &[FacePoint],
     plane: &[PlanePoint],
 ) -> Option<DMatrix<f64>> {
     let mut j = DMatrix::zeros(pts.len() * 4 + plane.len(), 6);
     // Right-image rows are taken back to the left frame by the rig rotation's transpose.
-    let to_left = rig.rotation.matrix().transpose();
+    let to_left = rig.extrinsics.rotation.matrix().transpose();
     let mut put = |row: usize, g: Vector3<f64>, about: &Vector3<f64>| {
         let gw = about.cross(&g);
         for c in 0..3 {
@@ -331,7 +203,7 @@ fn jacobian(
     };
     for (k, p) in pts.iter().enumerate() {
         let ra = pose.rotation * p.target;
-        let x = ra + pose.translation;
+        let x = ra + pose.translation.vector;
         let (_, jl) = rig.left.project_with_jacobian(&x)?;
         let (_, jr) = rig.right.project_with_jacobian(&rig.to_right(&x))?;
         let (wl, wr) = (1.0 / p.sigma[0], 1.0 / p.sigma[1]);
@@ -343,7 +215,7 @@ fn jacobian(
     let n = pose.rotation * Vector3::z();
     for (k, (q, s)) in plane.iter().enumerate() {
         let row = pts.len() * 4 + k;
-        let gw = n.cross(&(q - pose.translation)) / *s;
+        let gw = n.cross(&(q - pose.translation.vector)) / *s;
         for c in 0..3 {
             j[(row, c)] = gw[c];
             j[(row, 3 + c)] = -n[c] / s;
@@ -357,17 +229,17 @@ fn jacobian(
 /// (with `s^2` the whitened residuals' variance) and the whitened residuals.
 fn refine(
     rig: &StereoRig,
-    start: &Pose,
+    start: &Rigid,
     pts: &[FacePoint],
     plane: &[PlanePoint],
-) -> Option<(Pose, DMatrix<f64>, Vec<f64>)> {
-    let mut pose = start.clone();
-    let cost = |p: &Pose| {
+) -> Option<(Rigid, DMatrix<f64>, Vec<f64>)> {
+    let mut pose = *start;
+    let cost = |p: &Rigid| {
         residuals(rig, p, pts, plane)
             .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
     };
     let mut c = cost(&pose);
-    let jacobian = |pose: &Pose| jacobian(rig, pose, pts, plane);
+    let jacobian = |pose: &Rigid| jacobian(rig, pose, pts, plane);
     for _ in 0..15 {
         let r = DVector::from_vec(residuals(rig, &pose, pts, plane)?);
         let j = jacobian(&pose)?;
@@ -394,16 +266,6 @@ fn refine(
     let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof;
     let cov = (j.transpose() * &j).try_inverse()? * s2;
     Some((pose, cov, r))
-}
-
-/// The angle of the rotation between `a` and `b`, degrees, accurate also for tiny angles
-/// (`|A^T B - I|_F = 2 sqrt(2) sin(angle / 2)`; the trace formula loses half the digits there).
-pub fn rotation_error_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    let d = (a.inverse() * b).into_inner() - Matrix3::identity();
-    (2.0 * (d.norm() / (2.0 * std::f64::consts::SQRT_2))
-        .min(1.0)
-        .asin())
-    .to_degrees()
 }
 
 /// Fewest face points for a pose.
@@ -503,7 +365,7 @@ pub fn estimate(
             let q = triangulate(rig, p.left, p.right).ok()?.camera_xyz;
             let sd = q.z * q.z / fb * p.sigma[0].hypot(p.sigma[1]);
             // Outliers against the starting plane (clutter, wrong pairs) are left out.
-            (n.dot(&(q - start.translation)).abs() < 3.0 * sd.max(1e-4))
+            (n.dot(&(q - start.translation.vector)).abs() < 3.0 * sd.max(1e-4))
                 .then_some((q, sd.max(1e-4)))
         })
         .collect();
@@ -577,16 +439,17 @@ pub fn estimate(
     })
 }
 
-/// Zhang's decomposition: with `S` mapping face metres to target pixels, `K^-1 H S` is
-/// `lambda [r1 r2 t]`; the rotation is the nearest orthonormal matrix to `[r1 r2 r1 x r2]`.
+/// The face's pose from the left homography alone: with `S` mapping face metres to target
+/// pixels, `K^-1 H S` is the plane's homography in normalised coordinates, decomposed by
+/// [`plane_pose`] (Zhang's decomposition).
 pub fn monocular(
     rig: &StereoRig,
     h: &Homography,
     size_m: [f64; 2],
     px: [usize; 2],
-) -> Option<Pose> {
+) -> Option<Rigid> {
     let c = &rig.left;
-    let k = Matrix3::new(c.fx, c.skew, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0);
+    let k = c.intrinsic_matrix();
     let (sx, sy) = (size_m[0] / px[0] as f64, size_m[1] / px[1] as f64);
     let s = Matrix3::new(
         1.0 / sx,
@@ -599,24 +462,7 @@ pub fn monocular(
         0.0,
         1.0,
     );
-    let m = k.try_inverse()? * h.0 * s;
-    let (m1, m2, m3) = (
-        m.column(0).into_owned(),
-        m.column(1).into_owned(),
-        m.column(2).into_owned(),
-    );
-    let mut lambda = 2.0 / (m1.norm() + m2.norm());
-    if m3.z * lambda < 0.0 {
-        lambda = -lambda;
-    }
-    let (r1, r2, t) = (m1 * lambda, m2 * lambda, m3 * lambda);
-    let q = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]);
-    let svd = q.svd(true, true);
-    let r = svd.u? * svd.v_t?;
-    (r.determinant() > 0.0).then(|| Pose {
-        rotation: Rotation3::from_matrix_unchecked(r),
-        translation: t,
-    })
+    plane_pose(&(k.try_inverse()? * h.0 * s), PlaneScale::MeanOfColumns)
 }
 
 /// Grasp geometry of the box behind the face (depth `depth_m` along the target z axis).
@@ -636,14 +482,14 @@ pub struct Grasp {
 }
 
 /// Grasp points of a box of face `size_m` and depth `depth_m` at `pose`.
-pub fn grasp(pose: &Pose, size_m: [f64; 2], depth_m: f64) -> Grasp {
+pub fn grasp(pose: &Rigid, size_m: [f64; 2], depth_m: f64) -> Grasp {
     let r = pose.rotation.matrix();
     let (ex, ey, ez) = (
         r.column(0).into_owned(),
         r.column(1).into_owned(),
         r.column(2).into_owned(),
     );
-    let centre = pose.translation + ez * (depth_m / 2.0);
+    let centre = pose.translation.vector + ez * (depth_m / 2.0);
     // Close across the narrower of the face's two side extents.
     let (across, along, half, len) = if size_m[0] <= size_m[1] {
         (ex, ey, size_m[0] / 2.0, size_m[1])
@@ -667,8 +513,9 @@ pub fn grasp(pose: &Pose, size_m: [f64; 2], depth_m: f64) -> Grasp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
-    use crate::rotation::{from_rpy, rot_y};
+    use crate::geometry::camera::Camera;
+    use crate::geometry::rotation::rotation_error_deg;
+    use crate::geometry::rotation::{from_rpy, rot_y};
 
     fn rig() -> StereoRig {
         StereoRig::rectified(
@@ -679,15 +526,12 @@ mod tests {
         .unwrap()
     }
 
-    fn true_pose() -> Pose {
-        Pose {
-            rotation: from_rpy(0.3, -0.5, 0.2),
-            translation: Vector3::new(0.02, -0.01, 0.45),
-        }
+    fn true_pose() -> Rigid {
+        rigid(from_rpy(0.3, -0.5, 0.2), Vector3::new(0.02, -0.01, 0.45))
     }
 
     /// Face points on a grid of a 12 x 9 cm face, with pixel noise from a seeded stream.
-    fn points(pose: &Pose, noise: f64, seed: u64) -> Vec<FacePoint> {
+    fn points(pose: &Rigid, noise: f64, seed: u64) -> Vec<FacePoint> {
         let r = rig();
         let mut rng = Rng::new(seed);
         let mut g = || noise * (rng.uniform() + rng.uniform() + rng.uniform() - 1.5) * 2.0;
@@ -731,8 +575,10 @@ mod tests {
         let rig = StereoRig {
             left: cam(790.0, -0.2),
             right: cam(805.0, -0.15),
-            rotation: from_rpy(0.01, -0.06, 0.02),
-            translation: Vector3::new(-0.061, 0.002, 0.003),
+            extrinsics: rigid(
+                from_rpy(0.01, -0.06, 0.02),
+                Vector3::new(-0.061, 0.002, 0.003),
+            ),
             robot: None,
         };
         let pose = true_pose();
@@ -751,7 +597,7 @@ mod tests {
             let h = if c < 3 {
                 1e-7
             } else {
-                1e-7 * pose.translation.norm()
+                1e-7 * pose.translation.vector.norm()
             };
             let mut d = [0.0; 6];
             d[c] = h;
@@ -779,100 +625,6 @@ mod tests {
         }
     }
 
-    /// The closed form agrees with the SVD on triples of every kind: an exact motion, noisy
-    /// correspondences, unrelated triangles, mirrored ones, a half turn (opposite normals);
-    /// it fits as well as the SVD everywhere; and both reject collinear triples.
-    #[test]
-    fn kabsch3_equals_the_svd_solution() {
-        let mut rng = Rng::new(17);
-        let mut v = |s: f64| {
-            Vector3::new(
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-            ) * s
-        };
-        let p = true_pose();
-        for case in 0..8000 {
-            let a = [v(0.2), v(0.2), v(0.2)];
-            let b: [Vector3<f64>; 3] = match case % 4 {
-                0 => a.map(|x| p.apply(&x)),
-                1 => a.map(|x| p.apply(&x) + v(0.01)),
-                2 => [v(0.3), v(0.3), v(0.3)],
-                _ => a.map(|x| p.apply(&Vector3::new(x.x, x.y, -x.z)) + v(0.001)),
-            };
-            let (Some(f), Some(k)) = (kabsch3(&a, &b), kabsch(&a, &b)) else {
-                panic!("case {case}: a triple of random points was rejected");
-            };
-            // As good a fit as the SVD's (to rounding) and, on a well-shaped triangle of a
-            // real correspondence, the same motion (elsewhere the optimum is ill-conditioned).
-            let fit = |q: &Pose| -> f64 {
-                a.iter()
-                    .zip(&b)
-                    .map(|(x, y)| (q.apply(x) - y).norm_squared())
-                    .sum()
-            };
-            assert!(
-                fit(&f) <= fit(&k) + 1e-15,
-                "case {case}: {} vs {}",
-                fit(&f),
-                fit(&k)
-            );
-            let (e1, e2) = (a[1] - a[0], a[2] - a[0]);
-            let shape = e1.cross(&e2).norm() / (e1.norm_squared() + e2.norm_squared());
-            if shape > 0.05 && case % 4 != 2 {
-                let apart = angle_deg(&f.rotation, &k.rotation);
-                assert!(apart < 1e-8, "case {case}: {apart} deg apart");
-                assert!(
-                    (f.translation - k.translation).norm() < 1e-10,
-                    "case {case}"
-                );
-            }
-            if case % 4 == 0 {
-                let (df, dk) = (
-                    angle_deg(&f.rotation, &p.rotation),
-                    angle_deg(&k.rotation, &p.rotation),
-                );
-                assert!(
-                    df <= dk + 1e-9,
-                    "case {case}: {df} vs {dk} deg from the truth"
-                );
-            }
-        }
-        let flat = [
-            Vector3::zeros(),
-            Vector3::new(0.1, 0.0, 0.0),
-            Vector3::new(0.02, 0.1, 0.0),
-        ];
-        let half_turn = Pose {
-            rotation: Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-            translation: Vector3::new(0.1, 0.2, 0.5),
-        };
-        let f = kabsch3(&flat, &flat.map(|x| half_turn.apply(&x))).unwrap();
-        assert!(angle_deg(&f.rotation, &half_turn.rotation) < 1e-9);
-        assert!((f.translation - half_turn.translation).norm() < 1e-12);
-        let line = [
-            Vector3::zeros(),
-            Vector3::new(0.1, 0.0, 0.0),
-            Vector3::new(0.3, 0.0, 0.0),
-        ];
-        let tri = [v(0.2), v(0.2), v(0.2)];
-        assert!(kabsch3(&line, &tri).is_none() && kabsch3(&tri, &line).is_none());
-        assert!(kabsch(&line, &tri).is_none());
-    }
-
-    #[test]
-    fn kabsch_recovers_a_known_motion() {
-        let p = true_pose();
-        let a: Vec<Vector3<f64>> = (0..7)
-            .map(|i| Vector3::new(i as f64 * 0.1, (i * i) as f64 * 0.01, (i % 3) as f64 * 0.05))
-            .collect();
-        let b: Vec<Vector3<f64>> = a.iter().map(|x| p.apply(x)).collect();
-        let k = kabsch(&a, &b).unwrap();
-        assert!(angle_deg(&k.rotation, &p.rotation) < 1e-9);
-        assert!((k.translation - p.translation).norm() < 1e-12);
-    }
-
     #[test]
     fn noise_free_points_give_the_exact_pose() {
         let e = estimate(
@@ -884,7 +636,7 @@ mod tests {
         )
         .unwrap();
         assert!(angle_deg(&e.camera.rotation, &true_pose().rotation) < 1e-6);
-        assert!((e.camera.translation - true_pose().translation).norm() < 1e-9);
+        assert!((e.camera.translation.vector - true_pose().translation.vector).norm() < 1e-9);
         assert!(e.reprojection_rms_px[0] < 1e-6);
     }
 
@@ -903,7 +655,7 @@ mod tests {
                 )
                 .unwrap();
                 ang += angle_deg(&e.camera.rotation, &true_pose().rotation) / 10.0;
-                pos += (e.camera.translation - true_pose().translation).norm() / 10.0;
+                pos += (e.camera.translation.vector - true_pose().translation.vector).norm() / 10.0;
                 sd += e.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() / 10.0;
             }
             assert!(ang < last, "noise {noise}: {ang} deg");
@@ -930,10 +682,10 @@ mod tests {
     #[test]
     fn monocular_decomposition_of_an_exact_homography() {
         let r = rig();
-        let p = Pose {
-            rotation: Rotation3::from_matrix_unchecked(rot_y(0.4)),
-            translation: Vector3::new(0.01, 0.02, 0.5),
-        };
+        let p = rigid(
+            Rotation3::from_matrix_unchecked(rot_y(0.4)),
+            Vector3::new(0.01, 0.02, 0.5),
+        );
         let (w, h, size) = (240usize, 180usize, [0.12, 0.09]);
         let (sx, sy) = (size[0] / w as f64, size[1] / h as f64);
         // Target pixels -> image through the plane, built independently of `monocular`.
@@ -952,7 +704,7 @@ mod tests {
         .unwrap();
         let m = monocular(&r, &hm, size, [w, h]).unwrap();
         assert!(angle_deg(&m.rotation, &p.rotation) < 1e-6);
-        assert!((m.translation - p.translation).norm() < 1e-9);
+        assert!((m.translation.vector - p.translation.vector).norm() < 1e-9);
     }
 
     #[test]

@@ -15,8 +15,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::homography::Point;
-use crate::rig::StereoRig;
+use crate::geometry::Point;
+use crate::stereo::rig::StereoRig;
 
 /// A triangulated point and the measures of how consistent the two observations were.
 #[derive(Clone, Debug, PartialEq)]
@@ -48,7 +48,7 @@ pub fn triangulate(rig: &StereoRig, left: Point, right: Point) -> Result<StereoP
         .right
         .ray(right)
         .ok_or_else(|| outside("right", right))?;
-    let r_t = rig.rotation.inverse();
+    let r_t = rig.extrinsics.rotation.inverse();
     let dr = r_t * dr_right;
     let q = rig.rectifying_rotation();
     let (lq, rq) = (q * dl, q * dr);
@@ -191,8 +191,9 @@ pub fn triangulate_paper(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
-    use crate::rotation::from_rpy;
+    use crate::geometry::camera::Camera;
+    use crate::geometry::rigid;
+    use crate::geometry::rotation::from_rpy;
 
     fn general_rig() -> StereoRig {
         let left = Camera {
@@ -209,7 +210,7 @@ mod tests {
         let r = from_rpy(0.01, -0.07, 0.015);
         let c = Vector3::new(0.12, 0.004, 0.01);
         let t = -(r * c);
-        StereoRig::new(left, right, r, t, "test").unwrap()
+        StereoRig::new(left, right, rigid(r, t), "test").unwrap()
     }
 
     #[test]

@@ -17,10 +17,15 @@
 //! and the pixel is `u = fx x_d + s y_d + cx, v = fy y_d + cy` (s, the skew, is 0 for every
 //! modern camera; it is kept because OpenCV's camera matrix has the slot).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
-use crate::homography::Point;
+use crate::geometry::Point;
+
+/// `K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`.
+pub fn intrinsic_matrix(fx: f64, fy: f64, cx: f64, cy: f64, skew: f64) -> Matrix3<f64> {
+    Matrix3::new(fx, skew, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
+}
 
 /// Distortion coefficients in OpenCV's order `(k1, k2, p1, p2, k3)`.
 pub type Distortion = [f64; 5];
@@ -47,6 +52,12 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// The intrinsic matrix `K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]` (distortion
+    /// aside: `K` maps normalised, undistorted coordinates to pixels).
+    pub fn intrinsic_matrix(&self) -> Matrix3<f64> {
+        intrinsic_matrix(self.fx, self.fy, self.cx, self.cy, self.skew)
+    }
+
     /// A distortion-free camera.
     pub fn pinhole(fx: f64, fy: f64, cx: f64, cy: f64, width: usize, height: usize) -> Self {
         Camera {

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use surfgrasp_surf::Features;
 
 use crate::matching::two_nearest_among;
-use crate::rig::StereoRig;
+use crate::stereo::rig::StereoRig;
 
 /// Settings of epipolar matching, every default documented.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -118,7 +118,7 @@ pub fn epipolar_matches(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
+    use crate::geometry::camera::Camera;
     use surfgrasp_surf::Keypoint;
 
     fn lcg(st: &mut u64) -> f64 {

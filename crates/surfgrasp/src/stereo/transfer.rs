@@ -25,11 +25,12 @@
 //! stands on its own, `detect.min_inliers` when it was too weak to).
 
 use crate::detection::{outline_problem, signed_area, target_corners, Detection};
-use crate::homography::{dlt, error2, Point};
+use crate::geometry::Point;
+use crate::homography::{dlt, error2};
 use crate::localisation::LocateParams;
 use crate::model::TargetModel;
-use crate::rig::StereoRig;
-use crate::stereo_match::{epipolar_matches, EpipolarParams};
+use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
+use crate::stereo::rig::StereoRig;
 use surfgrasp_surf::Features;
 
 /// Fewest epipolar pairs on the fitted plane.

@@ -6,10 +6,10 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::homography::Point;
-use crate::robot::RobotTransform;
+use crate::geometry::camera::Camera;
+use crate::geometry::Point;
+use crate::geometry::{rigid, Rigid, RigidExt};
 
 /// Pixels of either camera in the rig's common rectified frame, in pixels of the left focal
 /// length (undistorted, rotated by [`StereoRig::rectifying_rotation`], principal point at 0).
@@ -40,27 +40,20 @@ impl Rectifier<'_> {
 pub struct StereoRig {
     pub left: Camera,
     pub right: Camera,
-    /// `R`: left frame to right frame.
-    pub rotation: Rotation3<f64>,
-    /// `T`, metres.
-    pub translation: Vector3<f64>,
+    /// `R, T`: the left camera's frame to the right camera's, `X_r = R X_l + T` (metres).
+    pub extrinsics: Rigid,
     /// The left camera's pose in the robot frame, when the rig file carries it.
-    pub robot: Option<RobotTransform>,
+    pub robot: Option<Rigid>,
 }
 
 impl StereoRig {
     /// A rig, validated: both cameras (see [`Camera::validate`]), a finite non-zero baseline,
     /// and a baseline that is not along the left optical axis (such a rig cannot triangulate
     /// the centre of its view). `what` names the file in errors.
-    pub fn new(
-        left: Camera,
-        right: Camera,
-        rotation: Rotation3<f64>,
-        translation: Vector3<f64>,
-        what: &str,
-    ) -> Result<Self> {
+    pub fn new(left: Camera, right: Camera, extrinsics: Rigid, what: &str) -> Result<Self> {
         left.validate(&format!("{what}: left camera"))?;
         right.validate(&format!("{what}: right camera"))?;
+        let translation = extrinsics.translation.vector;
         if translation.iter().any(|v| !v.is_finite()) {
             return Err(Error::Invalid(format!(
                 "{what}: translation T has a non-finite value"
@@ -69,8 +62,7 @@ impl StereoRig {
         let rig = StereoRig {
             left,
             right,
-            rotation,
-            translation,
+            extrinsics,
             robot: None,
         };
         let b = rig.baseline_m();
@@ -100,25 +92,24 @@ impl StereoRig {
         StereoRig::new(
             camera.clone(),
             camera,
-            Rotation3::identity(),
-            Vector3::new(-baseline, 0.0, 0.0),
+            rigid(Rotation3::identity(), Vector3::new(-baseline, 0.0, 0.0)),
             what,
         )
     }
 
     /// The right camera's optical centre in the left's frame, `C_r = -R^T T`.
     pub fn right_centre(&self) -> Vector3<f64> {
-        -(self.rotation.inverse() * self.translation)
+        -(self.extrinsics.rotation.inverse() * self.extrinsics.translation.vector)
     }
 
     /// Distance between the optical centres, metres.
     pub fn baseline_m(&self) -> f64 {
-        self.translation.norm()
+        self.extrinsics.translation.vector.norm()
     }
 
     /// A point in the left frame expressed in the right frame.
     pub fn to_right(&self, p_left: &Vector3<f64>) -> Vector3<f64> {
-        self.rotation * p_left + self.translation
+        self.extrinsics.apply(p_left)
     }
 
     /// Rotation of the left frame into the common rectified frame (Bouguet's construction
@@ -143,7 +134,7 @@ impl StereoRig {
         Rectifier {
             rig: self,
             rect: self.rectifying_rotation(),
-            right_to_left: self.rotation.inverse(),
+            right_to_left: self.extrinsics.rotation.inverse(),
         }
     }
 
@@ -162,7 +153,7 @@ impl StereoRig {
     pub fn unrectify_right(&self, p: [f64; 2]) -> Option<Point> {
         let f = self.left.fx;
         let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
-        let d = self.rotation * (self.rectifying_rotation().inverse() * v);
+        let d = self.extrinsics.rotation * (self.rectifying_rotation().inverse() * v);
         (d.z > 0.0).then(|| self.right.pixel_of_normalised([d.x / d.z, d.y / d.z]))
     }
 
@@ -210,7 +201,7 @@ impl StereoRig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rotation::from_rpy;
+    use crate::geometry::rotation::from_rpy;
 
     fn cam() -> Camera {
         Camera::pinhole(800.0, 800.0, 319.5, 239.5, 640, 480)
@@ -232,7 +223,7 @@ mod tests {
     fn rectifying_rotation_is_a_rotation_with_x_along_the_baseline() {
         let r = from_rpy(0.02, -0.3, 0.05);
         let t = Vector3::new(-0.1, 0.01, 0.03);
-        let rig = StereoRig::new(cam(), cam(), r, t, "t").unwrap();
+        let rig = StereoRig::new(cam(), cam(), rigid(r, t), "t").unwrap();
         let q = rig.rectifying_rotation();
         let m = q.matrix();
         assert!((m.transpose() * m - Matrix3::identity()).abs().max() < 1e-14);
@@ -248,7 +239,8 @@ mod tests {
             distortion: [-0.2, 0.05, 0.001, -0.002, 0.0],
             ..cam()
         };
-        let rig = StereoRig::new(cam(), right, r, Vector3::new(-0.1, 0.003, 0.01), "t").unwrap();
+        let rig =
+            StereoRig::new(cam(), right, rigid(r, Vector3::new(-0.1, 0.003, 0.01)), "t").unwrap();
         let p = Vector3::new(0.05, -0.03, 0.7);
         let ml = rig.left.project(&p).unwrap();
         let mr = rig.right.project(&rig.to_right(&p)).unwrap();
@@ -266,16 +258,14 @@ mod tests {
         let z = StereoRig::new(
             cam(),
             cam(),
-            Rotation3::identity(),
-            Vector3::zeros(),
+            rigid(Rotation3::identity(), Vector3::zeros()),
             "r.yml",
         );
         assert!(z.unwrap_err().to_string().contains("baseline"));
         let fwd = StereoRig::new(
             cam(),
             cam(),
-            Rotation3::identity(),
-            Vector3::new(0.0, 0.0, -0.1),
+            rigid(Rotation3::identity(), Vector3::new(0.0, 0.0, -0.1)),
             "r.yml",
         );
         assert!(fwd.unwrap_err().to_string().contains("optical axis"));
