@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 use serde_json::json;
 use surfgrasp::localisation::LocateParams;
-use surfgrasp::pipeline::locate_pair;
+use surfgrasp::Locator;
 use surfgrasp::{features, image_io, GrayImage};
 use surfgrasp_surf::SurfParams;
 use surfgrasp_synth as synth;
@@ -39,21 +39,15 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
     let s = synth::stereo_sample::paper_sample()?;
     let mut model = surfgrasp::model::TargetModel::build(&s.target, &params, "<sample target>")?;
     model.target_size_m = Some(s.target_size_m);
-    let lp = LocateParams::default();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default())?;
     let runs = a.runs.max(1);
     let (mut feat, mut loc, mut total) = (Vec::new(), Vec::new(), Vec::new());
     let mut kp = [0, 0];
     for i in 0..runs + 2 {
-        let run = locate_pair(
-            &model,
-            [&s.left, &s.right],
-            ["<sample left>", "<sample right>"],
-            &s.rig,
-            s.rig.robot.as_ref(),
-            &lp,
-        )?;
-        let out = &run.localisation;
-        anyhow::ensure!(out.found, "the sample was not found: {:?}", out.reason);
+        let run = locator.locate_named([&s.left, &s.right], ["<sample left>", "<sample right>"])?;
+        if let Some(why) = run.localisation.not_found() {
+            anyhow::bail!("the sample was not found: {why}");
+        }
         kp = [run.features[0].len(), run.features[1].len()];
         if i >= 2 {
             feat.push(run.timing.features);
@@ -69,7 +63,7 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
     println!(
         "{}",
         json!({"locate": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(), "runs": runs,
-            "keypoints": kp, "target_keypoints": model.features.len(), "params": params,
+            "keypoints": kp, "target_keypoints": locator.model().features.len(), "params": params,
             "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)},
             "min_ms": {"features": min(&feat), "recognition_triangulation_pose": min(&loc), "total": min(&total)},
             "not_found_frame": absent}})
@@ -87,20 +81,15 @@ fn absent_frame(
 ) -> Result<serde_json::Value> {
     let model =
         surfgrasp::model::TargetModel::build(&s.target.mirrored(), params, "<mirrored target>")?;
-    let lp = LocateParams::default();
+    let mut rig = s.rig.clone();
+    rig.robot = None;
+    let locator = Locator::new(model, rig, LocateParams::default())?;
     let (mut native, mut retry, mut total) = (Vec::new(), Vec::new(), Vec::new());
     let n = (runs / 3).max(3);
     for i in 0..n + 1 {
-        let run = locate_pair(
-            &model,
-            [&s.left, &s.right],
-            ["<sample left>", "<sample right>"],
-            &s.rig,
-            None,
-            &lp,
-        )?;
+        let run = locator.locate_named([&s.left, &s.right], ["<sample left>", "<sample right>"])?;
         anyhow::ensure!(
-            !run.localisation.found,
+            run.found().is_none(),
             "the mirrored target was found in the sample"
         );
         let t = run.timing;

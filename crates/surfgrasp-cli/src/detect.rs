@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::json;
+use surfgrasp::report::{DetectImage, DetectReport};
 use surfgrasp::{features, image_io, npy, GrayImage};
 use surfgrasp_synth as synth;
 use surfgrasp_viz::draw;
@@ -87,14 +87,13 @@ pub fn run(a: DetectArgs) -> Result<()> {
             .with_context(|| format!("{}: cannot write the overlay", out.display()))?;
     }
     if a.json {
-        let out = json!({
-            "image": {"path": path, "width": image.width(), "height": image.height(), "bit_depth": image.bit_depth()},
-            "params": params,
-            "keypoints": f.keypoints,
-            "descriptor_len": f.descriptor_len,
-            "timing_ms": timing,
-        });
-        println!("{out}");
+        let described = DetectImage {
+            path: path.clone(),
+            width: image.width(),
+            height: image.height(),
+            bit_depth: image.bit_depth(),
+        };
+        crate::locate::print_json(&DetectReport::new(described, &params, &f, timing))?;
     } else {
         let pos = f.keypoints.iter().filter(|k| k.laplacian_sign < 0).count();
         println!(

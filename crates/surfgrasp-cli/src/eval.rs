@@ -1,13 +1,12 @@
 //! `surfgrasp eval MANIFEST`: `locate` on every scene of a synthetic set against its truth, in
 //! the paper's table layout, with a summary and an optional report (JSON and plots).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-use serde_json::{json, Value};
+use surfgrasp_synth::eval::report::EvalReport;
 use surfgrasp_synth::eval::synthetic::{evaluate, subsets, SceneResult, Stats, Summary};
-use surfgrasp_viz::plot::{Marker, Plot, Series};
 
 use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
 use crate::locate::{locate_params, CentreArg, MethodArg};
@@ -39,22 +38,6 @@ pub struct EvalArgs {
     pub recognise: RecogniseArgs,
 }
 
-fn stats_json(s: &Stats) -> Value {
-    json!({"n": s.n, "mean": s.mean, "median": s.median, "p95": s.p95, "max": s.max})
-}
-
-fn summary_json(s: &Summary) -> Value {
-    let axes = |a: &[Stats; 3]| json!({"x": stats_json(&a[0]), "y": stats_json(&a[1]), "z": stats_json(&a[2])});
-    json!({
-        "scenes": s.scenes, "present": s.present, "found": s.found, "detection_rate": s.detection_rate,
-        "absent": s.absent, "false_positives": s.false_positives,
-        "error_mm": stats_json(&s.error_mm),
-        "camera_axis_error_mm": axes(&s.camera_axis_error_mm),
-        "robot_axis_error_mm": axes(&s.robot_axis_error_mm),
-        "orientation_error_deg": stats_json(&s.orientation_error_deg),
-    })
-}
-
 pub fn run(a: EvalArgs) -> Result<()> {
     let params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
     let t0 = std::time::Instant::now();
@@ -73,27 +56,15 @@ pub fn run(a: EvalArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = t0.elapsed().as_secs_f64();
     let subs = subsets(&rows);
-    let report = json!({
-        "manifest": a.manifest.display().to_string(),
-        "method": params.method.name(),
-        "rig": if a.rig.is_empty() { Value::Null } else { json!(a.rig) },
-        "summary": summary_json(&subs[0].1),
-        "subsets": subs.iter().map(|(k, s)| (k.clone(), summary_json(s))).collect::<serde_json::Map<_, _>>(),
-        "time_s": secs,
-        "scenes": rows,
-    });
+    let report = EvalReport::new(&a.manifest, params.method, &a.rig, rows, secs);
     if let Some(dir) = &a.report {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("{}: cannot create", dir.display()))?;
-        let p = dir.join("report.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&report)? + "\n")
-            .with_context(|| format!("{}: cannot write", p.display()))?;
-        plots(dir, &rows)?;
+        report.write(dir)?;
     }
     if a.json {
-        println!("{report}");
+        crate::locate::print_json(&report)?;
     } else {
-        print_tables(&rows);
+        let rows = &report.scenes;
+        print_tables(rows);
         println!();
         for (k, s) in &subs {
             print_summary(k, s);
@@ -183,109 +154,4 @@ fn print_summary(name: &str, s: &Summary) {
         f(o.max),
         o.n
     );
-}
-
-fn save(img: image::RgbImage, p: &Path) -> Result<()> {
-    img.save(p)
-        .with_context(|| format!("{}: cannot write", p.display()))
-}
-
-/// Figure 6 of the paper (truth and calculated positions, robot frame, three projections) and
-/// the error against distance, tilt, spin and occlusion (misses drawn at the top in red).
-fn plots(dir: &Path, rows: &[SceneResult]) -> Result<()> {
-    let found: Vec<&SceneResult> = rows.iter().filter(|r| r.present && r.found).collect();
-    let pair = |r: &[f64; 3], i: usize, j: usize| (r[i] * 100.0, r[j] * 100.0);
-    let mut panels = Vec::new();
-    for (i, j, name) in [(0, 1, "X-Y"), (0, 2, "X-Z"), (1, 2, "Y-Z")] {
-        let truth: Vec<(f64, f64)> = rows
-            .iter()
-            .filter_map(|r| r.truth_robot_m.map(|t| pair(&t, i, j)))
-            .collect();
-        let calc: Vec<(f64, f64)> = found
-            .iter()
-            .filter_map(|r| r.robot_m.map(|t| pair(&t, i, j)))
-            .collect();
-        let axis = ["X cm", "Y cm", "Z cm"];
-        let title = format!("robot frame {name}");
-        let p = Plot {
-            title: &title,
-            x_label: axis[i],
-            y_label: axis[j],
-            series: vec![
-                Series {
-                    label: "truth",
-                    points: &truth,
-                    colour: [30, 90, 200],
-                    marker: Marker::Circle,
-                },
-                Series {
-                    label: "calculated",
-                    points: &calc,
-                    colour: [220, 60, 30],
-                    marker: Marker::Cross,
-                },
-            ],
-            x_range: None,
-            y_range: None,
-        };
-        panels.push(p.render());
-    }
-    let mut fig = image::RgbImage::new(panels.iter().map(|p| p.width()).sum(), panels[0].height());
-    let mut x = 0;
-    for p in &panels {
-        image::imageops::replace(&mut fig, p, x, 0);
-        x += p.width() as i64;
-    }
-    save(fig, &dir.join("positions.png"))?;
-    let top = found
-        .iter()
-        .filter_map(|r| r.error_mm)
-        .fold(1.0f64, f64::max)
-        * 1.1;
-    for (file, label, pick) in [
-        (
-            "error_vs_distance.png",
-            "distance m",
-            (|r: &SceneResult| r.distance_m) as fn(&SceneResult) -> Option<f64>,
-        ),
-        ("error_vs_tilt.png", "tilt deg", |r| r.tilt_deg),
-        ("error_vs_spin.png", "in-plane rotation deg", |r| r.spin_deg),
-        ("error_vs_occlusion.png", "occluded share", |r| {
-            Some(r.occlusion)
-        }),
-    ] {
-        let ok: Vec<(f64, f64)> = found
-            .iter()
-            .filter_map(|r| Some((pick(r)?, r.error_mm?)))
-            .collect();
-        let miss: Vec<(f64, f64)> = rows
-            .iter()
-            .filter(|r| r.present && !r.found)
-            .filter_map(|r| Some((pick(r)?, top)))
-            .collect();
-        let title = format!("error against {label}");
-        let p = Plot {
-            title: &title,
-            x_label: label,
-            y_label: "error mm",
-            series: vec![
-                Series {
-                    label: "found",
-                    points: &ok,
-                    colour: [30, 90, 200],
-                    marker: Marker::Dot,
-                },
-                Series {
-                    label: "not found (top)",
-                    points: &miss,
-                    colour: [220, 30, 30],
-                    marker: Marker::Cross,
-                },
-            ],
-            x_range: None,
-            y_range: Some([0.0, top]),
-        };
-        save(p.render(), &dir.join(file))?;
-    }
-    Ok(())
 }

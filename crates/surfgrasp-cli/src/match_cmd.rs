@@ -1,16 +1,17 @@
 //! `surfgrasp match TARGET SCENE`: recognise the target in one image.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::{json, Value};
-use surfgrasp::detection::{verify, Detection};
+use surfgrasp::detection::verify;
 use surfgrasp::matching::match_features_preferring;
 use surfgrasp::model::TargetModel;
+use surfgrasp::report::{
+    DetectionReport, ImageReport, MatchParamsReport, MatchReport, MatchTiming,
+};
 use surfgrasp::{features, image_io};
-use surfgrasp_viz::draw;
 
 use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
 
@@ -36,21 +37,6 @@ fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-/// The summary of a detection that `match` and `locate` print.
-pub fn detection_json(d: &Detection) -> Value {
-    json!({
-        "found": d.found,
-        "reason": d.reason,
-        "matches": d.matches.len(),
-        "inliers": d.inliers.len(),
-        "inlier_rms_px": d.inlier_rms_px,
-        "homography": d.homography.map(|h| h.rows()),
-        "corners": d.corners,
-        "center": d.center,
-        "corner_mean": d.corner_mean,
-    })
-}
-
 pub fn run(a: MatchArgs) -> Result<()> {
     let t0 = Instant::now();
     let params = a.surf.params();
@@ -70,64 +56,46 @@ pub fn run(a: MatchArgs) -> Result<()> {
     let det = verify(&model, &sf, matches, &dp);
     let ransac_ms = ms(t3);
     if let Some(out) = &a.overlay {
-        write_overlay(out, target_image.as_ref(), &model, &scene, &sf, &det)?;
+        surfgrasp_viz::draw::detection_overlay(target_image.as_ref(), &model, &scene, &sf, &det)
+            .save(out)
+            .with_context(|| format!("{}: cannot write the overlay", out.display()))?;
     }
     if a.json {
-        let mut v = detection_json(&det);
-        let o = v.as_object_mut().expect("an object");
-        o.insert("target".into(), json!({"path": a.target.display().to_string(), "width": model.width, "height": model.height, "keypoints": model.features.len()}));
-        o.insert("scene".into(), json!({"path": a.scene.display().to_string(), "width": scene.width(), "height": scene.height(), "keypoints": sf.len()}));
-        o.insert("params".into(), json!({"surf": model.params, "detect": dp}));
-        // "target" is building or loading the model; "total" is the per-scene work (decoding
-        // excluded), what a robot pays per frame with a saved model.
-        o.insert("timing_ms".into(), json!({"target": target_ms, "features": features_ms, "match": match_ms, "ransac": ransac_ms, "total": features_ms + match_ms + ransac_ms}));
-        println!("{v}");
-    } else if det.found {
-        let c = det.center.expect("found has a centre");
-        println!(
-            "found: {} inliers of {} matches (RMS {:.2} px); centre ({:.1}, {:.1}) px",
-            det.inliers.len(),
-            det.matches.len(),
-            det.inlier_rms_px.unwrap_or(0.0),
-            c[0],
-            c[1]
-        );
+        let scene_report = ImageReport {
+            path: a.scene.display().to_string(),
+            width: scene.width(),
+            height: scene.height(),
+            keypoints: sf.len(),
+        };
+        let report = MatchReport {
+            detection: DetectionReport::new(&det),
+            target: ImageReport::of_model(&a.target.display().to_string(), &model),
+            scene: scene_report,
+            params: MatchParamsReport {
+                surf: model.params.clone(),
+                detect: dp,
+            },
+            timing_ms: MatchTiming {
+                target: target_ms,
+                features: features_ms,
+                matching: match_ms,
+                ransac: ransac_ms,
+                total: features_ms + match_ms + ransac_ms,
+            },
+        };
+        crate::locate::print_json(&report)?;
     } else {
-        println!("not found: {}", det.reason.as_deref().unwrap_or("?"));
+        match &det.outline {
+            Ok(o) => println!(
+                "found: {} inliers of {} matches (RMS {:.2} px); centre ({:.1}, {:.1}) px",
+                det.inliers.len(),
+                det.matches.len(),
+                det.inlier_rms_px.unwrap_or(0.0),
+                o.center[0],
+                o.center[1]
+            ),
+            Err(why) => println!("not found: {why}"),
+        }
     }
     Ok(())
-}
-
-fn write_overlay(
-    out: &Path,
-    target: Option<&surfgrasp::GrayImage>,
-    model: &TargetModel,
-    scene: &surfgrasp::GrayImage,
-    sf: &surfgrasp_surf::Features,
-    det: &Detection,
-) -> Result<()> {
-    // The target's pixels: from the image, or blank when the target was a model file.
-    let tpix = target.map_or_else(|| vec![40u8; model.width * model.height], |img| img.to_u8());
-    let inl: std::collections::HashSet<usize> = det.inliers.iter().cloned().collect();
-    let pairs: Vec<_> = det
-        .matches
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let (t, s) = (model.features.keypoints[m.target], sf.keypoints[m.scene]);
-            (
-                [t.x as f64, t.y as f64],
-                [s.x as f64, s.y as f64],
-                inl.contains(&i),
-            )
-        })
-        .collect();
-    let img = draw::draw_match(
-        (model.width, model.height, &tpix),
-        (scene.width(), scene.height(), &scene.to_u8()),
-        &pairs,
-        det.corners.as_ref(),
-    );
-    img.save(out)
-        .with_context(|| format!("{}: cannot write the overlay", out.display()))
 }

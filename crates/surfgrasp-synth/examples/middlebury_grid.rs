@@ -67,8 +67,8 @@ fn main() -> anyhow::Result<()> {
                     centre,
                     ..LocateParams::default()
                 };
-                let l = locate(&model, &lf, &rf, &scene.rig, None, &p);
-                zs[k] = l.camera_xyz.map(|v| v.z);
+                let l = locate(&model, &lf, &rf, &scene.rig, &p);
+                zs[k] = l.found().map(|f| f.camera_xyz.z);
             }
             rows.push((z, rms, cover, zs[0], zs[1]));
         }

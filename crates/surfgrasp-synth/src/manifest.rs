@@ -56,7 +56,7 @@ impl Manifest {
             err,
         })?;
         serde_json::from_str(&text)
-            .map_err(|e| Error::Invalid(format!("{}: not a synth manifest: {e}", path.display())))
+            .map_err(|e| Error::file(path.display(), format!("not a synth manifest: {e}")))
     }
 }
 

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use super::render::{render, BoxObject, Surface, Texture, World};
 use super::texture::texture_f32;
-use surfgrasp::error::{Error, Result};
+
 use surfgrasp::geometry::camera::Camera;
 use surfgrasp::geometry::rotation::quaternion_xyzw;
 use surfgrasp::geometry::{rigid, Rigid, RigidExt};
@@ -180,9 +180,14 @@ pub fn face_texture(p: &SynthParams) -> Texture {
     })
 }
 
+/// A synthetic-set setting outside its range; the message names the flag.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidSetting(pub String);
+
 /// Checks the settings; the error names the flag.
-pub fn validate(p: &SynthParams) -> Result<()> {
-    let bad = |m: String| Err(Error::Invalid(m));
+pub fn validate(p: &SynthParams) -> std::result::Result<(), InvalidSetting> {
+    let bad = |m: String| Err(InvalidSetting(m));
     if !(p.distance_m[0] > 0.05 && p.distance_m[1] >= p.distance_m[0] && p.distance_m[1] < 20.0) {
         return bad(format!(
             "--distance {:?}: need 0.05 < min <= max < 20 m",

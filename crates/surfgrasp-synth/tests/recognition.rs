@@ -154,8 +154,8 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
             rot.to_degrees(),
             tilt.to_degrees()
         );
-        assert!(det.found, "{what}: {:?}", det.reason);
-        let (c, t) = (det.center.unwrap(), h.apply(centre).unwrap());
+        assert!(det.found(), "{what}: {:?}", det.miss());
+        let (c, t) = (det.center().unwrap(), h.apply(centre).unwrap());
         let e = (c[0] - t[0]).hypot(c[1] - t[1]);
         eprintln!(
             "{what}: {} inliers / {} matches, centre error {e:.3} px",
@@ -179,7 +179,7 @@ fn opencv_box_pair() {
     let t = image_io::load_gray(&dir.join("box.png")).unwrap();
     let s = image_io::load_gray(&dir.join("box_in_scene.png")).unwrap();
     let det = detect_target(&model_of(&t), &scene_features(&s), &DetectParams::default());
-    assert!(det.found, "{:?}", det.reason);
+    assert!(det.found(), "{:?}", det.miss());
     // OpenCV maps (0,0), (w,0), (w,h), (0,h) and (w/2, h/2).
     let opencv = [
         [118.84, 160.92],
@@ -188,7 +188,7 @@ fn opencv_box_pair() {
         [89.45, 272.62],
     ];
     let (w, h) = (t.width() as f64, t.height() as f64);
-    let hm = det.homography.unwrap();
+    let hm = det.homography().unwrap();
     for (p, q) in [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].iter().zip(opencv) {
         let m = hm.apply(*p).unwrap();
         let e = (m[0] - q[0]).hypot(m[1] - q[1]);
@@ -240,9 +240,9 @@ fn oxford_homographies_against_ground_truth_and_opencv() {
             let sizes = ((img1.width(), img1.height()), (imgn.width(), imgn.height()));
             let theirs = mean_mapping_error(&cv, &truth, sizes.0, sizes.1, 10.0, 0.1).unwrap();
             let ours = det
-                .homography
+                .homography()
                 .map(|h| mean_mapping_error(&h, &truth, sizes.0, sizes.1, 10.0, 0.1).unwrap());
-            eprintln!("{seq} 1->{n}: found {} ({} inliers), mean error ours {:?} px, OpenCV SIFT {theirs:.3} px", det.found, det.inliers.len(), ours.map(|e| (e * 1000.0).round() / 1000.0));
+            eprintln!("{seq} 1->{n}: found {} ({} inliers), mean error ours {:?} px, OpenCV SIFT {theirs:.3} px", det.found(), det.inliers.len(), ours.map(|e| (e * 1000.0).round() / 1000.0));
             let accurate = ACCURATE.iter().any(|&(s, ns)| s == seq && ns.contains(&n));
             if !accurate {
                 continue;
@@ -252,7 +252,7 @@ fn oxford_homographies_against_ground_truth_and_opencv() {
                 Some(e) if e <= 1.5 && (!competitive || e <= 1.25 * theirs) => {}
                 other => failures.push(format!(
                     "{seq} 1->{n}: ours {other:?} vs OpenCV {theirs:.3} ({:?})",
-                    det.reason
+                    det.miss()
                 )),
             }
         }
@@ -294,12 +294,12 @@ fn absent_targets_are_not_found() {
             let det = detect_target(&model, &scene_features(&load(s)), &DetectParams::default());
             eprintln!(
                 "{t} in {s}: found {} ({} matches, {} inliers; {:?})",
-                det.found,
+                det.found(),
                 det.matches.len(),
                 det.inliers.len(),
-                det.reason
+                det.miss()
             );
-            assert!(!det.found, "false positive: {t} in {s}");
+            assert!(!det.found(), "false positive: {t} in {s}");
             pairs += 1;
         }
     }

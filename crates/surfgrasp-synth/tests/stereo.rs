@@ -25,8 +25,8 @@ fn grid(scene: &Scene) -> Vec<(Crop, Option<f64>)> {
             let Ok(model) = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop") else {
                 return Some((c, None));
             };
-            let l = locate(&model, &lf, &rf, &scene.rig, None, &LocateParams::default());
-            Some((c, l.camera_xyz.map(|p| (p.z - z).abs() / z * 100.0)))
+            let l = locate(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+            Some((c, l.found().map(|f| (f.camera_xyz.z - z).abs() / z * 100.0)))
         })
         .collect()
 }
@@ -141,9 +141,9 @@ fn middlebury_known_crop_through_the_library_matches_ground_truth_disparity() {
     let model = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop").unwrap();
     let (lf, _) = features::extract(&scene.left, &params, None).unwrap();
     let (rf, _) = features::extract(&scene.right, &params, None).unwrap();
-    let l = locate(&model, &lf, &rf, &scene.rig, None, &LocateParams::default());
-    assert!(l.found, "{:?}", l.reason);
-    let [pl, pr] = l.image_points.unwrap();
+    let l = locate(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+    assert!(l.found().is_some(), "{:?}", l.not_found());
+    let [pl, pr] = l.evidence.image_points.unwrap();
     let [x, y] = c.centre();
     assert!((pl[0] - x).hypot(pl[1] - y) < 0.05, "{pl:?}");
     let d = scene.disparity.bilinear(x, y).unwrap();

@@ -2,14 +2,20 @@
 //! each view, the per-view reprojection error, and how much of the image the corners cover
 //! (distortion is only pinned down where there were corners).
 
+use std::path::Path;
+
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{draw_filled_circle_mut, draw_hollow_circle_mut, draw_line_segment_mut};
 
 use crate::draw::gray_to_rgb;
 use crate::plot::{draw_text, Marker, Plot, Series};
+use serde::Serialize;
 use surfgrasp::calibration::chessboard::BoardSize;
+use surfgrasp::calibration::rig::RigCalibration;
 use surfgrasp::geometry::Point;
-use surfgrasp::image_io::GrayImage;
+use surfgrasp::image_io::{load_gray, GrayImage};
+use surfgrasp::Error;
+use surfgrasp::Result;
 
 /// Colour of row `r` of `n`: a hue sweep from red to blue, as OpenCV's
 /// `drawChessboardCorners` does, so the order of the corners is visible.
@@ -150,4 +156,70 @@ pub fn per_view_error(per_view: &[[f64; 2]]) -> RgbImage {
         y_range: Some([0.0, (top * 1.15).max(0.1)]),
     }
     .render()
+}
+
+/// Writes the calibration report into `dir` (created): every view's corners drawn on its
+/// images (`corners_NN_left_STEM.png`; rejected views as `rejected_NN_...png` with the
+/// reason), the per-view error, the board coverage of each camera, and `summary` as
+/// `report.json`.
+pub fn write_report(dir: &Path, c: &RigCalibration, summary: &impl Serialize) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Error::file(dir.display(), format!("cannot create: {e}")))?;
+    let save = |name: String, img: RgbImage| -> Result<()> {
+        let p = dir.join(name);
+        img.save(&p)
+            .map_err(|e| Error::file(p.display(), format!("cannot write: {e}")))
+    };
+    let stem = |p: &Path| {
+        p.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "view".into())
+    };
+    let (views, cal, board) = (&c.views, &c.calibration, c.board);
+    for (k, (v, e)) in views.used.iter().zip(&cal.per_view_rms_px).enumerate() {
+        for (side, path, corners, err) in [
+            ("left", &v.left, &v.left_corners, e[0]),
+            ("right", &v.right, &v.right_corners, e[1]),
+        ] {
+            let img = load_gray(path)?;
+            let caption = format!("view {}: RMS {:.3} px", k + 1, err);
+            save(
+                format!("corners_{:02}_{side}_{}.png", k + 1, stem(path)),
+                draw_corners(&img, board, Some(corners), &caption),
+            )?;
+        }
+    }
+    for (k, r) in views.rejected.iter().enumerate() {
+        for (side, path) in [("left", &r.left), ("right", &r.right)] {
+            let img = load_gray(path)?;
+            save(
+                format!("rejected_{:02}_{side}_{}.png", k + 1, stem(path)),
+                draw_corners(&img, board, None, &r.reason),
+            )?;
+        }
+    }
+    save(
+        "per_view_error.png".into(),
+        per_view_error(&cal.per_view_rms_px),
+    )?;
+    for side in ["left", "right"] {
+        let pts: Vec<&[Point]> = views
+            .used
+            .iter()
+            .map(|v| match side {
+                "left" => v.left_corners.as_slice(),
+                _ => v.right_corners.as_slice(),
+            })
+            .collect();
+        save(
+            format!("coverage_{side}.png"),
+            coverage(views.width, views.height, board, &pts),
+        )?;
+    }
+    let p = dir.join("report.json");
+    let text = serde_json::to_string_pretty(
+        &serde_json::to_value(summary).map_err(|e| Error::file(p.display(), e.to_string()))?,
+    )
+    .map_err(|e| Error::file(p.display(), e.to_string()))?;
+    std::fs::write(&p, text).map_err(|e| Error::file(p.display(), format!("cannot write: {e}")))
 }

@@ -2,8 +2,12 @@
 //! `imageproc`'s.
 
 use image::{Rgb, RgbImage};
-use imageproc::drawing::{draw_hollow_circle_mut, draw_line_segment_mut};
-use surfgrasp_surf::Keypoint;
+use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut, draw_line_segment_mut};
+use surfgrasp::detection::Detection;
+use surfgrasp::geometry::RigidExt;
+use surfgrasp::localisation::Localisation;
+use surfgrasp::{GrayImage, StereoRig, TargetModel};
+use surfgrasp_surf::{Features, Keypoint};
 
 /// Colour of a keypoint by the sign of its Laplacian: bright blobs (-1) red, dark blobs (+1)
 /// cyan.
@@ -95,6 +99,95 @@ pub fn draw_match(
                     (q[0] as f32 + off + d, q[1] as f32),
                     Rgb([255, 230, 0]),
                 );
+            }
+        }
+    }
+    img
+}
+
+/// The scene with the matches of a detection drawn against the target (inliers green), side
+/// by side, and the outline; `target` is the target's image when known (a blank stands for
+/// a target loaded from a model file).
+pub fn detection_overlay(
+    target: Option<&GrayImage>,
+    model: &TargetModel,
+    scene: &GrayImage,
+    scene_features: &Features,
+    det: &Detection,
+) -> RgbImage {
+    let tpix = target.map_or_else(|| vec![40u8; model.width * model.height], |img| img.to_u8());
+    let inl: std::collections::HashSet<usize> = det.inliers.iter().cloned().collect();
+    let pairs: Vec<_> = det
+        .matches
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let (t, s) = (
+                model.features.keypoints[m.target],
+                scene_features.keypoints[m.scene],
+            );
+            (
+                [t.x as f64, t.y as f64],
+                [s.x as f64, s.y as f64],
+                inl.contains(&i),
+            )
+        })
+        .collect();
+    draw_match(
+        (model.width, model.height, &tpix),
+        (scene.width(), scene.height(), &scene.to_u8()),
+        &pairs,
+        det.corners().as_ref(),
+    )
+}
+
+/// The left image with the target's outline (yellow), the centre triangulated (magenta) and,
+/// with a pose, the face's axes (x red, y green, z blue) half the face's smaller side long.
+pub fn locate_overlay(
+    left: &GrayImage,
+    rig: &StereoRig,
+    model: &TargetModel,
+    loc: &Localisation,
+) -> RgbImage {
+    let mut img = gray_to_rgb(left.width(), left.height(), &left.to_u8());
+    let ev = &loc.evidence;
+    if let Some(c) = ev.left.corners() {
+        for i in 0..4 {
+            let (a, b) = (c[i], c[(i + 1) % 4]);
+            draw_line_segment_mut(
+                &mut img,
+                (a[0] as f32, a[1] as f32),
+                (b[0] as f32, b[1] as f32),
+                Rgb([255, 220, 0]),
+            );
+        }
+    }
+    if let Some(ip) = ev.image_points {
+        draw_cross_mut(
+            &mut img,
+            Rgb([255, 0, 255]),
+            ip[0][0].round() as i32,
+            ip[0][1].round() as i32,
+        );
+    }
+    if let (Some(p), Some(size)) = (loc.pose(), model.target_size_m) {
+        let len = 0.5 * size[0].min(size[1]);
+        let o = rig.left.project(&p.camera.translation.vector);
+        for (k, colour) in [(0, [255, 0, 0]), (1, [0, 200, 0]), (2, [40, 90, 255])] {
+            let mut e = nalgebra::Vector3::zeros();
+            e[k] = len;
+            // Skip an axis whose end projects absurdly far (near the camera plane): imageproc
+            // does not clip segments.
+            let sane = |q: &[f64; 2]| q[0].abs() < 1e5 && q[1].abs() < 1e5;
+            if let (Some(a), Some(b)) = (o, rig.left.project(&p.camera.apply(&e))) {
+                if sane(&a) && sane(&b) {
+                    draw_line_segment_mut(
+                        &mut img,
+                        (a[0] as f32, a[1] as f32),
+                        (b[0] as f32, b[1] as f32),
+                        Rgb(colour),
+                    );
+                }
             }
         }
     }

@@ -2,6 +2,8 @@
 //! and the checks that turn a doubtful result into "not found" with a reason instead of a
 //! confident wrong outline.
 
+use std::fmt;
+
 use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
@@ -46,48 +48,225 @@ impl Default for DetectParams {
     }
 }
 
-/// The target in one image: found, or not found with the reason.
+/// The target's outline in a view that found it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outline {
+    /// Target image -> scene.
+    pub homography: Homography,
+    /// The target's outer corners `(-0.5, -0.5), (w-0.5, -0.5), (w-0.5, h-0.5), (-0.5, h-0.5)`
+    /// mapped into the scene.
+    pub corners: [Point; 4],
+    /// The target's centre `((w-1)/2, (h-1)/2)` mapped through the homography: the image of
+    /// the centre under perspective.
+    pub center: Point,
+    /// The paper's centre: the mean of the four mapped corners (not the image of the centre
+    /// under perspective).
+    pub corner_mean: Point,
+}
+
+impl Outline {
+    /// The outline of `corners` with centre `center` under `homography`.
+    pub fn new(homography: Homography, corners: [Point; 4], center: Point) -> Self {
+        Outline {
+            homography,
+            corners,
+            center,
+            corner_mean: [
+                corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
+                corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
+            ],
+        }
+    }
+}
+
+/// Why an outline is unusable (see [`outline_problem`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OutlineProblem {
+    /// Not strictly convex with the target's orientation, or folded over itself.
+    NotConvex,
+    /// A corner sharper than the smallest accepted angle.
+    SharpCorner { angle_deg: f64, min_deg: f64 },
+}
+
+impl fmt::Display for OutlineProblem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OutlineProblem::NotConvex => {
+                write!(f, "the mapped outline is not convex or folds over")
+            }
+            OutlineProblem::SharpCorner { angle_deg, min_deg } => write!(
+                f,
+                "the mapped outline has a {angle_deg:.1} degree corner (minimum {min_deg})"
+            ),
+        }
+    }
+}
+
+/// Too few inliers, or too small a share of the matches, for a view to stand alone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shortfall {
+    Inliers { found: usize, needed: usize },
+    Share { share: f64, needed: f64 },
+}
+
+/// Why a view did not find the target.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Miss {
+    /// Fewer ratio-test matches than the fewest inliers accepted.
+    TooFewMatches { found: usize, needed: usize },
+    /// RANSAC found no homography.
+    NoHomography,
+    /// The homography's consensus is too small.
+    TooFewInliers { found: usize, needed: usize },
+    /// The inliers are too small a share of the matches.
+    LowInlierShare { share: f64, needed: f64 },
+    /// A corner of the target maps behind the camera (beyond the line at infinity).
+    BeyondInfinity,
+    /// The mapped outline is not a plausible view of a rectangle.
+    Outline(OutlineProblem),
+    /// The outline's size against the target's is implausible.
+    ImplausibleScale { scale: f64, range: [f64; 2] },
+    /// The inliers cluster in a small part of the target.
+    NarrowInliers { spread: f64, needed: f64 },
+    /// A stereo view whose detection was too weak to stand alone and that the other view
+    /// did not corroborate (see [`crate::localisation::LocateParams::weak_min_inliers`]).
+    Uncorroborated {
+        shortfall: Shortfall,
+        /// Whether the other view was strong (the outlines then did not agree).
+        other_strong: bool,
+    },
+    /// A view's miss, and why the other view's outline could not be carried over to it.
+    TransferFailed {
+        miss: Box<Miss>,
+        transfer: crate::stereo::transfer::TransferFailure,
+    },
+}
+
+impl fmt::Display for Miss {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Miss::TooFewMatches { found, needed } => write!(
+                f,
+                "only {found} matches passed the ratio test (need at least {needed})"
+            ),
+            Miss::NoHomography => write!(f, "no consistent homography among the matches"),
+            Miss::TooFewInliers { found, needed } => {
+                write!(f, "{found} homography inliers (need at least {needed})")
+            }
+            Miss::LowInlierShare { share, needed } => write!(
+                f,
+                "only {:.0} % of the matches are inliers (need {:.0} %)",
+                100.0 * share,
+                100.0 * needed
+            ),
+            Miss::BeyondInfinity => write!(f, "the mapped outline crosses the line at infinity"),
+            Miss::Outline(p) => write!(f, "{p}"),
+            Miss::ImplausibleScale { scale, range } => write!(
+                f,
+                "implausible scale change {scale:.3} (accepted {} to {})",
+                range[0], range[1]
+            ),
+            Miss::NarrowInliers { spread, needed } => write!(
+                f,
+                "the inliers cover only {:.1} % of the target (need {:.0} %)",
+                100.0 * spread,
+                100.0 * needed
+            ),
+            Miss::Uncorroborated {
+                shortfall,
+                other_strong,
+            } => {
+                match shortfall {
+                    Shortfall::Inliers { found, needed } => {
+                        write!(f, "{found} homography inliers (need at least {needed}")?
+                    }
+                    Shortfall::Share { share, needed } => write!(
+                        f,
+                        "only {:.0} % of the matches are inliers (need {:.0} %",
+                        100.0 * share,
+                        100.0 * needed
+                    )?,
+                }
+                if *other_strong {
+                    write!(
+                        f,
+                        ", or the outlines of the two views to agree, which they do not)"
+                    )
+                } else {
+                    write!(f, ", or the other view to find the target)")
+                }
+            }
+            Miss::TransferFailed { miss, transfer } => {
+                write!(f, "{miss}; stereo transfer: {transfer}")
+            }
+        }
+    }
+}
+
+/// The target in one image: the evidence (matches, inliers) and the outline, or why there
+/// is none.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Detection {
-    pub found: bool,
-    /// Why the target was not found (`None` when found).
-    pub reason: Option<String>,
     /// Ratio-test matches.
     pub matches: Vec<Match>,
     /// Indices into `matches` of the homography's inliers.
     pub inliers: Vec<usize>,
     /// RMS reprojection error of the inliers in the scene, pixels.
     pub inlier_rms_px: Option<f64>,
-    /// Target image -> scene (present when found).
-    pub homography: Option<Homography>,
-    /// The target's outer corners `(-0.5, -0.5), (w-0.5, -0.5), (w-0.5, h-0.5), (-0.5, h-0.5)`
-    /// mapped into the scene.
-    pub corners: Option<[Point; 4]>,
-    /// The target's centre `((w-1)/2, (h-1)/2)` mapped through the homography: the image of
-    /// the centre under perspective.
-    pub center: Option<Point>,
-    /// The paper's centre: the mean of the four mapped corners (not the image of the centre
-    /// under perspective).
-    pub corner_mean: Option<Point>,
+    /// The outline, or why the target was not found.
+    pub outline: Result<Outline, Miss>,
 }
 
 impl Detection {
-    fn not_found(
-        reason: String,
-        matches: Vec<Match>,
-        inliers: Vec<usize>,
-        rms: Option<f64>,
-    ) -> Self {
+    fn not_found(miss: Miss, matches: Vec<Match>, inliers: Vec<usize>, rms: Option<f64>) -> Self {
         Detection {
-            found: false,
-            reason: Some(reason),
             matches,
             inliers,
             inlier_rms_px: rms,
-            homography: None,
-            corners: None,
-            center: None,
-            corner_mean: None,
+            outline: Err(miss),
+        }
+    }
+
+    /// Whether the view found the target.
+    pub fn found(&self) -> bool {
+        self.outline.is_ok()
+    }
+
+    /// The outline, when found.
+    pub fn outline(&self) -> Option<&Outline> {
+        self.outline.as_ref().ok()
+    }
+
+    /// Why the target was not found (`None` when found).
+    pub fn miss(&self) -> Option<&Miss> {
+        self.outline.as_ref().err()
+    }
+
+    /// The homography, when found.
+    pub fn homography(&self) -> Option<Homography> {
+        self.outline().map(|o| o.homography)
+    }
+
+    /// The mapped outer corners, when found.
+    pub fn corners(&self) -> Option<[Point; 4]> {
+        self.outline().map(|o| o.corners)
+    }
+
+    /// The image of the target's centre, when found.
+    pub fn center(&self) -> Option<Point> {
+        self.outline().map(|o| o.center)
+    }
+
+    /// The mean of the mapped corners, when found.
+    pub fn corner_mean(&self) -> Option<Point> {
+        self.outline().map(|o| o.corner_mean)
+    }
+
+    /// The same evidence, not found for `miss`.
+    pub fn demoted(&self, miss: Miss) -> Detection {
+        Detection {
+            outline: Err(miss),
+            ..self.clone()
         }
     }
 
@@ -117,7 +296,7 @@ pub fn target_corners(w: usize, h: usize) -> [Point; 4] {
 }
 
 /// Signed area of a polygon (positive when clockwise on screen, y down).
-pub(crate) fn signed_area(p: &[Point]) -> f64 {
+pub fn signed_area(p: &[Point]) -> f64 {
     let n = p.len();
     (0..n)
         .map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1])
@@ -127,7 +306,7 @@ pub(crate) fn signed_area(p: &[Point]) -> f64 {
 
 /// Why an outline is unusable, if it is: not strictly convex with the target's orientation
 /// (which also rules out a folded, self-intersecting quadrilateral), or with a too sharp angle.
-pub(crate) fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<String> {
+pub fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<OutlineProblem> {
     for i in 0..4 {
         let (a, b, d) = (c[(i + 3) % 4], c[i], c[(i + 1) % 4]);
         let (e1, e2) = ([a[0] - b[0], a[1] - b[1]], [d[0] - b[0], d[1] - b[1]]);
@@ -135,14 +314,15 @@ pub(crate) fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<Stri
         // i.e. cross(b - a, d - b) > 0.
         let turn = (b[0] - a[0]) * (d[1] - b[1]) - (b[1] - a[1]) * (d[0] - b[0]);
         if turn <= 0.0 {
-            return Some("the mapped outline is not convex or folds over".into());
+            return Some(OutlineProblem::NotConvex);
         }
         let cosang = (e1[0] * e2[0] + e1[1] * e2[1]) / (e1[0].hypot(e1[1]) * e2[0].hypot(e2[1]));
         let ang = cosang.clamp(-1.0, 1.0).acos().to_degrees();
         if ang < min_angle_deg {
-            return Some(format!(
-                "the mapped outline has a {ang:.1} degree corner (minimum {min_angle_deg})"
-            ));
+            return Some(OutlineProblem::SharpCorner {
+                angle_deg: ang,
+                min_deg: min_angle_deg,
+            });
         }
     }
     None
@@ -157,7 +337,7 @@ pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParam
 }
 
 /// Geometric verification of putative matches: RANSAC homography and the checks that make a
-/// doubtful result "not found" with its reason.
+/// doubtful result "not found" with its reason ([`check_consensus`], [`check_outline`]).
 pub fn verify(
     model: &TargetModel,
     scene: &Features,
@@ -166,29 +346,20 @@ pub fn verify(
 ) -> Detection {
     let need = params.min_inliers.max(4);
     if matches.len() < need {
-        return Detection::not_found(
-            format!(
-                "only {} matches passed the ratio test (need at least {need})",
-                matches.len()
-            ),
-            matches,
-            Vec::new(),
-            None,
-        );
+        let miss = Miss::TooFewMatches {
+            found: matches.len(),
+            needed: need,
+        };
+        return Detection::not_found(miss, matches, Vec::new(), None);
     }
+    let point = |k: surfgrasp_surf::Keypoint| [k.x as f64, k.y as f64];
     let src: Vec<Point> = matches
         .iter()
-        .map(|m| {
-            let k = model.features.keypoints[m.target];
-            [k.x as f64, k.y as f64]
-        })
+        .map(|m| point(model.features.keypoints[m.target]))
         .collect();
     let dst: Vec<Point> = matches
         .iter()
-        .map(|m| {
-            let k = scene.keypoints[m.scene];
-            [k.x as f64, k.y as f64]
-        })
+        .map(|m| point(scene.keypoints[m.scene]))
         .collect();
     // SURF localisation error grows with the scale of the scene point; features of the
     // target's simulated tilted views are less precise still (model::TILTED_SIGMA_FACTOR).
@@ -198,104 +369,99 @@ pub fn verify(
         .collect();
     let outline = target_corners(model.width, model.height);
     let Some(r) = ransac_within(&src, &dst, Some(&sigma), &params.ransac, &outline) else {
-        return Detection::not_found(
-            "no consistent homography among the matches".into(),
-            matches,
-            Vec::new(),
-            None,
-        );
+        return Detection::not_found(Miss::NoHomography, matches, Vec::new(), None);
     };
     let (inl, rms) = (r.inliers, Some(r.rms_px));
-    if inl.len() < need {
-        return Detection::not_found(
-            format!("{} homography inliers (need at least {need})", inl.len()),
-            matches,
-            inl,
-            rms,
-        );
+    let checked = check_consensus(inl.len(), matches.len(), need, params)
+        .and_then(|()| check_outline(model, &r.homography, params))
+        .and_then(|o| check_spread(model, &src, &inl, params).map(|()| o));
+    Detection {
+        matches,
+        inliers: inl,
+        inlier_rms_px: rms,
+        outline: checked,
     }
-    let ratio = inl.len() as f64 / matches.len() as f64;
+}
+
+/// Enough inliers (`need`), and a large enough share of the `matches`.
+fn check_consensus(
+    inliers: usize,
+    matches: usize,
+    need: usize,
+    params: &DetectParams,
+) -> Result<(), Miss> {
+    if inliers < need {
+        return Err(Miss::TooFewInliers {
+            found: inliers,
+            needed: need,
+        });
+    }
+    let ratio = inliers as f64 / matches as f64;
     if ratio < params.min_inlier_ratio {
-        return Detection::not_found(
-            format!(
-                "only {:.0} % of the matches are inliers (need {:.0} %)",
-                100.0 * ratio,
-                100.0 * params.min_inlier_ratio
-            ),
-            matches,
-            inl,
-            rms,
-        );
+        return Err(Miss::LowInlierShare {
+            share: ratio,
+            needed: params.min_inlier_ratio,
+        });
     }
-    let h = r.homography;
+    Ok(())
+}
+
+/// The target's outline under `h`, when it is a plausible view of the target: in front of
+/// the camera, convex, no corner too sharp, a plausible scale.
+pub fn check_outline(
+    model: &TargetModel,
+    h: &Homography,
+    params: &DetectParams,
+) -> Result<Outline, Miss> {
     let tc = target_corners(model.width, model.height);
     if tc.iter().any(|&p| h.w(p) <= 0.0 || h.apply(p).is_none()) {
-        return Detection::not_found(
-            "the mapped outline crosses the line at infinity".into(),
-            matches,
-            inl,
-            rms,
-        );
+        return Err(Miss::BeyondInfinity);
     }
     let corners = tc.map(|p| h.apply(p).expect("w > 0 checked above"));
     if let Some(why) = outline_problem(&corners, params.min_corner_angle_deg) {
-        return Detection::not_found(why, matches, inl, rms);
+        return Err(Miss::Outline(why));
     }
     let scale = (signed_area(&corners) / (model.width * model.height) as f64).sqrt();
     if !(params.scale_range[0]..=params.scale_range[1]).contains(&scale) {
-        return Detection::not_found(
-            format!(
-                "implausible scale change {scale:.3} (accepted {} to {})",
-                params.scale_range[0], params.scale_range[1]
-            ),
-            matches,
-            inl,
-            rms,
-        );
+        return Err(Miss::ImplausibleScale {
+            scale,
+            range: params.scale_range,
+        });
     }
+    let centre = [
+        (model.width as f64 - 1.0) / 2.0,
+        (model.height as f64 - 1.0) / 2.0,
+    ];
+    // Inside a convex outline whose corners all lie in front, the centre does too.
+    let center = h.apply(centre).ok_or(Miss::BeyondInfinity)?;
+    Ok(Outline::new(*h, corners, center))
+}
+
+/// The inliers' bounding box in the target (`src` indexed by `inliers`) covers enough of it.
+fn check_spread(
+    model: &TargetModel,
+    src: &[Point],
+    inliers: &[usize],
+    params: &DetectParams,
+) -> Result<(), Miss> {
     let (mut x0, mut y0, mut x1, mut y1) = (
         f64::INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::NEG_INFINITY,
     );
-    for &i in &inl {
+    for &i in inliers {
         let [x, y] = src[i];
         (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
     }
     let spread = (x1 - x0) * (y1 - y0) / (model.width * model.height) as f64;
     if spread < params.min_inlier_spread {
-        return Detection::not_found(
-            format!(
-                "the inliers cover only {:.1} % of the target (need {:.0} %)",
-                100.0 * spread,
-                100.0 * params.min_inlier_spread
-            ),
-            matches,
-            inl,
-            rms,
-        );
+        return Err(Miss::NarrowInliers {
+            spread,
+            needed: params.min_inlier_spread,
+        });
     }
-    let centre = [
-        (model.width as f64 - 1.0) / 2.0,
-        (model.height as f64 - 1.0) / 2.0,
-    ];
-    let center = h.apply(centre);
-    let corner_mean = [
-        corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
-        corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
-    ];
-    Detection {
-        found: true,
-        reason: None,
-        matches,
-        inliers: inl,
-        inlier_rms_px: rms,
-        homography: Some(h),
-        corners: Some(corners),
-        center,
-        corner_mean: Some(corner_mean),
-    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -307,11 +473,43 @@ mod tests {
         let sq = target_corners(100, 80);
         assert!(outline_problem(&sq, 12.0).is_none());
         let folded = [sq[0], sq[2], sq[1], sq[3]];
-        assert!(outline_problem(&folded, 12.0).is_some());
+        assert_eq!(
+            outline_problem(&folded, 12.0),
+            Some(OutlineProblem::NotConvex)
+        );
         let mirrored = [sq[1], sq[0], sq[3], sq[2]];
-        assert!(outline_problem(&mirrored, 12.0).is_some());
+        assert_eq!(
+            outline_problem(&mirrored, 12.0),
+            Some(OutlineProblem::NotConvex)
+        );
         let sliver = [[0.0, 0.0], [100.0, 0.0], [100.0, 5.0], [95.0, 3.0]];
-        assert!(outline_problem(&sliver, 12.0).is_some());
+        assert!(matches!(
+            outline_problem(&sliver, 12.0),
+            Some(OutlineProblem::SharpCorner { .. })
+        ));
         assert!(signed_area(&sq) > 0.0);
+    }
+
+    #[test]
+    fn reasons_read_as_sentences() {
+        let m = Miss::TooFewMatches {
+            found: 3,
+            needed: 8,
+        };
+        assert_eq!(
+            m.to_string(),
+            "only 3 matches passed the ratio test (need at least 8)"
+        );
+        let weak = Miss::Uncorroborated {
+            shortfall: Shortfall::Inliers {
+                found: 6,
+                needed: 8,
+            },
+            other_strong: true,
+        };
+        assert_eq!(
+            weak.to_string(),
+            "6 homography inliers (need at least 8, or the outlines of the two views to agree, which they do not)"
+        );
     }
 }

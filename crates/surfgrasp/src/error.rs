@@ -1,23 +1,105 @@
-//! Errors of the pipeline. Every message names the file, key or value at fault.
+//! The library's errors: what went wrong, with the file, key, line or value at fault. The
+//! `Display` of each is the one-line message the command line prints after `error: `.
+//!
+//! A target that is not found is not an error: it is a result
+//! ([`crate::localisation::NotFound`]), with its reason.
 
 use std::path::PathBuf;
+
+use crate::stereo::View;
 
 /// The crate's error type.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{path}: {reason}")]
-    Image { path: PathBuf, reason: String },
-    // The underlying error is part of the message rather than a `source`, so that printing
-    // the error chain does not repeat it.
+    /// A file could not be read or written. (The underlying error is part of the message
+    /// rather than a `source`, so that printing the error chain does not repeat it.)
     #[error("{path}: {err}")]
     Io { path: PathBuf, err: std::io::Error },
+    /// An image file could not be decoded.
+    #[error("{path}: {reason}")]
+    Decode { path: PathBuf, reason: String },
+    /// SURF refused an image (empty, smaller than its smallest filter) or a parameter;
+    /// `context` names the image.
     #[error("{context}: {err}")]
     Surf {
         context: String,
         err: surfgrasp_surf::SurfError,
     },
-    #[error("{0}")]
-    Invalid(String),
+    /// A file as a whole is not what it should be: not valid YAML, XML or JSON, not a
+    /// format this library reads, a corrupt model.
+    #[error("{file}: {problem}")]
+    File { file: String, problem: String },
+    /// A key of a calibration, robot or manifest file holds a bad value.
+    #[error("{file}: key {key}: {problem}")]
+    Key {
+        file: String,
+        key: String,
+        problem: String,
+    },
+    /// A key that a file must have is absent.
+    #[error("{file}: key {key} is missing")]
+    MissingKey { file: String, key: String },
+    /// A line of a table (the calibration point pairs) holds a bad value.
+    #[error("{file}: line {line}: {problem}")]
+    Line {
+        file: String,
+        line: usize,
+        problem: String,
+    },
+    /// A line of a list of stereo pairs is not `LEFT RIGHT`.
+    #[error("{list} line {line}: {problem}")]
+    PairList {
+        list: String,
+        line: usize,
+        problem: String,
+    },
+    /// A camera or rig that cannot work as calibrated (a non-finite or negative intrinsic,
+    /// a zero baseline); `what` names the file and the camera.
+    #[error("{what}: {problem}")]
+    Camera { what: String, problem: String },
+    /// Inputs that do not go together: rig files that cannot be combined, unequal lists of
+    /// left and right images, no input at all.
+    #[error("{problem}")]
+    Inconsistent { problem: String },
+    /// The left and right images differ in size, and the rig does not say which is right.
+    #[error("{left} is {}x{} px but {right} is {}x{}: the left and right images differ in size", left_size.0, left_size.1, right_size.0, right_size.1)]
+    ImagesDiffer {
+        left: String,
+        left_size: (usize, usize),
+        right: String,
+        right_size: (usize, usize),
+    },
+    /// An image whose size is not the one its camera was calibrated for.
+    #[error("{image}: image is {}x{} px but {rig} calibrates the {view} camera for {}x{}", size.0, size.1, calibrated.0, calibrated.1)]
+    NotCalibratedSize {
+        image: String,
+        size: (usize, usize),
+        rig: String,
+        view: View,
+        calibrated: (usize, usize),
+    },
+    /// A pixel buffer that does not hold `width * height` pixels.
+    #[error("{}a {width}x{height} image needs {} pixels, got {actual}", context.as_deref().map(|c| format!("{c}: ")).unwrap_or_default(), width * height)]
+    PixelCount {
+        context: Option<String>,
+        width: usize,
+        height: usize,
+        actual: usize,
+    },
+    /// A target image without a single feature: nothing could ever be recognised.
+    #[error("{name}: the target has no features (a blank or featureless image?); lower --threshold or use a textured target")]
+    FeaturelessTarget { name: String },
+    /// A setting outside its accepted range.
+    #[error("{name} must be {expected}, got {value}")]
+    Parameter {
+        name: &'static str,
+        expected: &'static str,
+        value: String,
+    },
+    /// A calibration that could not be computed from its data (too few usable views, a fit
+    /// that does not converge); `problem` says what the data lacked.
+    #[error("{problem}")]
+    Calibration { problem: String },
 }
 
 impl Error {
@@ -26,6 +108,50 @@ impl Error {
         Error::Surf {
             context: context.to_string(),
             err: source,
+        }
+    }
+
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, err: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            err,
+        }
+    }
+
+    /// A problem with `file` as a whole.
+    pub fn file(file: impl std::fmt::Display, problem: impl Into<String>) -> Self {
+        Error::File {
+            file: file.to_string(),
+            problem: problem.into(),
+        }
+    }
+
+    /// A bad value at `key` of `file`.
+    pub fn key(
+        file: impl std::fmt::Display,
+        key: impl Into<String>,
+        problem: impl Into<String>,
+    ) -> Self {
+        Error::Key {
+            file: file.to_string(),
+            key: key.into(),
+            problem: problem.into(),
+        }
+    }
+
+    /// `key` is absent from `file`.
+    pub fn missing_key(file: impl std::fmt::Display, key: impl Into<String>) -> Self {
+        Error::MissingKey {
+            file: file.to_string(),
+            key: key.into(),
+        }
+    }
+
+    /// Inputs that do not go together.
+    pub fn inconsistent(problem: impl Into<String>) -> Self {
+        Error::Inconsistent {
+            problem: problem.into(),
         }
     }
 }

@@ -32,11 +32,12 @@ impl GrayImage {
     /// An 8-bit image; errors when the buffer does not hold `width * height` pixels.
     pub fn from_u8(width: usize, height: usize, pixels: Vec<u8>) -> Result<Self> {
         if pixels.len() != width * height {
-            return Err(Error::Invalid(format!(
-                "a {width}x{height} image needs {} pixels, got {}",
-                width * height,
-                pixels.len()
-            )));
+            return Err(Error::PixelCount {
+                context: None,
+                width,
+                height,
+                actual: pixels.len(),
+            });
         }
         Ok(GrayImage::U8 {
             width,
@@ -248,7 +249,7 @@ pub fn load_gray(path: &Path) -> Result<GrayImage> {
 
 /// Decodes an image held in memory; `path` is used in error messages only.
 pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
-    let fail = |reason: String| Error::Image {
+    let fail = |reason: String| Error::Decode {
         path: path.to_path_buf(),
         reason,
     };
@@ -294,14 +295,14 @@ fn jpeg_has_end_marker(bytes: &[u8]) -> bool {
 /// Saves an 8-bit grey image as PNG.
 pub fn save_gray_png(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
     let buf = image::GrayImage::from_raw(width as u32, height as u32, pixels.to_vec()).ok_or_else(
-        || {
-            Error::Invalid(format!(
-                "{}: buffer size does not match {width}x{height}",
-                path.display()
-            ))
+        || Error::PixelCount {
+            context: Some(path.display().to_string()),
+            width,
+            height,
+            actual: pixels.len(),
         },
     )?;
-    buf.save(path).map_err(|e| Error::Image {
+    buf.save(path).map_err(|e| Error::Decode {
         path: path.to_path_buf(),
         reason: format!("cannot write: {e}"),
     })

@@ -78,9 +78,9 @@ impl TargetModel {
         let (mut f, _) =
             features::extract(image, params, None).map_err(|e| Error::surf(name, e))?;
         if f.is_empty() {
-            return Err(Error::Invalid(format!(
-                "{name}: the target has no features (a blank or featureless image?); lower --threshold or use a textured target"
-            )));
+            return Err(Error::FeaturelessTarget {
+                name: name.to_string(),
+            });
         }
         let mut level = image.to_u8();
         let (mut w, mut h) = (image.width(), image.height());
@@ -147,8 +147,7 @@ impl TargetModel {
 
     /// Parses and validates model file contents; `path` names the file in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self> {
-        let bad =
-            |why: String| Error::Invalid(format!("{}: corrupt model file: {why}", path.display()));
+        let bad = |why: String| Error::file(path.display(), format!("corrupt model file: {why}"));
         let nl = bytes
             .iter()
             .position(|&b| b == b'\n')

@@ -1,31 +1,37 @@
-//! The stages from two images to the result, on the built-in sample.
+//! The stages from two images to the result, on the built-in sample, through the library's
+//! entry point.
 
-use surfgrasp::localisation::LocateParams;
-use surfgrasp::model::TargetModel;
-use surfgrasp::pipeline::locate_pair;
+use surfgrasp::localisation::NotFound;
+use surfgrasp::{LocateParams, Locator, Outcome, TargetModel};
 use surfgrasp_synth::stereo_sample::paper_sample;
 
 #[test]
 fn the_second_look_runs_only_when_wanted_and_allowed() {
     let s = paper_sample().unwrap();
     let p = LocateParams::default();
-    let pair = |model: &TargetModel, params: &LocateParams| {
-        locate_pair(model, [&s.left, &s.right], ["l", "r"], &s.rig, None, params).unwrap()
+    let locate = |model: &TargetModel, params: &LocateParams| {
+        let locator = Locator::new(model.clone(), s.rig.clone(), params.clone()).unwrap();
+        locator.locate(&s.left, &s.right).unwrap()
     };
-    // Found at the native resolution: no retry, and the result is `locate`'s own.
-    let model = TargetModel::build(&s.target, &surfgrasp_surf::SurfParams::default(), "t").unwrap();
-    let found = pair(&model, &p);
-    assert!(found.localisation.found && !found.upsampled_tried() && !found.upsampled);
-    assert!(found.timing.upsampled_retry.is_none());
-    let truth = s.truth_camera_xyz;
-    assert!((found.localisation.camera_xyz.unwrap() - truth).norm() < 2e-3);
+    // Found at the native resolution: no retry, and the result is the native pass's own.
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let found = locate(&model, &p);
+    let f = found.found().expect("the sample is found");
+    assert!(!found.upsampled_tried() && !found.upsampled);
+    assert!((f.camera_xyz - s.truth_camera_xyz).norm() < 2e-3);
+    // The rig's robot section gives the robot frame.
+    let robot = f.robot_xyz.expect("the sample's rig has a robot transform");
+    assert!((robot - s.truth_robot_xyz).norm() < 2e-3);
     // Absent (the mirrored texture): the retry runs, finds nothing, and says so.
     let absent = TargetModel::build(&s.target.mirrored(), &model.params, "m").unwrap();
-    let miss = pair(&absent, &p);
-    assert!(!miss.localisation.found && miss.upsampled_tried() && !miss.upsampled);
-    assert!(miss.timing.upsampled_retry.is_some());
-    let why = miss.localisation.reason.unwrap();
-    assert!(why.contains("; on the images upsampled 2x: "), "{why}");
+    let miss = locate(&absent, &p);
+    assert!(miss.found().is_none() && miss.upsampled_tried() && !miss.upsampled);
+    let why = miss.localisation.not_found().unwrap();
+    assert!(matches!(why, NotFound::NorUpsampled { .. }), "{why}");
+    assert!(
+        why.to_string().contains("; on the images upsampled 2x: "),
+        "{why}"
+    );
     // Turned off, or images above the size limit: no retry.
     for q in [
         LocateParams {
@@ -37,11 +43,52 @@ fn the_second_look_runs_only_when_wanted_and_allowed() {
             ..p.clone()
         },
     ] {
-        let r = pair(&absent, &q);
-        assert!(!r.localisation.found && !r.upsampled_tried());
-        assert!(r.timing.upsampled_retry.is_none());
-        let why = r.localisation.reason.unwrap();
-        assert!(!why.contains("upsampled 2x:"), "{why}");
-        assert_eq!(why.contains("no second look"), q.upsampled_retry, "{why}");
+        let r = locate(&absent, &q);
+        assert!(r.found().is_none() && !r.upsampled_tried());
+        let Outcome::NotFound(why) = r.outcome() else {
+            panic!("the mirrored target was found");
+        };
+        let skipped = matches!(why, NotFound::TooLargeForSecondLook { .. });
+        assert_eq!(skipped, q.upsampled_retry, "{why}");
+        assert!(!why.to_string().contains("upsampled 2x:"), "{why}");
+        assert_eq!(
+            why.to_string().contains("no second look"),
+            q.upsampled_retry
+        );
     }
+}
+
+#[test]
+fn images_of_another_size_than_the_rig_are_an_error_naming_both() {
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default())
+        .unwrap()
+        .with_rig_name("rig.yaml");
+    let e = locator.locate(&s.target, &s.right).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(e, surfgrasp::Error::NotCalibratedSize { .. }),
+        "{text}"
+    );
+    assert!(
+        text.contains("left image") && text.contains("rig.yaml"),
+        "{text}"
+    );
+}
+
+#[test]
+fn settings_no_localisation_can_use_are_refused() {
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let bad = LocateParams {
+        max_epipolar_px: -1.0,
+        ..LocateParams::default()
+    };
+    let e = Locator::new(model, s.rig.clone(), bad).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("max_epipolar_px must be a positive number of pixels"),
+        "{e}"
+    );
 }

@@ -16,13 +16,12 @@ pub fn read_homography(path: &Path) -> Result<Homography> {
         .split_whitespace()
         .map(|t| t.parse::<f64>())
         .collect::<std::result::Result<_, _>>()
-        .map_err(|e| Error::Invalid(format!("{}: not a number: {e}", path.display())))?;
+        .map_err(|e| Error::file(path.display(), format!("not a number: {e}")))?;
     if vals.len() != 9 || vals.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "{}: expected 9 finite numbers, found {}",
+        return Err(Error::file(
             path.display(),
-            vals.len()
-        )));
+            format!("expected 9 finite numbers, found {}", vals.len()),
+        ));
     }
     let r = |i: usize| [vals[3 * i], vals[3 * i + 1], vals[3 * i + 2]];
     Ok(Homography::from_rows([r(0), r(1), r(2)]))

@@ -5,4 +5,5 @@ pub mod mapping_error;
 pub mod middlebury;
 pub mod pfm;
 pub mod repeatability;
+pub mod report;
 pub mod synthetic;

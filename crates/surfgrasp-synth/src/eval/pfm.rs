@@ -37,7 +37,7 @@ pub fn read_pfm(path: &Path) -> Result<FloatImage> {
         path: path.to_path_buf(),
         err,
     })?;
-    let bad = |why: &str| Error::Invalid(format!("{}: {why}", path.display()));
+    let bad = |why: &str| Error::file(path.display(), why);
     // Three whitespace-terminated header tokens after the magic.
     let mut pos = 0;
     let mut token = || -> Option<String> {

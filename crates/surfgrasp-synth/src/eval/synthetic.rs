@@ -11,10 +11,10 @@ use serde::Serialize;
 use crate::manifest::{Manifest, ManifestScene};
 use surfgrasp::calib_io::{load_rig, load_robot};
 use surfgrasp::error::Result;
-use surfgrasp::image_io::load_gray;
+use surfgrasp::geometry::rotation::{from_quaternion_xyzw, rotation_error_deg};
 use surfgrasp::localisation::LocateParams;
+use surfgrasp::locator::{Locator, StereoPair};
 use surfgrasp::model::TargetModel;
-use surfgrasp::pipeline::locate_pair;
 
 /// One scene's outcome.
 #[derive(Clone, Debug, Serialize)]
@@ -99,10 +99,22 @@ pub struct Summary {
     /// Euclidean error, mm.
     pub error_mm: Stats,
     /// Per axis |error|, mm, camera frame (x, y, z) and robot frame.
+    #[serde(serialize_with = "by_axis")]
     pub camera_axis_error_mm: [Stats; 3],
+    #[serde(serialize_with = "by_axis")]
     pub robot_axis_error_mm: [Stats; 3],
     /// Orientation error of the face's pose, degrees.
     pub orientation_error_deg: Stats,
+}
+
+/// Three per-axis statistics as `{"x": .., "y": .., "z": ..}`.
+fn by_axis<S: serde::Serializer>(a: &[Stats; 3], s: S) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(3))?;
+    for (k, v) in ["x", "y", "z"].iter().zip(a) {
+        m.serialize_entry(k, v)?;
+    }
+    m.end()
 }
 
 impl Summary {
@@ -190,14 +202,16 @@ pub fn evaluate(
         Some(files) => load_rig(files)?,
         None => load_rig(&[base.join(&m.rig)])?,
     };
-    let robot = load_robot(&base.join(&m.robot))?;
+    let mut rig = rig;
+    rig.robot = Some(load_robot(&base.join(&m.robot))?);
     let (mut model, _) = TargetModel::load_or_build(&base.join(&m.target), surf)?;
     model.target_size_m = Some(m.target_size_m);
+    let locator = Locator::new(model, rig, params.clone())?.with_rig_name("the manifest's rig");
     let rows = m
         .scenes
         .par_iter()
         .map(|s| {
-            let r = one(base, s, &model, &rig, &robot, params);
+            let r = one(base, s, &locator);
             progress();
             r
         })
@@ -205,64 +219,46 @@ pub fn evaluate(
     Ok((m, rows))
 }
 
-fn one(
-    base: &Path,
-    s: &ManifestScene,
-    model: &TargetModel,
-    rig: &surfgrasp::stereo::rig::StereoRig,
-    robot: &surfgrasp::geometry::Rigid,
-    params: &LocateParams,
-) -> Result<SceneResult> {
-    let (lp, rp) = (base.join(&s.left), base.join(&s.right));
-    let (li, ri) = (load_gray(&lp)?, load_gray(&rp)?);
-    let mut rig = rig.clone();
-    rig.fit_image_sizes(
-        (li.width(), li.height(), &lp.display().to_string()),
-        (ri.width(), ri.height(), &rp.display().to_string()),
-        "the manifest's rig",
-    )?;
-    let (ln, rn) = (lp.display().to_string(), rp.display().to_string());
-    let run = locate_pair(model, [&li, &ri], [&ln, &rn], &rig, Some(robot), params)?;
+fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult> {
+    let pair = StereoPair::load(&base.join(&s.left), &base.join(&s.right))?;
+    let run = locator.locate_pair(&pair)?;
     let (loc, time_ms) = (&run.localisation, run.timing.total);
+    let found = loc.found();
+    let camera = found.map(|f| f.camera_xyz);
+    let robot = found.and_then(|f| f.robot_xyz);
     let arr = |v: Option<Vector3<f64>>| v.map(|v| [v.x, v.y, v.z]);
     let diff = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| match (a, b) {
         (Some(a), Some(b)) if s.present => Some(((a - b) * 1e3).into()),
         _ => None,
     };
-    let ce: Option<[f64; 3]> = diff(loc.camera_xyz, v3(s.camera_xyz_m));
+    let ce: Option<[f64; 3]> = diff(camera, v3(s.camera_xyz_m));
+    let ev = &loc.evidence;
     Ok(SceneResult {
         name: s.name.clone(),
         present: s.present,
-        found: loc.found,
-        reason: loc.reason.clone(),
+        found: found.is_some(),
+        reason: loc.not_found().map(|n| n.to_string()),
         truth_camera_m: s.camera_xyz_m,
         truth_robot_m: s.robot_xyz_m,
-        camera_m: arr(loc.camera_xyz),
-        robot_m: arr(loc.robot_xyz),
+        camera_m: arr(camera),
+        robot_m: arr(robot),
         camera_error_mm: ce,
-        robot_error_mm: diff(loc.robot_xyz, v3(s.robot_xyz_m)),
+        robot_error_mm: diff(robot, v3(s.robot_xyz_m)),
         error_mm: ce.map(|e| Vector3::from(e).norm()),
         distance_m: s.distance_m,
         tilt_deg: s.tilt_deg,
         spin_deg: s.spin_deg,
         occlusion: s.occlusion,
-        epipolar_error_px: loc.point.as_ref().map(|p| p.epipolar_error_px),
-        orientation_error_deg: match (&loc.pose, s.camera_quaternion_xyzw) {
-            (Some(p), Some(q)) if s.present => {
-                surfgrasp::geometry::rotation::from_quaternion_xyzw(q, "manifest")
-                    .ok()
-                    .map(|truth| {
-                        surfgrasp::geometry::rotation::rotation_error_deg(
-                            &p.camera.rotation,
-                            &truth,
-                        )
-                    })
-            }
+        epipolar_error_px: ev.point.as_ref().map(|p| p.epipolar_error_px),
+        orientation_error_deg: match (loc.pose(), s.camera_quaternion_xyzw) {
+            (Some(p), Some(q)) if s.present => from_quaternion_xyzw(q)
+                .ok()
+                .map(|truth| rotation_error_deg(&p.camera.rotation, &truth)),
             _ => None,
         },
-        pose_reason: loc.pose_reason.clone(),
-        transferred: loc.transferred.clone(),
-        inliers: [loc.left.inliers.len(), loc.right.inliers.len()],
+        pose_reason: found.and_then(|f| f.pose.as_ref().err().map(|e| e.to_string())),
+        transferred: ev.transferred.map(|n| n.to_string()),
+        inliers: [ev.left.inliers.len(), ev.right.inliers.len()],
         upsampled: run.upsampled,
         time_ms,
     })

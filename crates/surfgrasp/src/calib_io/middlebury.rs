@@ -21,7 +21,7 @@ pub fn is_calib_txt(text: &str) -> bool {
 /// Parses a calib.txt into a rig.
 pub fn parse(text: &str, path: &Path) -> Result<StereoRig> {
     let file = path.display().to_string();
-    let bad = |key: &str, why: &str| Error::Invalid(format!("{file}: key {key}: {why}"));
+    let bad = |key: &str, why: &str| Error::key(&file, key, why);
     let mut kv = HashMap::new();
     for line in text.lines() {
         if let Some((k, v)) = line.split_once('=') {
@@ -31,7 +31,7 @@ pub fn parse(text: &str, path: &Path) -> Result<StereoRig> {
     let get = |key: &str| {
         kv.get(key)
             .map(String::as_str)
-            .ok_or_else(|| Error::Invalid(format!("{file}: key {key} is missing")))
+            .ok_or_else(|| Error::missing_key(&file, key))
     };
     let num = |key: &str| -> Result<f64> {
         let v: f64 = get(key)?

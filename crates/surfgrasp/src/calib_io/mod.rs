@@ -34,21 +34,14 @@ pub enum RigFormat {
 }
 
 fn read(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
-    String::from_utf8(bytes)
-        .map_err(|_| Error::Invalid(format!("{}: not a text file", path.display())))
+    let bytes = std::fs::read(path).map_err(|err| Error::io(path, err))?;
+    String::from_utf8(bytes).map_err(|_| Error::file(path.display(), "not a text file"))
 }
 
 /// Tells a rig file's format from its content.
 pub fn detect_format(text: &str, path: &Path) -> Result<RigFormat> {
     if text.trim().is_empty() {
-        return Err(Error::Invalid(format!(
-            "{}: empty calibration file",
-            path.display()
-        )));
+        return Err(Error::file(path.display(), "empty calibration file"));
     }
     if opencv::is_filestorage(text) {
         return Ok(RigFormat::OpenCv);
@@ -63,10 +56,10 @@ pub fn detect_format(text: &str, path: &Path) -> Result<RigFormat> {
     if own::is_own(&doc) {
         return Ok(RigFormat::Own);
     }
-    Err(Error::Invalid(format!(
-        "{}: not a rig file this tool reads (surfgrasp YAML with left/right cameras, OpenCV FileStorage with M1 D1 M2 D2 R T, ROS camera_info, or Middlebury calib.txt)",
-        path.display()
-    )))
+    Err(Error::file(
+        path.display(),
+        "not a rig file this tool reads (surfgrasp YAML with left/right cameras, OpenCV FileStorage with M1 D1 M2 D2 R T, ROS camera_info, or Middlebury calib.txt)",
+    ))
 }
 
 /// Loads the stereo rig from one file, or from two: OpenCV intrinsics + extrinsics (either
@@ -82,21 +75,21 @@ pub fn load_rig(paths: &[PathBuf]) -> Result<StereoRig> {
         .collect::<Result<_>>()?;
     let name = |i: usize| paths[i].display().to_string();
     match texts.as_slice() {
-        [] => Err(Error::Invalid("no rig file given".into())),
+        [] => Err(Error::inconsistent("no rig file given")),
         [(t, RigFormat::Own)] => own::parse_text(t, &paths[0]),
         [(t, RigFormat::Middlebury)] => middlebury::parse(t, &paths[0]),
         [(t, RigFormat::OpenCv)] => opencv::FileStorage::parse(t, &paths[0])?.rig(),
         [(a, RigFormat::OpenCv), (b, RigFormat::OpenCv)] => opencv::FileStorage::parse(a, &paths[0])?
             .merge(opencv::FileStorage::parse(b, &paths[1])?)?
             .rig(),
-        [(_, RigFormat::RosCameraInfo)] => Err(Error::Invalid(format!(
-            "{}: a ROS camera_info file describes one camera; give --rig LEFT.yaml --rig RIGHT.yaml",
-            name(0)
-        ))),
+        [(_, RigFormat::RosCameraInfo)] => Err(Error::file(
+            name(0),
+            "a ROS camera_info file describes one camera; give --rig LEFT.yaml --rig RIGHT.yaml",
+        )),
         [(a, RigFormat::RosCameraInfo), (b, RigFormat::RosCameraInfo)] => {
             ros::rig(ros::parse(a, &paths[0])?, ros::parse(b, &paths[1])?)
         }
-        _ => Err(Error::Invalid(format!(
+        _ => Err(Error::inconsistent(format!(
             "cannot combine rig files {}: give one file, OpenCV intrinsics + extrinsics, or ROS left + right camera_info",
             (0..paths.len()).map(name).collect::<Vec<_>>().join(", ")
         ))),

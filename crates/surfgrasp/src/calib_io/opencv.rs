@@ -57,13 +57,16 @@ impl FileStorage {
         };
         if text.trim_start().starts_with("<?xml") || text.contains("<opencv_storage>") {
             let doc = roxmltree::Document::parse(text)
-                .map_err(|e| Error::Invalid(format!("{file}: not valid XML: {e}")))?;
+                .map_err(|e| Error::file(&file, format!("not valid XML: {e}")))?;
             let root = doc.root_element();
             if root.tag_name().name() != "opencv_storage" {
-                return Err(Error::Invalid(format!(
-                    "{file}: the XML root is <{}>, not <opencv_storage>",
-                    root.tag_name().name()
-                )));
+                return Err(Error::file(
+                    &file,
+                    format!(
+                        "the XML root is <{}>, not <opencv_storage>",
+                        root.tag_name().name()
+                    ),
+                ));
             }
             for el in root.children().filter(|n| n.is_element()) {
                 let key = el.tag_name().name().to_string();
@@ -73,22 +76,17 @@ impl FileStorage {
                             .find(|c| c.tag_name().name() == name)
                             .and_then(|c| c.text())
                             .ok_or_else(|| {
-                                Error::Invalid(format!(
-                                    "{file}: key {key}: matrix without <{name}>"
-                                ))
+                                Error::key(&file, &key, format!("matrix without <{name}>"))
                             })
                     };
                     let dim = |name: &str| -> Result<usize> {
                         field(name)?.trim().parse().map_err(|_| {
-                            Error::Invalid(format!(
-                                "{file}: key {key}.{name}: not a positive integer"
-                            ))
+                            Error::key(&file, format!("{key}.{name}"), "not a positive integer")
                         })
                     };
                     let (rows, cols) = (dim("rows")?, dim("cols")?);
-                    let data = numbers(field("data")?).ok_or_else(|| {
-                        Error::Invalid(format!("{file}: key {key}.data: not numbers"))
-                    })?;
+                    let data = numbers(field("data")?)
+                        .ok_or_else(|| Error::key(&file, format!("{key}.data"), "not numbers"))?;
                     put(key, FsValue::Matrix { rows, cols, data });
                 } else if el.children().all(|c| c.is_text()) {
                     if let Some(v) = el.text().and_then(numbers) {
@@ -143,7 +141,7 @@ impl FileStorage {
     pub fn merge(mut self, other: FileStorage) -> Result<Self> {
         for (k, (v, file)) in other.entries {
             if let Some((_, first)) = self.entries.get(&k) {
-                return Err(Error::Invalid(format!(
+                return Err(Error::inconsistent(format!(
                     "key {k} is in both {first} and {file}"
                 )));
             }
@@ -168,38 +166,39 @@ impl FileStorage {
     /// `counts` (shapes `r x c` and `c x r` alike: OpenCV writes vectors either way).
     pub fn values(&self, key: &str, counts: &[usize]) -> Result<Vec<f64>> {
         let Some((v, file)) = self.entries.get(key) else {
-            return Err(Error::Invalid(format!(
-                "{}: key {key} is missing",
-                self.files()
-            )));
+            return Err(Error::missing_key(self.files(), key));
         };
         let (data, shape) = match v {
             FsValue::Matrix { rows, cols, data } => {
                 if rows.checked_mul(*cols) != Some(data.len()) {
-                    return Err(Error::Invalid(format!(
-                        "{file}: key {key}: a {rows}x{cols} matrix with {} values",
-                        data.len()
-                    )));
+                    return Err(Error::key(
+                        file,
+                        key,
+                        format!("a {rows}x{cols} matrix with {} values", data.len()),
+                    ));
                 }
                 (data, format!("{rows}x{cols}"))
             }
             FsValue::Numbers(d) => (d, format!("{} numbers", d.len())),
         };
         if !counts.contains(&data.len()) {
-            return Err(Error::Invalid(format!(
-                "{file}: key {key}: expected {} values, found {shape}",
-                counts
-                    .iter()
-                    .map(|c| c.to_string())
-                    .collect::<Vec<_>>()
-                    .join(" or ")
-            )));
+            let expected = counts
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" or ");
+            return Err(Error::key(
+                file,
+                key,
+                format!("expected {expected} values, found {shape}"),
+            ));
         }
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "{file}: key {key}: value {i} is not finite ({})",
-                data[i]
-            )));
+            return Err(Error::key(
+                file,
+                key,
+                format!("value {i} is not finite ({})", data[i]),
+            ));
         }
         Ok(data.clone())
     }
@@ -231,12 +230,13 @@ impl FileStorage {
             return Ok(None);
         };
         if pair.iter().any(|&v| v < 1.0 || v.fract() != 0.0) {
-            return Err(Error::Invalid(format!(
-                "{}: image size {}x{} is not two positive integers",
+            return Err(Error::file(
                 self.files(),
-                pair[0],
-                pair[1]
-            )));
+                format!(
+                    "image size {}x{} is not two positive integers",
+                    pair[0], pair[1]
+                ),
+            ));
         }
         Ok(Some((pair[0] as usize, pair[1] as usize)))
     }
@@ -248,16 +248,19 @@ impl FileStorage {
         let k = self.values(k_key, &[9])?;
         let file = &self.entries[k_key].1;
         if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || (k[8] - 1.0).abs() > 1e-12 {
-            return Err(Error::Invalid(format!(
-                "{file}: key {k_key}: not a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]]"
-            )));
+            return Err(Error::key(
+                file,
+                k_key,
+                "not a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]]",
+            ));
         }
         let d = self.values(d_key, &[4, 5, 8, 12, 14])?;
         if d.iter().skip(8).any(|&v| v != 0.0) {
-            return Err(Error::Invalid(format!(
-                "{}: key {d_key}: thin-prism or tilt coefficients (beyond k6) are non-zero; they are not supported",
-                self.entries[d_key].1
-            )));
+            return Err(Error::key(
+                &self.entries[d_key].1,
+                d_key,
+                "thin-prism or tilt coefficients (beyond k6) are non-zero; they are not supported",
+            ));
         }
         let (width, height) = size.unwrap_or((0, 0));
         Ok(Camera::from_opencv(&k, &d, width, height))
@@ -270,10 +273,9 @@ impl FileStorage {
         let left = self.camera("M1", "D1", size)?;
         let right = self.camera("M2", "D2", size)?;
         let r = self.values("R", &[9, 3])?;
-        let what = format!("{}: key R", self.entries["R"].1);
         let rotation = if r.len() == 9 {
-            rotation::checked_rotation(Matrix3::from_row_slice(&r), &what)
-                .map_err(Error::Invalid)?
+            rotation::checked_rotation(Matrix3::from_row_slice(&r))
+                .map_err(|e| Error::key(&self.entries["R"].1, "R", e.to_string()))?
         } else {
             Rotation3::new(Vector3::new(r[0], r[1], r[2]))
         };

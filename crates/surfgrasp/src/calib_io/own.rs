@@ -84,9 +84,10 @@ pub fn parse(doc: &yaml_rust2::Yaml, path: &Path) -> Result<StereoRig> {
     let left = camera(&root.get("left")?)?;
     let mut rig = match (root.opt("baseline_m"), root.opt("extrinsics")) {
         (Some(_), Some(_)) => {
-            return Err(Error::Invalid(format!(
-                "{file}: give baseline_m (rectified pair) or extrinsics, not both"
-            )))
+            return Err(Error::file(
+                &file,
+                "give baseline_m (rectified pair) or extrinsics, not both",
+            ))
         }
         (Some(b), None) => {
             let right = match root.opt("right") {
@@ -115,11 +116,7 @@ pub fn parse(doc: &yaml_rust2::Yaml, path: &Path) -> Result<StereoRig> {
                 &file,
             )?
         }
-        (None, None) => {
-            return Err(Error::Invalid(format!(
-                "{file}: key baseline_m or extrinsics is missing"
-            )))
-        }
+        (None, None) => return Err(Error::missing_key(&file, "baseline_m or extrinsics")),
     };
     if let Some(r) = root.opt("robot") {
         rig.robot = Some(robot_from_node(&r)?);

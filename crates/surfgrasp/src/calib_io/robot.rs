@@ -40,12 +40,11 @@ pub fn rotation_from_node(node: &Node<'_>) -> Result<Rotation3<f64>> {
         }
     };
     let v = node.get(form)?;
-    let what = format!("{}: key {}", v.file, v.key);
     let r = match form {
-        "matrix" => rotation::checked_rotation(v.matrix3()?, &what),
+        "matrix" => rotation::checked_rotation(v.matrix3()?),
         "quaternion_xyzw" => {
             let q = v.f64_list(Some(4))?;
-            rotation::from_quaternion_xyzw([q[0], q[1], q[2], q[3]], &what)
+            rotation::from_quaternion_xyzw([q[0], q[1], q[2], q[3]])
         }
         "rpy_deg" => {
             let a = v.f64_list(Some(3))?;
@@ -60,7 +59,7 @@ pub fn rotation_from_node(node: &Node<'_>) -> Result<Rotation3<f64>> {
             Ok(rotation::from_rot_x_y(a[0].to_radians(), a[1].to_radians()))
         }
     };
-    r.map_err(Error::Invalid)
+    r.map_err(|e| Error::key(v.file, &v.key, e.to_string()))
 }
 
 /// Reads a robot section: `translation_m` and `rotation`.
@@ -73,10 +72,7 @@ pub fn robot_from_node(node: &Node<'_>) -> Result<Rigid> {
 /// Loads a robot file. A rig file in the project's own format with a `robot:` section is
 /// accepted too.
 pub fn load_robot(path: &Path) -> Result<Rigid> {
-    let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|err| Error::io(path, err))?;
     let doc = yaml::parse(&text, path)?;
     let file = path.display().to_string();
     let root = Node::root(&doc, &file);

@@ -80,9 +80,8 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
         );
     }
     let r = matrix(&root, "rectification_matrix", 3, 3)?;
-    let what = format!("{file}: key rectification_matrix");
-    let rect =
-        rotation::checked_rotation(Matrix3::from_row_slice(&r), &what).map_err(Error::Invalid)?;
+    let rect = rotation::checked_rotation(Matrix3::from_row_slice(&r))
+        .map_err(|e| Error::key(&file, "rectification_matrix", e.to_string()))?;
     let p = matrix(&root, "projection_matrix", 3, 4)?;
     if p[0] <= 0.0 || p[5] <= 0.0 {
         return Err(root
@@ -108,7 +107,7 @@ pub fn rig(left: CameraInfo, right: CameraInfo) -> Result<StereoRig> {
     let lname = left.name.to_lowercase();
     let rname = right.name.to_lowercase();
     if lname.contains("right") && rname.contains("left") {
-        return Err(Error::Invalid(format!(
+        return Err(Error::inconsistent(format!(
             "{} is camera {:?} and {} is {:?}: give the left camera's file first",
             left.file, left.name, right.file, right.name
         )));
@@ -117,6 +116,7 @@ pub fn rig(left: CameraInfo, right: CameraInfo) -> Result<StereoRig> {
     let rotation = Matrix3::from(rt * left.rectification);
     let t = rt * (right.offset - left.offset);
     let what = format!("{} + {}", left.file, right.file);
-    let rotation = rotation::checked_rotation(rotation, &what).map_err(Error::Invalid)?;
+    let rotation =
+        rotation::checked_rotation(rotation).map_err(|e| Error::file(&what, e.to_string()))?;
     StereoRig::new(left.camera, right.camera, rigid(rotation, t), &what)
 }

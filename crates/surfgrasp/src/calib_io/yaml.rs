@@ -21,13 +21,13 @@ pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
         text
     };
     let docs = YamlLoader::load_from_str(body)
-        .map_err(|e| Error::Invalid(format!("{}: not valid YAML: {e}", path.display())))?;
+        .map_err(|e| Error::file(path.display(), format!("not valid YAML: {e}")))?;
     match docs.into_iter().next() {
         Some(y @ Yaml::Hash(_)) => Ok(y),
-        _ => Err(Error::Invalid(format!(
-            "{}: expected a YAML mapping of keys to values",
-            path.display()
-        ))),
+        _ => Err(Error::file(
+            path.display(),
+            "expected a YAML mapping of keys to values",
+        )),
     }
 }
 
@@ -77,9 +77,9 @@ impl<'a> Node<'a> {
 
     pub fn err(&self, what: &str) -> Error {
         if self.key().is_empty() {
-            Error::Invalid(format!("{}: {what}", self.file()))
+            Error::file(self.file(), what)
         } else {
-            Error::Invalid(format!("{}: key {}: {what}", self.file(), self.key()))
+            Error::key(self.file(), self.key(), what)
         }
     }
 
@@ -108,13 +108,8 @@ impl<'a> Node<'a> {
 
     /// Child `k`; an error naming the key when absent.
     pub fn get(&self, k: &str) -> Result<Node<'a>> {
-        self.opt(k).ok_or_else(|| {
-            Error::Invalid(format!(
-                "{}: key {} is missing",
-                self.file(),
-                self.path_of(k)
-            ))
-        })
+        self.opt(k)
+            .ok_or_else(|| Error::missing_key(self.file(), self.path_of(k)))
     }
 
     /// The value as a finite number.

@@ -8,8 +8,14 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::lm::{self, Problem};
 use super::zhang;
+use crate::error::{Error, Result};
 use crate::geometry::camera::Camera;
 use crate::geometry::Point;
+
+/// A calibration the data cannot support.
+pub(crate) fn calibration_error(problem: String) -> Error {
+    Error::Calibration { problem }
+}
 
 /// What the fit estimates beyond the pinhole and `k1, k2, p1, p2`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -185,36 +191,41 @@ pub fn calibrate_camera(
     width: usize,
     height: usize,
     opts: FitOptions,
-) -> Result<CameraCalibration, String> {
+) -> Result<CameraCalibration> {
     if views.len() < 3 {
-        return Err(format!(
+        return Err(calibration_error(format!(
             "{} usable view(s): calibration needs at least 3",
             views.len()
-        ));
+        )));
     }
     let held = opts.fixed_intrinsics();
     let unknowns = held.iter().filter(|&&f| !f).count() + 6 * views.len();
     if 2 * views.len() * object.len() <= unknowns {
-        return Err(format!(
+        return Err(calibration_error(format!(
             "{} corners in {} views give fewer equations than the {unknowns} unknowns: use a larger board",
             object.len(),
             views.len()
-        ));
+        )));
     }
     let hs: Vec<_> = views
         .iter()
         .enumerate()
         .map(|(i, v)| {
-            zhang::board_homography(object, v)
-                .ok_or_else(|| format!("view {}: degenerate corner layout", i + 1))
+            zhang::board_homography(object, v).ok_or_else(|| {
+                calibration_error(format!("view {}: degenerate corner layout", i + 1))
+            })
         })
-        .collect::<Result<_, _>>()?;
-    let k0 = zhang::intrinsics(&hs, width, height)
-        .ok_or("the views do not constrain the focal length (all boards nearly parallel?)")?;
+        .collect::<Result<_>>()?;
+    let k0 = zhang::intrinsics(&hs, width, height).ok_or_else(|| {
+        calibration_error(
+            "the views do not constrain the focal length (all boards nearly parallel?)".into(),
+        )
+    })?;
     let mut x = vec![k0[0], k0[1], k0[2], k0[3], 0.0, 0.0, 0.0, 0.0, 0.0];
     for (i, h) in hs.iter().enumerate() {
-        let (r, t) = zhang::pose(k0, h)
-            .ok_or_else(|| format!("view {}: no pose from its homography", i + 1))?;
+        let (r, t) = zhang::pose(k0, h).ok_or_else(|| {
+            calibration_error(format!("view {}: no pose from its homography", i + 1))
+        })?;
         x.extend_from_slice(r.scaled_axis().as_slice());
         x.extend_from_slice(t.as_slice());
     }
@@ -228,8 +239,9 @@ pub fn calibrate_camera(
     };
     let mut fixed = vec![false; x.len()];
     fixed[..N_INTRINSICS].copy_from_slice(&held);
-    let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
-        .ok_or("the calibration diverged (non-finite reprojection)")?;
+    let sol = lm::solve(&problem, x, &fixed, lm::Options::default()).ok_or_else(|| {
+        calibration_error("the calibration diverged (non-finite reprojection)".into())
+    })?;
     let k = &sol.x[..9];
     let poses: Vec<ViewPose> = (0..views.len())
         .map(|v| {
@@ -244,9 +256,7 @@ pub fn calibrate_camera(
     let dof = 2 * views.len() * object.len() - unknowns;
     let s = parameter_std(&sol.normal, sol.cost, dof, &fixed, N_INTRINSICS);
     let camera = camera_of(k, width, height);
-    camera
-        .validate("the calibrated camera")
-        .map_err(|e| e.to_string())?;
+    camera.validate("the calibrated camera")?;
     Ok(CameraCalibration {
         camera,
         poses,

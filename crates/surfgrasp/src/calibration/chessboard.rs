@@ -42,16 +42,14 @@ pub struct BoardSize {
 impl BoardSize {
     /// Parses `COLSxROWS`, e.g. `9x6`; both at least 3 (the detector grows the grid from a
     /// corner with neighbours on every side, as OpenCV's needs at least 3 too).
-    pub fn parse(s: &str) -> Result<Self, String> {
+    pub fn parse(s: &str) -> Result<Self, BoardSizeError> {
         let (a, b) = s
             .split_once(['x', 'X'])
-            .ok_or_else(|| format!("board size '{s}' is not COLSxROWS (e.g. 9x6)"))?;
+            .ok_or_else(|| BoardSizeError::NotColsRows(s.to_string()))?;
         let parse = |t: &str| t.trim().parse::<usize>().ok().filter(|&n| n >= 3);
         match (parse(a), parse(b)) {
             (Some(cols), Some(rows)) => Ok(BoardSize { cols, rows }),
-            _ => Err(format!(
-                "board size '{s}' needs two counts of inner corners, each at least 3"
-            )),
+            _ => Err(BoardSizeError::TooFewCorners(s.to_string())),
         }
     }
 
@@ -137,10 +135,13 @@ impl Plane {
 
 /// Finds the board's `cols x rows` inner corners, ordered as the module documentation says,
 /// refined to sub-pixel accuracy. The error says why the board was not found whole.
-pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, String> {
+pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, BoardNotFound> {
     let (w, h) = (img.width(), img.height());
     if w < 16 || h < 16 {
-        return Err(format!("the image ({w}x{h}) is too small for a chessboard"));
+        return Err(BoardNotFound::ImageTooSmall {
+            width: w,
+            height: h,
+        });
     }
     let plane = Plane::from_gray(img);
     let fine = plane.blurred(0.8);
@@ -163,19 +164,82 @@ pub fn find_chessboard(img: &GrayImage, board: BoardSize) -> Result<Vec<Point>, 
         }
     }
     Err(if ambiguous {
-        format!(
-            "a {}x{} grid of corners was found but it extends beyond the board \
-             (corner-like patterns at its edge, or a wrong --board size)",
-            board.cols, board.rows
-        )
+        BoardNotFound::ExtendsBeyond { board }
     } else if best.0 * best.1 == 0 {
-        "no chessboard corners found".into()
+        BoardNotFound::NoCorners
     } else {
-        format!(
-            "no whole {}x{} board: the largest grid of corners found is {}x{}",
-            board.cols, board.rows, best.0, best.1
-        )
+        BoardNotFound::Partial {
+            board,
+            largest: best,
+        }
     })
+}
+
+/// A board size that is not `COLSxROWS` with both at least 3.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum BoardSizeError {
+    NotColsRows(String),
+    TooFewCorners(String),
+}
+
+impl std::fmt::Display for BoardSizeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BoardSizeError::NotColsRows(s) => {
+                write!(f, "board size '{s}' is not COLSxROWS (e.g. 9x6)")
+            }
+            BoardSizeError::TooFewCorners(s) => write!(
+                f,
+                "board size '{s}' needs two counts of inner corners, each at least 3"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for BoardSizeError {}
+
+/// Why a view's board was not found whole.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoardNotFound {
+    ImageTooSmall {
+        width: usize,
+        height: usize,
+    },
+    /// A grid of the board's size was found, with more corners around it.
+    ExtendsBeyond {
+        board: BoardSize,
+    },
+    NoCorners,
+    /// Only part of the board: the largest grid found, `(cols, rows)`.
+    Partial {
+        board: BoardSize,
+        largest: (usize, usize),
+    },
+}
+
+impl std::fmt::Display for BoardNotFound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BoardNotFound::ImageTooSmall { width, height } => {
+                write!(
+                    f,
+                    "the image ({width}x{height}) is too small for a chessboard"
+                )
+            }
+            BoardNotFound::ExtendsBeyond { board } => write!(
+                f,
+                "a {}x{} grid of corners was found but it extends beyond the board \
+                 (corner-like patterns at its edge, or a wrong --board size)",
+                board.cols, board.rows
+            ),
+            BoardNotFound::NoCorners => write!(f, "no chessboard corners found"),
+            BoardNotFound::Partial { board, largest } => write!(
+                f,
+                "no whole {}x{} board: the largest grid of corners found is {}x{}",
+                board.cols, board.rows, largest.0, largest.1
+            ),
+        }
+    }
 }
 
 /// Steps 1-3: saddle maxima of `smooth`, checked on a circle and refined on `fine`.
@@ -714,8 +778,10 @@ mod tests {
         let d0 = (found2[0][0] - truth2[0][0]).hypot(found2[0][1] - truth2[0][1]);
         assert!(d0 < 0.1, "first corner {:?} vs {:?}", found2[0], truth2[0]);
         let err = find_chessboard(&img, BoardSize { cols: 8, rows: 6 }).unwrap_err();
-        assert!(err.contains("extends beyond"), "{err}");
+        assert!(matches!(err, BoardNotFound::ExtendsBeyond { .. }), "{err}");
+        assert!(err.to_string().contains("extends beyond"), "{err}");
         let err = find_chessboard(&img, BoardSize { cols: 10, rows: 6 }).unwrap_err();
-        assert!(err.contains("largest grid"), "{err}");
+        assert!(matches!(err, BoardNotFound::Partial { .. }), "{err}");
+        assert!(err.to_string().contains("largest grid"), "{err}");
     }
 }

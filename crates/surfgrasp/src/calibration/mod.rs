@@ -9,6 +9,9 @@
 //!   --rectify (OpenCV's stereoRectify)--> Rectification (R1 R2 P1 P2 Q)
 //! ```
 //!
+//! [`rig::calibrate_rig`] runs the steps after the views, with their policy (at least three
+//! views, a rig written without rectification when it cannot be rectified).
+//!
 //! `robot` is the camera-to-robot
 //! transform from point pairs.
 
@@ -16,6 +19,7 @@ pub mod camera_fit;
 pub mod chessboard;
 pub mod lm;
 pub mod rectify;
+pub mod rig;
 pub mod robot;
 pub mod stereo_fit;
 pub mod views;

@@ -35,6 +35,28 @@ pub struct Rectification {
     pub q: Matrix4<f64>,
 }
 
+impl Rectification {
+    /// The five matrices as OpenCV's `stereoRectify` names them, each `(name, rows, cols,
+    /// row-major values)`.
+    pub fn matrices(&self) -> [(&'static str, usize, usize, Vec<f64>); 5] {
+        // nalgebra stores column-major; FileStorage rows are row-major.
+        fn rows<R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<f64, R, C>>(
+            m: &nalgebra::Matrix<f64, R, C, S>,
+        ) -> Vec<f64> {
+            (0..m.nrows())
+                .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
+                .collect()
+        }
+        [
+            ("R1", 3, 3, rows(&self.r1)),
+            ("R2", 3, 3, rows(&self.r2)),
+            ("P1", 3, 4, rows(&self.p1)),
+            ("P2", 3, 4, rows(&self.p2)),
+            ("Q", 4, 4, rows(&self.q)),
+        ]
+    }
+}
+
 /// Pixel in the rectified image (new camera `f, c`) of a pixel of camera `cam`, rotated by
 /// `r`; `None` where the distortion model does not invert.
 fn rectified_pixel(
@@ -92,21 +114,60 @@ fn rectangles(
     Some((inner, outer))
 }
 
+/// Why a rig cannot be rectified.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RectifyError {
+    NoImageSize,
+    /// The baseline runs mostly along y (`T`).
+    Vertical {
+        t: [f64; 3],
+    },
+    /// An image corner lies where the distortion does not invert.
+    CornerDoesNotUndistort,
+    /// A point of the image border lies where the distortion does not invert.
+    BorderDoesNotUndistort,
+    Alpha {
+        alpha: f64,
+    },
+    NotFinite,
+}
+
+impl std::fmt::Display for RectifyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RectifyError::NoImageSize => write!(f, "rectification needs the image size"),
+            RectifyError::Vertical { t } => write!(
+                f,
+                "the baseline runs mostly along y (T = {:?}): rectification of vertical rigs is not supported",
+                t.as_slice()
+            ),
+            RectifyError::CornerDoesNotUndistort => write!(
+                f,
+                "an image corner does not undistort: check the distortion coefficients"
+            ),
+            RectifyError::BorderDoesNotUndistort => write!(
+                f,
+                "the image border does not undistort: check the distortion coefficients"
+            ),
+            RectifyError::Alpha { alpha } => write!(f, "alpha must be in [0, 1], got {alpha}"),
+            RectifyError::NotFinite => write!(f, "rectification is not finite for this rig"),
+        }
+    }
+}
+
 /// Rectification of a horizontal rig (the baseline mostly along x); `alpha` as the module
 /// documentation says. Errors for a rig whose image corners do not undistort.
-pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectification, String> {
+pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectification, RectifyError> {
     let (w, h) = (rig.left.width as f64, rig.left.height as f64);
     if w <= 0.0 || h <= 0.0 {
-        return Err("rectification needs the image size".into());
+        return Err(RectifyError::NoImageSize);
     }
     let half = Rotation3::new(-0.5 * rig.extrinsics.rotation.scaled_axis());
     let t = half * rig.extrinsics.translation.vector;
     // Only horizontal rigs are supported (OpenCV also handles vertical ones).
     if t.y.abs() > t.x.abs() {
-        return Err(format!(
-            "the baseline runs mostly along y (T = {:?}): rectification of vertical rigs is not supported",
-            rig.extrinsics.translation.vector.as_slice()
-        ));
+        let v = rig.extrinsics.translation.vector;
+        return Err(RectifyError::Vertical { t: [v.x, v.y, v.z] });
     }
     let c = t.x;
     let uu = Vector3::new(c.signum(), 0.0, 0.0);
@@ -133,7 +194,7 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
         let mut avg = [0.0; 2];
         for px in corners {
             let p = rectified_pixel(cam, r, f, [0.0, 0.0], px)
-                .ok_or("an image corner does not undistort: check the distortion coefficients")?;
+                .ok_or(RectifyError::CornerDoesNotUndistort)?;
             avg[0] += p[0] / 4.0;
             avg[1] += p[1] / 4.0;
         }
@@ -143,13 +204,13 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
     cc = [mid, mid];
     if let Some(alpha) = alpha {
         if !(0.0..=1.0).contains(&alpha) {
-            return Err(format!("alpha must be in [0, 1], got {alpha}"));
+            return Err(RectifyError::Alpha { alpha });
         }
         let mut s0 = f64::MIN;
         let mut s1 = f64::MAX;
         for (k, (cam, r)) in cams.iter().enumerate() {
-            let (i, o) = rectangles(cam, r, f, cc[k], w, h)
-                .ok_or("the image border does not undistort: check the distortion coefficients")?;
+            let (i, o) =
+                rectangles(cam, r, f, cc[k], w, h).ok_or(RectifyError::BorderDoesNotUndistort)?;
             let (cx, cy) = (cc[k][0], cc[k][1]);
             s0 = s0
                 .max(cx / (cx - i[0]))
@@ -192,7 +253,7 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: Option<f64>) -> Result<Rectificati
         .chain(p2.iter())
         .all(|v| v.is_finite());
     if !all {
-        return Err("rectification is not finite for this rig".into());
+        return Err(RectifyError::NotFinite);
     }
     Ok(Rectification { r1, r2, p1, p2, q })
 }

@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
 use crate::geometry::rigid::{kabsch, orthogonal_fit, scatter_eigenvalues, spans_plane};
-use crate::geometry::{rigid, Rigid, RigidExt};
+use crate::geometry::{Rigid, RigidExt};
 use crate::util::Rng;
 
 /// The outcome of a fit.
@@ -50,16 +50,17 @@ pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
         path: path.to_path_buf(),
         err,
     })?;
-    let f = path.display();
+    let f = path.display().to_string();
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut lines = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
-        return Err(Error::Invalid(format!(
-            "{f}: empty file (expected a header row and pairs)"
-        )));
+        return Err(Error::file(
+            &f,
+            "empty file (expected a header row and pairs)",
+        ));
     };
     let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
     let want = ["cam_x", "cam_y", "cam_z", "robot_x", "robot_y", "robot_z"];
@@ -67,10 +68,10 @@ pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
         .iter()
         .map(|w| {
             cols.iter().position(|c| c == w).ok_or_else(|| {
-                Error::Invalid(format!(
-                    "{f}: the header has no column {w} (need {})",
-                    want.join(",")
-                ))
+                Error::file(
+                    &f,
+                    format!("the header has no column {w} (need {})", want.join(",")),
+                )
             })
         })
         .collect::<Result<_>>()?;
@@ -79,19 +80,19 @@ pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let mut v = [0.0; 6];
         for (k, &i) in idx.iter().enumerate() {
-            let cell = cells.get(i).ok_or_else(|| {
-                Error::Invalid(format!("{f}: line {}: no value for {}", n + 1, want[k]))
+            let cell = cells.get(i).ok_or_else(|| Error::Line {
+                file: f.to_string(),
+                line: n + 1,
+                problem: format!("no value for {}", want[k]),
             })?;
             v[k] = cell
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| {
-                    Error::Invalid(format!(
-                        "{f}: line {}: {} = {cell:?} is not a finite number",
-                        n + 1,
-                        want[k]
-                    ))
+                .ok_or_else(|| Error::Line {
+                    file: f.to_string(),
+                    line: n + 1,
+                    problem: format!("{} = {cell:?} is not a finite number", want[k]),
                 })?;
         }
         out.push((
@@ -118,24 +119,21 @@ fn orthogonal_fit_rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
 }
 
 /// Fits `robot = R cam + t` to the pairs; `threshold_m` is the RANSAC inlier distance.
-pub fn fit(
-    pairs: &[(Vector3<f64>, Vector3<f64>)],
-    threshold_m: f64,
-) -> std::result::Result<RobotFit, String> {
+pub fn fit(pairs: &[(Vector3<f64>, Vector3<f64>)], threshold_m: f64) -> Result<RobotFit> {
     let n = pairs.len();
+    let fails = |problem: String| Error::Calibration { problem };
     if n < 3 {
-        return Err(format!(
+        return Err(fails(format!(
             "{n} pairs: at least 3 non-collinear pairs are needed"
-        ));
+        )));
     }
     let (cam, rob): (Vec<_>, Vec<_>) = pairs.iter().cloned().unzip();
     if !spans_plane(&cam) || !spans_plane(&rob) {
-        return Err(
+        return Err(fails(
             "the pairs are collinear: the rotation about their line is undetermined".into(),
-        );
+        ));
     }
     let residual = |t: &Rigid, i: usize| (t.apply(&cam[i]) - rob[i]).norm();
-    let as_transform = |p: crate::geometry::Rigid| rigid(p.rotation, p.translation.vector);
     // Exhaustive over triples when few (deterministic and complete), sampled otherwise.
     let mut triples = Vec::new();
     if n <= 30 {
@@ -161,7 +159,7 @@ pub fn fit(
         let Some(p) = kabsch(&[cam[i], cam[j], cam[k]], &[rob[i], rob[j], rob[k]]) else {
             continue;
         };
-        let t = as_transform(p);
+        let t = p;
         let inl: Vec<usize> = (0..n).filter(|&q| residual(&t, q) < threshold_m).collect();
         let rss: f64 = inl.iter().map(|&q| residual(&t, q).powi(2)).sum();
         if inl.len() > best.len() || (inl.len() == best.len() && rss < best_rss) {
@@ -177,7 +175,8 @@ pub fn fit(
     let inliers: Vec<usize> = if use_all { (0..n).collect() } else { best };
     let sel_c: Vec<_> = inliers.iter().map(|&i| cam[i]).collect();
     let sel_r: Vec<_> = inliers.iter().map(|&i| rob[i]).collect();
-    let transform = as_transform(kabsch(&sel_c, &sel_r).ok_or("the inlier pairs are degenerate")?);
+    let transform =
+        kabsch(&sel_c, &sel_r).ok_or_else(|| fails("the inlier pairs are degenerate".into()))?;
     let residuals_m: Vec<f64> = (0..n).map(|i| residual(&transform, i)).collect();
     let inl_res: Vec<f64> = inliers.iter().map(|&i| residuals_m[i]).collect();
     let rms_m = (inl_res.iter().map(|r| r * r).sum::<f64>() / inl_res.len() as f64).sqrt();
@@ -223,6 +222,7 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::rigid;
     use crate::geometry::rotation::from_rpy;
 
     fn truth() -> Rigid {
@@ -290,9 +290,9 @@ mod tests {
 
     #[test]
     fn degenerate_pairs_are_rejected() {
-        assert!(fit(&pairs(0.0, false)[..2], 0.005)
-            .unwrap_err()
-            .contains("at least 3"));
+        let e = fit(&pairs(0.0, false)[..2], 0.005).unwrap_err();
+        assert!(matches!(e, Error::Calibration { .. }), "{e}");
+        assert!(e.to_string().contains("at least 3"), "{e}");
         let line: Vec<_> = (0..5)
             .map(|i| {
                 (
@@ -301,6 +301,9 @@ mod tests {
                 )
             })
             .collect();
-        assert!(fit(&line, 0.005).unwrap_err().contains("collinear"));
+        assert!(fit(&line, 0.005)
+            .unwrap_err()
+            .to_string()
+            .contains("collinear"));
     }
 }

@@ -9,10 +9,11 @@ use crate::geometry::rigid;
 use nalgebra::{Rotation3, Vector3};
 
 use super::camera_fit::{
-    calibrate_camera, camera_of, intrinsic_vector, parameter_std, project, project_camera_point,
-    CameraCalibration, FitOptions, ViewPose, N_INTRINSICS,
+    calibrate_camera, calibration_error, camera_of, intrinsic_vector, parameter_std, project,
+    project_camera_point, CameraCalibration, FitOptions, ViewPose, N_INTRINSICS,
 };
 use super::lm::{self, Problem};
+use crate::error::{Error, Result};
 use crate::geometry::camera::Camera;
 use crate::geometry::Point;
 use crate::stereo::rig::StereoRig;
@@ -123,12 +124,12 @@ pub fn calibrate_stereo(
     width: usize,
     height: usize,
     opts: FitOptions,
-) -> Result<StereoCalibration, String> {
+) -> Result<StereoCalibration> {
     assert_eq!(left.len(), right.len(), "one right view per left view");
-    let lc = calibrate_camera(object, left, width, height, opts)
-        .map_err(|e| format!("left camera: {e}"))?;
-    let rc = calibrate_camera(object, right, width, height, opts)
-        .map_err(|e| format!("right camera: {e}"))?;
+    let within = |side: &str, e: Error| calibration_error(format!("{side} camera: {e}"));
+    let lc = calibrate_camera(object, left, width, height, opts).map_err(|e| within("left", e))?;
+    let rc =
+        calibrate_camera(object, right, width, height, opts).map_err(|e| within("right", e))?;
     // Median start for R, T over the views (robust to one badly posed view).
     let per_view: Vec<(Vector3<f64>, Vector3<f64>)> = lc
         .poses
@@ -165,8 +166,9 @@ pub fn calibrate_stereo(
     fixed[LEFT..LEFT + N_INTRINSICS].copy_from_slice(&held);
     fixed[RIGHT..RIGHT + N_INTRINSICS].copy_from_slice(&held);
     let free = fixed.iter().filter(|&&f| !f).count();
-    let sol = lm::solve(&problem, x, &fixed, lm::Options::default())
-        .ok_or("the stereo calibration diverged (non-finite reprojection)")?;
+    let sol = lm::solve(&problem, x, &fixed, lm::Options::default()).ok_or_else(|| {
+        calibration_error("the stereo calibration diverged (non-finite reprojection)".into())
+    })?;
     let s = &sol.x;
     let kl = &s[LEFT..LEFT + 9];
     let kr = &s[RIGHT..RIGHT + 9];
@@ -232,8 +234,7 @@ pub fn calibrate_stereo(
         cam(kr),
         rigid(rotation, translation),
         "the calibrated rig",
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     Ok(StereoCalibration {
         rig,
         left_alone: lc,

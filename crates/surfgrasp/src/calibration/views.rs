@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use super::chessboard::{find_chessboard, BoardSize};
+use super::chessboard::{find_chessboard, BoardNotFound, BoardSize};
 use crate::error::{Error, Result};
 use crate::geometry::Point;
 use crate::image_io::{load_gray, GrayImage};
@@ -46,16 +46,19 @@ pub fn find_stereo_views(
     board: BoardSize,
 ) -> Result<StereoViews> {
     if left.len() != right.len() {
-        return Err(Error::Invalid(format!(
+        return Err(Error::inconsistent(format!(
             "{} left image(s) but {} right image(s): give one right image per left image, in the same order",
             left.len(),
             right.len()
         )));
     }
     if left.is_empty() {
-        return Err(Error::Invalid("no calibration images given".into()));
+        return Err(Error::inconsistent("no calibration images given"));
     }
-    type Found = (std::result::Result<Vec<Point>, String>, (usize, usize));
+    type Found = (
+        std::result::Result<Vec<Point>, BoardNotFound>,
+        (usize, usize),
+    );
     let search = |p: &Path| -> Result<Found> {
         let img: GrayImage = load_gray(p)?;
         let size = (img.width(), img.height());
@@ -69,7 +72,7 @@ pub fn find_stereo_views(
     let (width, height) = found[0].1;
     for (p, f) in all.iter().zip(&found) {
         if f.1 != (width, height) {
-            return Err(Error::Image {
+            return Err(Error::Decode {
                 path: p.clone(),
                 reason: format!(
                     "the image is {}x{} but {} is {width}x{height}: all calibration images must come from cameras of one size",

@@ -111,21 +111,25 @@ impl Camera {
         ];
         for (k, v) in named {
             if !v.is_finite() {
-                return Err(Error::Invalid(format!("{what}: {k} is not finite ({v})")));
+                return Err(Error::Camera {
+                    what: what.to_string(),
+                    problem: format!("{k} is not finite ({v})"),
+                });
             }
         }
         for (k, v) in [("fx", self.fx), ("fy", self.fy)] {
             if v <= 0.0 {
-                return Err(Error::Invalid(format!(
-                    "{what}: focal length {k} must be positive, got {v}"
-                )));
+                return Err(Error::Camera {
+                    what: what.to_string(),
+                    problem: format!("focal length {k} must be positive, got {v}"),
+                });
             }
         }
         if (self.width == 0) != (self.height == 0) {
-            return Err(Error::Invalid(format!(
-                "{what}: image size {}x{} is empty",
-                self.width, self.height
-            )));
+            return Err(Error::Camera {
+                what: what.to_string(),
+                problem: format!("image size {}x{} is empty", self.width, self.height),
+            });
         }
         Ok(())
     }

@@ -35,18 +35,49 @@ pub fn from_rot_x_y(theta_x: f64, theta_y: f64) -> Rotation3<f64> {
     Rotation3::from_matrix_unchecked(rot_x(theta_x) * rot_y(theta_y))
 }
 
+/// Why a matrix or quaternion read from a file is not a rotation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NotARotation {
+    NonFiniteMatrix,
+    NotOrthonormal { deviation: f64 },
+    Reflection,
+    NonFiniteQuaternion { q: [f64; 4] },
+    NotUnitQuaternion { q: [f64; 4], norm: f64 },
+}
+
+impl std::fmt::Display for NotARotation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotARotation::NonFiniteMatrix => write!(f, "rotation matrix has a non-finite entry"),
+            NotARotation::NotOrthonormal { deviation } => write!(
+                f,
+                "rotation matrix is not orthonormal (max |R^T R - I| = {deviation:.3e} > {ORTHONORMAL_TOLERANCE:e})"
+            ),
+            NotARotation::Reflection => write!(
+                f,
+                "matrix has determinant -1: a reflection, not a rotation (the two frames have opposite handedness)"
+            ),
+            NotARotation::NonFiniteQuaternion { q } => {
+                write!(f, "quaternion has a non-finite value {q:?}")
+            }
+            NotARotation::NotUnitQuaternion { q, norm } => write!(
+                f,
+                "quaternion {q:?} has norm {norm:.6}, not 1 (order is x, y, z, w)"
+            ),
+        }
+    }
+}
+
 /// A rotation from a quaternion `(x, y, z, w)` (ROS order). The quaternion must be of unit
 /// length within 1e-3 (a looser tolerance than for matrices because files often round to 4-6
-/// digits); it is then normalised. `what` names the file and key in errors.
-pub fn from_quaternion_xyzw(q: [f64; 4], what: &str) -> Result<Rotation3<f64>, String> {
+/// digits); it is then normalised.
+pub fn from_quaternion_xyzw(q: [f64; 4]) -> Result<Rotation3<f64>, NotARotation> {
     if q.iter().any(|v| !v.is_finite()) {
-        return Err(format!("{what}: quaternion has a non-finite value {q:?}"));
+        return Err(NotARotation::NonFiniteQuaternion { q });
     }
     let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
     if (n - 1.0).abs() > 1e-3 {
-        return Err(format!(
-            "{what}: quaternion {q:?} has norm {n:.6}, not 1 (order is x, y, z, w)"
-        ));
+        return Err(NotARotation::NotUnitQuaternion { q, norm: n });
     }
     let uq = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
     Ok(uq.to_rotation_matrix())
@@ -61,20 +92,16 @@ pub fn quaternion_xyzw(r: &Rotation3<f64>) -> [f64; 4] {
 
 /// Accepts `m` as a rotation when it is orthonormal within [`ORTHONORMAL_TOLERANCE`] and has
 /// determinant +1 (a reflection is not a rotation: it flips the handedness of the frame).
-pub fn checked_rotation(m: Matrix3<f64>, what: &str) -> Result<Rotation3<f64>, String> {
+pub fn checked_rotation(m: Matrix3<f64>) -> Result<Rotation3<f64>, NotARotation> {
     if m.iter().any(|v| !v.is_finite()) {
-        return Err(format!("{what}: rotation matrix has a non-finite entry"));
+        return Err(NotARotation::NonFiniteMatrix);
     }
     let dev = (m.transpose() * m - Matrix3::identity()).abs().max();
     if dev > ORTHONORMAL_TOLERANCE {
-        return Err(format!(
-            "{what}: rotation matrix is not orthonormal (max |R^T R - I| = {dev:.3e} > {ORTHONORMAL_TOLERANCE:e})"
-        ));
+        return Err(NotARotation::NotOrthonormal { deviation: dev });
     }
     if m.determinant() < 0.0 {
-        return Err(format!(
-            "{what}: matrix has determinant -1: a reflection, not a rotation (the two frames have opposite handedness)"
-        ));
+        return Err(NotARotation::Reflection);
     }
     Ok(Rotation3::from_matrix_unchecked(m))
 }
@@ -125,22 +152,25 @@ mod tests {
     fn quaternion_round_trip() {
         let r = from_rpy(0.7, 0.1, -2.0);
         let q = quaternion_xyzw(&r);
-        let back = from_quaternion_xyzw(q, "t").unwrap();
+        let back = from_quaternion_xyzw(q).unwrap();
         assert!((r.matrix() - back.matrix()).abs().max() < 1e-14);
-        assert!(from_quaternion_xyzw([0.0, 0.0, 0.0, 2.0], "t").is_err());
+        assert!(matches!(
+            from_quaternion_xyzw([0.0, 0.0, 0.0, 2.0]),
+            Err(NotARotation::NotUnitQuaternion { .. })
+        ));
     }
 
     #[test]
     fn non_rotations_are_rejected() {
         let mut m = Matrix3::identity();
         m[(0, 1)] = 1e-5;
-        assert!(checked_rotation(m, "f")
-            .unwrap_err()
-            .contains("orthonormal"));
+        let e = checked_rotation(m).unwrap_err();
+        assert!(matches!(e, NotARotation::NotOrthonormal { .. }), "{e}");
+        assert!(e.to_string().contains("orthonormal"));
         let refl = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0);
-        assert!(checked_rotation(refl, "f")
-            .unwrap_err()
-            .contains("reflection"));
-        assert!(checked_rotation(rot_z(0.4), "f").is_ok());
+        let e = checked_rotation(refl).unwrap_err();
+        assert_eq!(e, NotARotation::Reflection);
+        assert!(e.to_string().contains("reflection"));
+        assert!(checked_rotation(rot_z(0.4)).is_ok());
     }
 }

@@ -16,19 +16,27 @@
 //! `s^2 (J^T J)^-1` of that fit gives the standard deviations. Monocular cross-check: Zhang's
 //! decomposition of the left homography with the known face size (Zhang 2000, section 3.1).
 
-use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use std::fmt;
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use rayon::prelude::*;
 use surfgrasp_surf::Features;
 
 use crate::detection::Detection;
 use crate::geometry::rigid::{kabsch, kabsch3, spans_plane};
 use crate::geometry::Point;
-use crate::geometry::{rigid, Rigid, RigidExt};
+use crate::geometry::{Rigid, RigidExt};
 use crate::homography::{plane_pose, Homography, PlaneScale};
 use crate::model::TargetModel;
 use crate::stereo::rig::StereoRig;
 use crate::stereo::triangulation::triangulate;
 use crate::util::Rng;
+
+pub mod grasp;
+pub mod refine;
+
+pub use grasp::{grasp, Grasp};
+use refine::{refine, residuals_of, PlanePoint};
 
 /// The stereo pose and what is known of its quality.
 #[derive(Clone, Debug)]
@@ -118,167 +126,99 @@ pub fn face_points(
         .collect()
 }
 
-/// Reprojection residuals of the face points under a pose, `[lx, ly, rx, ry]` per point,
-/// in pixels, or divided by each point's `sigma` when `whiten`.
-fn residuals_of(
-    rig: &StereoRig,
-    pose: &Rigid,
-    pts: &[FacePoint],
-    whiten: bool,
-) -> Option<Vec<f64>> {
-    let mut r = Vec::with_capacity(pts.len() * 4);
-    for p in pts {
-        let x = pose.apply(&p.target);
-        let l = rig.left.project(&x)?;
-        let q = rig.right.project(&rig.to_right(&x))?;
-        let (wl, wr) = if whiten {
-            (1.0 / p.sigma[0], 1.0 / p.sigma[1])
-        } else {
-            (1.0, 1.0)
-        };
-        r.extend_from_slice(&[
-            (l[0] - p.left[0]) * wl,
-            (l[1] - p.left[1]) * wl,
-            (q[0] - p.right[0]) * wr,
-            (q[1] - p.right[1]) * wr,
-        ]);
-    }
-    Some(r)
-}
-
-/// A triangulated surface point and the standard deviation of its distance to the plane.
-type PlanePoint = (Vector3<f64>, f64);
-
-/// Whitened residuals: what the refinement minimises (weighted least squares): the face
-/// points' reprojection errors, then each surface point's distance to the face plane.
-fn residuals(
-    rig: &StereoRig,
-    pose: &Rigid,
-    pts: &[FacePoint],
-    plane: &[PlanePoint],
-) -> Option<Vec<f64>> {
-    let mut r = residuals_of(rig, pose, pts, true)?;
-    let n = pose.rotation * Vector3::z();
-    r.extend(
-        plane
-            .iter()
-            .map(|(q, s)| n.dot(&(q - pose.translation.vector)) / s),
-    );
-    Some(r)
-}
-
-/// `pose` perturbed by a small rotation `w` (axis-angle, left-multiplied) and translation `dt`.
-fn perturbed(pose: &Rigid, w: &Vector3<f64>, dt: &Vector3<f64>) -> Rigid {
-    rigid(
-        Rotation3::new(*w) * pose.rotation,
-        pose.translation.vector + dt,
-    )
-}
-
-/// The Jacobian of [`residuals`] with respect to the perturbation `(w, dt)` of
-/// [`perturbed`], at zero, in closed form (`m x 6`, `m` the residuals' count).
-///
-/// A face point `X = R a + t` moves by `dX = w x (R a) + dt`; a pixel residual row `g`
-/// (a row of [`crate::geometry::camera::Camera::project_with_jacobian`], times the left-to-right
-/// rotation for the right image, divided by the point's sigma) then changes by
-/// `g . dX = ((R a) x g) . w + g . dt`. A surface point's distance to the plane,
-/// `n . (q - t) / s` with `n = R z`, changes by `(n x (q - t)) . w / s - n . dt / s`.
-/// Central differences (the method before) cost twelve evaluations of the residuals per
-/// iteration; the test below holds the two to each other.
-fn jacobian(
-    rig: &StereoRig,
-    pose: &Rigid,
-    pts: &[FacePoint],
-    plane: &[PlanePoint],
-) -> Option<DMatrix<f64>> {
-    let mut j = DMatrix::zeros(pts.len() * 4 + plane.len(), 6);
-    // Right-image rows are taken back to the left frame by the rig rotation's transpose.
-    let to_left = rig.extrinsics.rotation.matrix().transpose();
-    let mut put = |row: usize, g: Vector3<f64>, about: &Vector3<f64>| {
-        let gw = about.cross(&g);
-        for c in 0..3 {
-            j[(row, c)] = gw[c];
-            j[(row, 3 + c)] = g[c];
-        }
-    };
-    for (k, p) in pts.iter().enumerate() {
-        let ra = pose.rotation * p.target;
-        let x = ra + pose.translation.vector;
-        let (_, jl) = rig.left.project_with_jacobian(&x)?;
-        let (_, jr) = rig.right.project_with_jacobian(&rig.to_right(&x))?;
-        let (wl, wr) = (1.0 / p.sigma[0], 1.0 / p.sigma[1]);
-        for r in 0..2 {
-            put(4 * k + r, Vector3::from(jl[r]) * wl, &ra);
-            put(4 * k + 2 + r, to_left * Vector3::from(jr[r]) * wr, &ra);
-        }
-    }
-    let n = pose.rotation * Vector3::z();
-    for (k, (q, s)) in plane.iter().enumerate() {
-        let row = pts.len() * 4 + k;
-        let gw = n.cross(&(q - pose.translation.vector)) / *s;
-        for c in 0..3 {
-            j[(row, c)] = gw[c];
-            j[(row, 3 + c)] = -n[c] / s;
-        }
-    }
-    Some(j)
-}
-
-/// Gauss-Newton on the reprojection error in both images, each residual divided by its
-/// point's expected error; returns the pose, the covariance `s^2 (J^T J)^-1` of `(w, t)`
-/// (with `s^2` the whitened residuals' variance) and the whitened residuals.
-fn refine(
-    rig: &StereoRig,
-    start: &Rigid,
-    pts: &[FacePoint],
-    plane: &[PlanePoint],
-) -> Option<(Rigid, DMatrix<f64>, Vec<f64>)> {
-    let mut pose = *start;
-    let cost = |p: &Rigid| {
-        residuals(rig, p, pts, plane)
-            .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
-    };
-    let mut c = cost(&pose);
-    let jacobian = |pose: &Rigid| jacobian(rig, pose, pts, plane);
-    for _ in 0..15 {
-        let r = DVector::from_vec(residuals(rig, &pose, pts, plane)?);
-        let j = jacobian(&pose)?;
-        let step = (j.transpose() * &j).lu().solve(&(j.transpose() * r))?;
-        let next = perturbed(
-            &pose,
-            &Vector3::new(-step[0], -step[1], -step[2]),
-            &Vector3::new(-step[3], -step[4], -step[5]),
-        );
-        let cn = cost(&next);
-        if cn.is_nan() || cn >= c {
-            break;
-        }
-        let small = step.norm() < 1e-12;
-        pose = next;
-        c = cn;
-        if small {
-            break;
-        }
-    }
-    let r = residuals(rig, &pose, pts, plane)?;
-    let j = jacobian(&pose)?;
-    let dof = (r.len() as f64 - 6.0).max(1.0);
-    let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof;
-    let cov = (j.transpose() * &j).try_inverse()? * s2;
-    Some((pose, cov, r))
-}
-
 /// Fewest face points for a pose.
 pub const MIN_POSE_POINTS: usize = 6;
 
-/// The stereo pose of the face from its points (see the module documentation).
+/// Why there is no pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PoseUnavailable {
+    /// The face's physical size is not known.
+    SizeUnknown,
+    /// Fewer face points triangulated than [`MIN_POSE_POINTS`].
+    TooFewTriangulated { found: usize },
+    /// The face points lie on one line.
+    Collinear,
+    /// Fewer than [`MIN_POSE_POINTS`] face points agree on one rigid pose.
+    TooFewAgree { found: usize },
+    /// The agreeing face points lie on one line.
+    AgreeingCollinear,
+    /// Kabsch found no rotation for the agreeing points.
+    Degenerate,
+    /// The Gauss-Newton refinement did not converge to a usable pose.
+    RefinementFailed,
+    /// The refined pose puts face points behind a camera.
+    Behind,
+}
+
+impl fmt::Display for PoseUnavailable {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PoseUnavailable::SizeUnknown => write!(
+                f,
+                "the target's physical size is unknown (model build --target-size, or locate --target-size)"
+            ),
+            PoseUnavailable::TooFewTriangulated { found } => write!(
+                f,
+                "only {found} face points triangulated (need at least {MIN_POSE_POINTS})"
+            ),
+            PoseUnavailable::Collinear => write!(
+                f,
+                "the face points are collinear: the rotation about their line is undetermined"
+            ),
+            PoseUnavailable::TooFewAgree { found } => write!(
+                f,
+                "only {found} face points agree on one rigid pose (need {MIN_POSE_POINTS})"
+            ),
+            PoseUnavailable::AgreeingCollinear => {
+                write!(f, "the agreeing face points are collinear")
+            }
+            PoseUnavailable::Degenerate => write!(f, "degenerate point set"),
+            PoseUnavailable::RefinementFailed => write!(f, "the pose refinement failed"),
+            PoseUnavailable::Behind => write!(f, "the pose projects behind a camera"),
+        }
+    }
+}
+
+/// The stereo pose of the face from its points (see the module documentation): a rigid
+/// start from RANSAC over triples of triangulated face points ([`rigid_start`]), then the
+/// robust refinement ([`robust_refinement`]).
 pub fn estimate(
     rig: &StereoRig,
     pts: &[FacePoint],
     surface: &[SurfacePoint],
     left_homography: Option<&Homography>,
     size: ([f64; 2], [usize; 2]),
-) -> Result<PoseEstimate, String> {
+) -> Result<PoseEstimate, PoseUnavailable> {
+    let (start, used, triangulated) = rigid_start(rig, pts)?;
+    let plane = plane_points(rig, surface, &start);
+    let (pose, cov, used) = robust_refinement(rig, &start, used, plane)?;
+    let r = residuals_of(rig, &pose, &used, false).ok_or(PoseUnavailable::Behind)?;
+    let rms = |k: usize| {
+        let v: Vec<f64> = r
+            .chunks(4)
+            .map(|c| c[k] * c[k] + c[k + 1] * c[k + 1])
+            .collect();
+        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    Ok(PoseEstimate {
+        camera: pose,
+        std_position_m: [sd(3), sd(4), sd(5)],
+        std_rotation_deg: [sd(0).to_degrees(), sd(1).to_degrees(), sd(2).to_degrees()],
+        reprojection_rms_px: [rms(0), rms(2)],
+        points_triangulated: triangulated,
+        points_used: used.len(),
+        monocular: left_homography.and_then(|h| monocular(rig, h, size.0, size.1)),
+    })
+}
+
+/// The face points triangulated, and a rigid start: the largest set of them that one rigid
+/// motion of the face explains (RANSAC over triples, Kabsch on the winners). Returns the
+/// start, the agreeing face points and how many were triangulated.
+fn rigid_start(
+    rig: &StereoRig,
+    pts: &[FacePoint],
+) -> Result<(Rigid, Vec<FacePoint>, usize), PoseUnavailable> {
     // Triangulations here and below in parallel: each point's own arithmetic, collected in
     // order, so the same at any thread count.
     let tri: Vec<(usize, Vector3<f64>)> = pts
@@ -291,21 +231,40 @@ pub fn estimate(
         })
         .collect();
     if tri.len() < MIN_POSE_POINTS {
-        return Err(format!(
-            "only {} face points triangulated (need at least {MIN_POSE_POINTS})",
-            tri.len()
-        ));
+        return Err(PoseUnavailable::TooFewTriangulated { found: tri.len() });
     }
     let model_pts: Vec<Vector3<f64>> = tri.iter().map(|(i, _)| pts[*i].target).collect();
     if !spans_plane(&model_pts) {
-        return Err(
-            "the face points are collinear: the rotation about their line is undetermined".into(),
-        );
+        return Err(PoseUnavailable::Collinear);
     }
     let cam_pts: Vec<Vector3<f64>> = tri.iter().map(|(_, p)| *p).collect();
-    // RANSAC over triples; the inlier distance follows stereo's depth resolution at the
-    // points' depth (3 sigma of half a pixel of disparity), at least 2 mm.
-    // The median depth: a few wrong pairs at tiny disparity must not inflate the threshold.
+    let best = rigid_consensus(rig, &model_pts, &cam_pts);
+    if best.len() < MIN_POSE_POINTS {
+        return Err(PoseUnavailable::TooFewAgree { found: best.len() });
+    }
+    let sel_model: Vec<Vector3<f64>> = best.iter().map(|&q| model_pts[q]).collect();
+    if !spans_plane(&sel_model) {
+        return Err(PoseUnavailable::AgreeingCollinear);
+    }
+    let start = kabsch(
+        &sel_model,
+        &best.iter().map(|&q| cam_pts[q]).collect::<Vec<_>>(),
+    )
+    .ok_or(PoseUnavailable::Degenerate)?;
+    let used: Vec<FacePoint> = best.iter().map(|&q| pts[tri[q].0]).collect();
+    Ok((start, used, tri.len()))
+}
+
+/// The indices of the largest set of points that one rigid motion maps from the face
+/// (`model_pts`) onto their triangulations (`cam_pts`): RANSAC over 300 triples.
+fn rigid_consensus(
+    rig: &StereoRig,
+    model_pts: &[Vector3<f64>],
+    cam_pts: &[Vector3<f64>],
+) -> Vec<usize> {
+    // The inlier distance follows stereo's depth resolution at the points' depth (3 sigma of
+    // half a pixel of disparity), at least 2 mm. The median depth: a few wrong pairs at tiny
+    // disparity must not inflate the threshold.
     let mut zs: Vec<f64> = cam_pts.iter().map(|p| p.z).collect();
     zs.sort_by(f64::total_cmp);
     let z = zs[zs.len() / 2];
@@ -339,42 +298,39 @@ pub fn estimate(
             best = inl;
         }
     }
-    if best.len() < MIN_POSE_POINTS {
-        return Err(format!(
-            "only {} face points agree on one rigid pose (need {MIN_POSE_POINTS})",
-            best.len()
-        ));
-    }
-    let sel_model: Vec<Vector3<f64>> = best.iter().map(|&q| model_pts[q]).collect();
-    if !spans_plane(&sel_model) {
-        return Err("the agreeing face points are collinear".into());
-    }
-    let start = kabsch(
-        &sel_model,
-        &best.iter().map(|&q| cam_pts[q]).collect::<Vec<_>>(),
-    )
-    .ok_or("degenerate point set")?;
-    let used: Vec<FacePoint> = best.iter().map(|&q| pts[tri[q].0]).collect();
-    // Surface points: triangulated once; their distance to the plane has the depth
-    // resolution's spread, `Z^2 / (f B)` times the disparity's error.
+    best
+}
+
+/// The surface points triangulated, each with the standard deviation of its distance to the
+/// face plane (the depth resolution's `Z^2 / (f B)` times the disparity's error); those off
+/// the `start` pose's plane by more than 3 of them (clutter, wrong pairs) are left out.
+fn plane_points(rig: &StereoRig, surface: &[SurfacePoint], start: &Rigid) -> Vec<PlanePoint> {
     let fb = rig.left.fx * rig.baseline_m();
     let n = start.rotation * Vector3::z();
-    let plane: Vec<PlanePoint> = surface
+    surface
         .par_iter()
         .filter_map(|p| {
             let q = triangulate(rig, p.left, p.right).ok()?.camera_xyz;
             let sd = q.z * q.z / fb * p.sigma[0].hypot(p.sigma[1]);
-            // Outliers against the starting plane (clutter, wrong pairs) are left out.
             (n.dot(&(q - start.translation.vector)).abs() < 3.0 * sd.max(1e-4))
                 .then_some((q, sd.max(1e-4)))
         })
-        .collect();
-    // Outlier rejection until the sets settle (at most 4 rounds): a face point whose whitened
-    // reprojection error exceeds 3 in either image, or a surface point more than 3 sigma off
-    // the plane, is a wrong match that least squares would otherwise follow.
-    let (mut used, mut plane) = (used, plane);
-    let (mut pose, _, wr0) =
-        refine(rig, &start, &used, &plane).ok_or("the pose refinement failed")?;
+        .collect()
+}
+
+/// The refined pose, its covariance and the face points kept: a first refinement, the two
+/// kinds of residual rescaled by their robust scales (variance components), then outlier
+/// rejection until the sets settle (at most 4 rounds): a face point whose whitened
+/// reprojection error exceeds 3 in either image, or a surface point more than 3 sigma off
+/// the plane, is a wrong match that least squares would otherwise follow.
+fn robust_refinement(
+    rig: &StereoRig,
+    start: &Rigid,
+    mut used: Vec<FacePoint>,
+    mut plane: Vec<PlanePoint>,
+) -> Result<(Rigid, DMatrix<f64>, Vec<FacePoint>), PoseUnavailable> {
+    let failed = PoseUnavailable::RefinementFailed;
+    let (mut pose, _, wr0) = refine(rig, start, &used, &plane).ok_or(failed)?;
     // Variance components: the two kinds of residual carry a-priori sigmas (keypoint scale,
     // depth resolution) whose absolute level is only a model. Their robust scales in this very
     // fit (1.4826 MAD of the whitened residuals) rescale each kind, clamped to [1/3, 3], so
@@ -394,8 +350,7 @@ pub fn estimate(
     for q in plane.iter_mut() {
         q.1 *= sp;
     }
-    let (rescaled, mut cov, mut wr) =
-        refine(rig, &pose, &used, &plane).ok_or("the pose refinement failed")?;
+    let (rescaled, mut cov, mut wr) = refine(rig, &pose, &used, &plane).ok_or(failed)?;
     pose = rescaled;
     for _ in 0..4 {
         let keep_face: Vec<FacePoint> = used
@@ -417,26 +372,9 @@ pub fn estimate(
             break;
         }
         (used, plane) = (keep_face, keep_plane);
-        (pose, cov, wr) = refine(rig, &pose, &used, &plane).ok_or("the pose refinement failed")?;
+        (pose, cov, wr) = refine(rig, &pose, &used, &plane).ok_or(failed)?;
     }
-    let r = residuals_of(rig, &pose, &used, false).ok_or("the pose projects behind a camera")?;
-    let rms = |k: usize| {
-        let v: Vec<f64> = r
-            .chunks(4)
-            .map(|c| c[k] * c[k] + c[k + 1] * c[k + 1])
-            .collect();
-        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
-    };
-    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
-    Ok(PoseEstimate {
-        camera: pose,
-        std_position_m: [sd(3), sd(4), sd(5)],
-        std_rotation_deg: [sd(0).to_degrees(), sd(1).to_degrees(), sd(2).to_degrees()],
-        reprojection_rms_px: [rms(0), rms(2)],
-        points_triangulated: tri.len(),
-        points_used: used.len(),
-        monocular: left_homography.and_then(|h| monocular(rig, h, size.0, size.1)),
-    })
+    Ok((pose, cov, used))
 }
 
 /// The face's pose from the left homography alone: with `S` mapping face metres to target
@@ -465,57 +403,14 @@ pub fn monocular(
     plane_pose(&(k.try_inverse()? * h.0 * s), PlaneScale::MeanOfColumns)
 }
 
-/// Grasp geometry of the box behind the face (depth `depth_m` along the target z axis).
-#[derive(Clone, Debug)]
-pub struct Grasp {
-    /// The box's centre and axes (columns: target x, y, z).
-    pub box_centre: Vector3<f64>,
-    pub axes: Matrix3<f64>,
-    /// Approach direction of the hand: into the face (target +z).
-    pub approach: Vector3<f64>,
-    /// A parallel gripper's two contacts, on the pair of opposite side faces closest together.
-    pub parallel: [Vector3<f64>; 2],
-    /// Jaw opening the parallel grasp needs, metres.
-    pub parallel_width_m: f64,
-    /// A three-finger hand's contacts: one on a side face, two on the opposite one.
-    pub three_finger: [Vector3<f64>; 3],
-}
-
-/// Grasp points of a box of face `size_m` and depth `depth_m` at `pose`.
-pub fn grasp(pose: &Rigid, size_m: [f64; 2], depth_m: f64) -> Grasp {
-    let r = pose.rotation.matrix();
-    let (ex, ey, ez) = (
-        r.column(0).into_owned(),
-        r.column(1).into_owned(),
-        r.column(2).into_owned(),
-    );
-    let centre = pose.translation.vector + ez * (depth_m / 2.0);
-    // Close across the narrower of the face's two side extents.
-    let (across, along, half, len) = if size_m[0] <= size_m[1] {
-        (ex, ey, size_m[0] / 2.0, size_m[1])
-    } else {
-        (ey, ex, size_m[1] / 2.0, size_m[0])
-    };
-    Grasp {
-        box_centre: centre,
-        axes: *r,
-        approach: ez,
-        parallel: [centre - across * half, centre + across * half],
-        parallel_width_m: 2.0 * half,
-        three_finger: [
-            centre - across * half,
-            centre + across * half + along * (len / 4.0),
-            centre + across * half - along * (len / 4.0),
-        ],
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::geometry::camera::Camera;
+    use crate::geometry::rigid;
     use crate::geometry::rotation::rotation_error_deg;
     use crate::geometry::rotation::{from_rpy, rot_y};
+    use nalgebra::Rotation3;
 
     fn rig() -> StereoRig {
         StereoRig::rectified(
@@ -526,12 +421,12 @@ mod tests {
         .unwrap()
     }
 
-    fn true_pose() -> Rigid {
+    pub(super) fn true_pose() -> Rigid {
         rigid(from_rpy(0.3, -0.5, 0.2), Vector3::new(0.02, -0.01, 0.45))
     }
 
     /// Face points on a grid of a 12 x 9 cm face, with pixel noise from a seeded stream.
-    fn points(pose: &Rigid, noise: f64, seed: u64) -> Vec<FacePoint> {
+    pub(super) fn points(pose: &Rigid, noise: f64, seed: u64) -> Vec<FacePoint> {
         let r = rig();
         let mut rng = Rng::new(seed);
         let mut g = || noise * (rng.uniform() + rng.uniform() + rng.uniform() - 1.5) * 2.0;
@@ -559,70 +454,6 @@ mod tests {
 
     fn angle_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
         rotation_error_deg(a, b)
-    }
-
-    /// The closed-form Jacobian against central differences of the residuals (the method
-    /// it replaced), on a rig with distortion and a verged, offset right camera, face
-    /// points with unequal sigmas and surface points; every entry within 1e-6 of the largest
-    /// of its column.
-    #[test]
-    fn jacobian_matches_central_differences() {
-        let cam = |fx: f64, k1: f64| Camera {
-            distortion: [k1, 0.08, 0.001, -0.0004, -0.01],
-            skew: 0.3,
-            ..Camera::pinhole(fx, fx * 1.01, 322.0, 241.0, 640, 480)
-        };
-        let rig = StereoRig {
-            left: cam(790.0, -0.2),
-            right: cam(805.0, -0.15),
-            extrinsics: rigid(
-                from_rpy(0.01, -0.06, 0.02),
-                Vector3::new(-0.061, 0.002, 0.003),
-            ),
-            robot: None,
-        };
-        let pose = true_pose();
-        let mut pts = points(&pose, 0.5, 3);
-        for (i, p) in pts.iter_mut().enumerate() {
-            p.sigma = [0.5 + 0.1 * (i % 5) as f64, 0.7 + 0.05 * (i % 3) as f64];
-        }
-        let plane: Vec<PlanePoint> = (0..9)
-            .map(|k| {
-                let q = pose.apply(&Vector3::new(0.01 * k as f64, -0.005 * k as f64, 0.001));
-                (q, 0.0005 + 0.0001 * k as f64)
-            })
-            .collect();
-        let j = jacobian(&rig, &pose, &pts, &plane).unwrap();
-        for c in 0..6 {
-            let h = if c < 3 {
-                1e-7
-            } else {
-                1e-7 * pose.translation.vector.norm()
-            };
-            let mut d = [0.0; 6];
-            d[c] = h;
-            let at = |d: &[f64; 6]| {
-                let p = perturbed(
-                    &pose,
-                    &Vector3::new(d[0], d[1], d[2]),
-                    &Vector3::new(d[3], d[4], d[5]),
-                );
-                residuals(&rig, &p, &pts, &plane).unwrap()
-            };
-            let a = at(&d);
-            d[c] = -h;
-            let b = at(&d);
-            let num: Vec<f64> = a.iter().zip(&b).map(|(a, b)| (a - b) / (2.0 * h)).collect();
-            let scale = num.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            assert!(scale > 0.0);
-            for (i, n) in num.iter().enumerate() {
-                assert!(
-                    (j[(i, c)] - n).abs() <= 1e-6 * scale,
-                    "row {i} column {c}: {} vs {n} (scale {scale})",
-                    j[(i, c)]
-                );
-            }
-        }
     }
 
     #[test]
@@ -672,11 +503,13 @@ mod tests {
     fn degenerate_inputs_are_rejected_with_a_reason() {
         let pts = points(&true_pose(), 0.0, 1);
         let few = estimate(&rig(), &pts[..4], &[], None, ([0.12, 0.09], [240, 180])).unwrap_err();
-        assert!(few.contains("need at least"), "{few}");
+        assert_eq!(few, PoseUnavailable::TooFewTriangulated { found: 4 });
+        assert!(few.to_string().contains("need at least"), "{few}");
         // One row of the grid: all points on a line.
         let line: Vec<FacePoint> = pts[..8].to_vec();
         let e = estimate(&rig(), &line, &[], None, ([0.12, 0.09], [240, 180])).unwrap_err();
-        assert!(e.contains("collinear"), "{e}");
+        assert_eq!(e, PoseUnavailable::Collinear);
+        assert!(e.to_string().contains("collinear"), "{e}");
     }
 
     #[test]
@@ -705,16 +538,5 @@ mod tests {
         let m = monocular(&r, &hm, size, [w, h]).unwrap();
         assert!(angle_deg(&m.rotation, &p.rotation) < 1e-6);
         assert!((m.translation.vector - p.translation.vector).norm() < 1e-9);
-    }
-
-    #[test]
-    fn grasp_points_straddle_the_box_centre() {
-        let p = true_pose();
-        let g = grasp(&p, [0.12, 0.09], 0.06);
-        assert!((g.box_centre - p.apply(&Vector3::new(0.0, 0.0, 0.03))).norm() < 1e-12);
-        assert!(((g.parallel[0] - g.parallel[1]).norm() - 0.09).abs() < 1e-12);
-        assert!((g.parallel_width_m - 0.09).abs() < 1e-12);
-        let mid = (g.parallel[0] + g.parallel[1]) / 2.0;
-        assert!((mid - g.box_centre).norm() < 1e-12);
     }
 }

@@ -9,6 +9,7 @@ use surfgrasp_surf::Features;
 
 use crate::matching::two_nearest_among;
 use crate::stereo::rig::StereoRig;
+use crate::stereo::View;
 
 /// Settings of epipolar matching, every default documented.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,28 +37,21 @@ impl Default for EpipolarParams {
 
 /// Rectified positions of all keypoints of one view (`None` where undistortion fails), in
 /// parallel (each point's own arithmetic, collected in order: the same at any thread count).
-fn rectified(rig: &StereoRig, f: &Features, left: bool) -> Vec<Option<[f64; 2]>> {
+fn rectified(rig: &StereoRig, f: &Features, view: View) -> Vec<Option<[f64; 2]>> {
     let r = rig.rectifier();
     f.keypoints
         .par_iter()
-        .map(|k| {
-            let p = [k.x as f64, k.y as f64];
-            if left {
-                r.left(p)
-            } else {
-                r.right(p)
-            }
-        })
+        .map(|k| r.of(view, [k.x as f64, k.y as f64]))
         .collect()
 }
 
 /// For each keypoint `i` of `from` listed in `which`, its partner in `to` (the other view),
-/// as `(i, j, descriptor distance)`; `from_left` tells which view `from` is. Deterministic:
+/// as `(i, j, descriptor distance)`; `from_view` tells which view `from` is. Deterministic:
 /// results follow the order of `which`.
 pub fn epipolar_matches(
     rig: &StereoRig,
     from: &Features,
-    from_left: bool,
+    from_view: View,
     which: &[usize],
     to: &Features,
     params: &EpipolarParams,
@@ -66,8 +60,8 @@ pub fn epipolar_matches(
         return Vec::new();
     }
     let (rf, rt) = rayon::join(
-        || rectified(rig, from, from_left),
-        || rectified(rig, to, !from_left),
+        || rectified(rig, from, from_view),
+        || rectified(rig, to, from_view.other()),
     );
     // `to`'s keypoints by rectified row, so that each band is a binary search away rather
     // than a pass over all of them; the band's candidates are then tested exactly as before
@@ -93,7 +87,10 @@ pub fn epipolar_matches(
         // Same contrast sign, within the band, at positive disparity x_left - x_right.
         let in_band = |j: &usize| {
             rt[*j].is_some_and(|b| {
-                let d = if from_left { a[0] - b[0] } else { b[0] - a[0] };
+                let d = match from_view {
+                    View::Left => a[0] - b[0],
+                    View::Right => b[0] - a[0],
+                };
                 (a[1] - b[1]).abs() <= params.band_px
                     && d > 0.0
                     && to.keypoints[*j].laplacian_sign == sign
@@ -168,13 +165,11 @@ mod tests {
                 ratio: 0.9,
                 ..Default::default()
             };
-            for from_left in [true, false] {
-                let got = epipolar_matches(&rig, &a, from_left, &which, &b, &params);
+            for from in [View::Left, View::Right] {
+                let from_left = from == View::Left;
+                let got = epipolar_matches(&rig, &a, from, &which, &b, &params);
                 let mut want = Vec::new();
-                let (ra, rb) = (
-                    rectified(&rig, &a, from_left),
-                    rectified(&rig, &b, !from_left),
-                );
+                let (ra, rb) = (rectified(&rig, &a, from), rectified(&rig, &b, from.other()));
                 for &i in &which {
                     let (p, s) = (ra[i].unwrap(), a.keypoints[i].laplacian_sign);
                     let cands = (0..b.len()).filter(|&j| {

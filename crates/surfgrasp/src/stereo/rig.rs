@@ -4,12 +4,15 @@
 //! `X_r = R X_l + T` in the right camera's frame. For the usual side-by-side rig with the
 //! right camera `B` metres to the right, `R = I, T = (-B, 0, 0)`.
 
+use std::borrow::Cow;
+
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::geometry::camera::Camera;
 use crate::geometry::Point;
 use crate::geometry::{rigid, Rigid, RigidExt};
+use crate::stereo::View;
 
 /// Pixels of either camera in the rig's common rectified frame, in pixels of the left focal
 /// length (undistorted, rotated by [`StereoRig::rectifying_rotation`], principal point at 0).
@@ -25,6 +28,14 @@ impl Rectifier<'_> {
         let v = self.rect * self.rig.left.ray(px)?;
         let f = self.rig.left.fx;
         (v.z > 0.0).then(|| [f * v.x / v.z, f * v.y / v.z])
+    }
+
+    /// A pixel of `view` in the rectified frame ([`Rectifier::left`] or [`Rectifier::right`]).
+    pub fn of(&self, view: View, px: Point) -> Option<[f64; 2]> {
+        match view {
+            View::Left => self.left(px),
+            View::Right => self.right(px),
+        }
     }
 
     /// A right pixel in the same rectified frame as [`Rectifier::left`].
@@ -55,9 +66,10 @@ impl StereoRig {
         right.validate(&format!("{what}: right camera"))?;
         let translation = extrinsics.translation.vector;
         if translation.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "{what}: translation T has a non-finite value"
-            )));
+            return Err(camera_error(
+                what,
+                "translation T has a non-finite value".into(),
+            ));
         }
         let rig = StereoRig {
             left,
@@ -67,16 +79,22 @@ impl StereoRig {
         };
         let b = rig.baseline_m();
         if b < 1e-6 {
-            return Err(Error::Invalid(format!(
-                "{what}: the baseline |T| = {b} m is zero: two cameras at one point cannot triangulate"
-            )));
+            return Err(camera_error(
+                what,
+                format!(
+                    "the baseline |T| = {b} m is zero: two cameras at one point cannot triangulate"
+                ),
+            ));
         }
         let c = rig.right_centre();
         if c.x.hypot(c.y) < 1e-3 * b {
-            return Err(Error::Invalid(format!(
-                "{what}: the baseline runs along the optical axis (T = {:?}); the rig cannot triangulate ahead",
-                translation.as_slice()
-            )));
+            return Err(camera_error(
+                what,
+                format!(
+                    "the baseline runs along the optical axis (T = {:?}); the rig cannot triangulate ahead",
+                    translation.as_slice()
+                ),
+            ));
         }
         Ok(rig)
     }
@@ -85,9 +103,10 @@ impl StereoRig {
     /// metres along the left's +x axis (the paper's set-up).
     pub fn rectified(camera: Camera, baseline: f64, what: &str) -> Result<Self> {
         if !(baseline.is_finite() && baseline > 0.0) {
-            return Err(Error::Invalid(format!(
-                "{what}: baseline_m must be a positive number of metres, got {baseline}"
-            )));
+            return Err(camera_error(
+                what,
+                format!("baseline_m must be a positive number of metres, got {baseline}"),
+            ));
         }
         StereoRig::new(
             camera.clone(),
@@ -166,35 +185,58 @@ impl StereoRig {
         (d.z > 0.0).then(|| self.left.pixel_of_normalised([d.x / d.z, d.y / d.z]))
     }
 
-    /// Checks that the images have the calibrated sizes (adopting them where the calibration
-    /// does not record its size); the error names the image file.
-    pub fn fit_image_sizes(
-        &mut self,
+    /// The rig for images of these sizes: itself when it records the sizes and they match,
+    /// a copy that adopts them when it records none (Middlebury and ROS-less files), or an
+    /// error naming the image file and the rig (`rig_name`) when they do not match. Each
+    /// image is `(width, height, name)`.
+    pub fn for_images(
+        &self,
         left: (usize, usize, &str),
         right: (usize, usize, &str),
-        what: &str,
-    ) -> Result<()> {
-        if (self.left.width, self.right.width) == (0, 0) && (left.0, left.1) != (right.0, right.1) {
-            return Err(Error::Invalid(format!(
-                "{} is {}x{} px but {} is {}x{}: the left and right images differ in size",
-                left.2, left.0, left.1, right.2, right.0, right.1
-            )));
+        rig_name: &str,
+    ) -> Result<Cow<'_, StereoRig>> {
+        let unsized_rig = (self.left.width, self.right.width) == (0, 0);
+        if unsized_rig && (left.0, left.1) != (right.0, right.1) {
+            return Err(Error::ImagesDiffer {
+                left: left.2.to_string(),
+                left_size: (left.0, left.1),
+                right: right.2.to_string(),
+                right_size: (right.0, right.1),
+            });
         }
-        for ((w, h, path), cam, side) in [
-            (left, &mut self.left, "left"),
-            (right, &mut self.right, "right"),
-        ] {
-            if (cam.width, cam.height) == (0, 0) {
+        let mut rig = Cow::Borrowed(self);
+        for ((w, h, name), view) in [(left, View::Left), (right, View::Right)] {
+            let cam = match view {
+                View::Left => &rig.left,
+                View::Right => &rig.right,
+            };
+            let calibrated = (cam.width, cam.height);
+            if calibrated == (0, 0) {
+                let owned = rig.to_mut();
+                let cam = match view {
+                    View::Left => &mut owned.left,
+                    View::Right => &mut owned.right,
+                };
                 (cam.width, cam.height) = (w, h);
-            }
-            if (w, h) != (cam.width, cam.height) {
-                return Err(Error::Invalid(format!(
-                    "{path}: image is {w}x{h} px but {what} calibrates the {side} camera for {}x{}",
-                    cam.width, cam.height
-                )));
+            } else if (w, h) != calibrated {
+                return Err(Error::NotCalibratedSize {
+                    image: name.to_string(),
+                    size: (w, h),
+                    rig: rig_name.to_string(),
+                    view,
+                    calibrated,
+                });
             }
         }
-        Ok(())
+        Ok(rig)
+    }
+}
+
+/// A rig that cannot work as given; `what` names its file.
+fn camera_error(what: &str, problem: String) -> Error {
+    Error::Camera {
+        what: what.to_string(),
+        problem,
     }
 }
 

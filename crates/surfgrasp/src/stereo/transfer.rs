@@ -24,14 +24,19 @@
 //! the RANSAC threshold of the transferred homography (`weak_min_inliers` when the source view
 //! stands on its own, `detect.min_inliers` when it was too weak to).
 
-use crate::detection::{outline_problem, signed_area, target_corners, Detection};
+use std::fmt;
+
+use surfgrasp_surf::Features;
+
+use crate::detection::{
+    outline_problem, signed_area, target_corners, Detection, Outline, OutlineProblem,
+};
 use crate::geometry::Point;
-use crate::homography::{dlt, error2};
-use crate::localisation::LocateParams;
+use crate::homography::{dlt, error2, Homography};
 use crate::model::TargetModel;
 use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
-use crate::stereo::rig::StereoRig;
-use surfgrasp_surf::Features;
+use crate::stereo::rig::{Rectifier, StereoRig};
+use crate::stereo::View;
 
 /// Fewest epipolar pairs on the fitted plane.
 pub const MIN_PLANE_INLIERS: usize = 8;
@@ -53,148 +58,207 @@ const PLANE_THRESHOLD_PX: f64 = 1.0;
 /// RANSAC samples of three pairs (deterministic: a fixed linear congruential sequence).
 const PLANE_SAMPLES: usize = 300;
 
-/// The other view's detection carried over from `found` (the left view when `found_is_left`)
-/// with a note of the evidence, or why it cannot be. `other` is the other view's failed
-/// detection: its ratio-test matches are the corroborating evidence, of which at least
-/// `min_agree` must agree with the carried outline.
-#[allow(clippy::too_many_arguments)]
+/// The settings of localisation that the transfer applies to its carried outline.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TransferParams {
+    /// Half-width of the epipolar band for the keypoint pairs, rectified pixels.
+    pub max_epipolar_px: f64,
+    /// The detection's smallest corner angle, degrees.
+    pub min_corner_angle_deg: f64,
+    /// The detection's accepted scale range.
+    pub scale_range: [f64; 2],
+    /// The RANSAC threshold within which the view's own model matches must agree, pixels.
+    pub agreement_px: f64,
+}
+
+/// How the epipolar pairs of the source view's outline support the fitted plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneSupport {
+    /// Pairs within [`PLANE_THRESHOLD_PX`] of the plane, and all pairs.
+    pub on_plane: usize,
+    pub pairs: usize,
+    /// The same for the pairs that start at the source view's homography inliers.
+    pub anchors_on: usize,
+    pub anchors: usize,
+}
+
+/// What a successful transfer rests on (its `Display` is the note `locate` reports).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TransferNote {
+    /// The view the outline was carried over from.
+    pub from: View,
+    pub plane: PlaneSupport,
+    /// The other view's model matches that agree with the carried outline, of all of them.
+    pub agree: usize,
+    pub matches: usize,
+    /// Homography inliers of the source view.
+    pub source_inliers: usize,
+    /// When the transfer replaced the other view's own outline because the surface
+    /// contradicted it: that outline's and the surface's disparity at the centre, pixels.
+    pub replaced: Option<(f64, f64)>,
+}
+
+impl fmt::Display for TransferNote {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let p = &self.plane;
+        write!(
+            f,
+            "outline carried over from the {} view: {} of {} epipolar pairs on one plane ({} of {} at its homography inliers), {} of this view's {} model matches agree ({} inliers in the source view)",
+            self.from, p.on_plane, p.pairs, p.anchors_on, p.anchors, self.agree, self.matches, self.source_inliers
+        )?;
+        if let Some((homographies, surface)) = self.replaced {
+            write!(
+                f,
+                "; the {} view's own homography gave a disparity of {homographies:.1} px at the centre, the surface {surface:.1} px",
+                self.from.other()
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Why an outline could not be carried over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TransferFailure {
+    /// The source view has no outline.
+    NoSourceOutline,
+    /// No plane through [`MIN_PLANE_INLIERS`] of the pairs.
+    NoPlane {
+        pairs: usize,
+    },
+    /// Too few of the pairs at the source's inliers lie on the plane.
+    AnchorsOffPlane {
+        on: usize,
+        of: usize,
+    },
+    /// Too few of all pairs lie on the plane.
+    FewOnPlane {
+        on: usize,
+        of: usize,
+    },
+    /// The plane would mirror or crush the outline.
+    NotASurface {
+        slope: f64,
+    },
+    /// The plane's disparity is not positive at a corner.
+    CornerBehind,
+    /// No homography through the carried grid.
+    Degenerate,
+    /// The carried outline crosses the line at infinity or is mirrored.
+    Mirrored,
+    /// The carried outline is not a plausible view of the target.
+    Outline(OutlineProblem),
+    ImplausibleScale {
+        scale: f64,
+        range: [f64; 2],
+    },
+    /// Too few of the view's own model matches agree with the carried outline.
+    TooFewAgree {
+        agree: usize,
+        matches: usize,
+        needed: usize,
+    },
+    /// The plane's disparity is not positive at the centre.
+    CentreBehind,
+}
+
+impl fmt::Display for TransferFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TransferFailure::NoSourceOutline => write!(f, "the other view has no outline"),
+            TransferFailure::NoPlane { pairs } => write!(
+                f,
+                "{pairs} epipolar pairs inside the other view's outline: no plane through {MIN_PLANE_INLIERS}"
+            ),
+            TransferFailure::AnchorsOffPlane { on, of } => write!(
+                f,
+                "{on} of the {of} epipolar pairs at the other view's homography inliers lie on the fitted plane (need {MIN_ANCHORS} and {:.0} %)",
+                100.0 * MIN_ANCHOR_SHARE
+            ),
+            TransferFailure::FewOnPlane { on, of } => write!(
+                f,
+                "only {on} of {of} epipolar pairs inside the other view's outline lie on one plane (need {MIN_PLANE_INLIERS} and {:.0} %)",
+                100.0 * MIN_PLANE_SHARE
+            ),
+            TransferFailure::NotASurface { slope } => write!(
+                f,
+                "the fitted plane's disparity changes by {slope:.2} px per px along the rows: not a surface both cameras see"
+            ),
+            TransferFailure::CornerBehind => write!(
+                f,
+                "the fitted plane does not give a positive disparity at every corner"
+            ),
+            TransferFailure::Degenerate => write!(f, "the transferred outline is degenerate"),
+            TransferFailure::Mirrored => write!(
+                f,
+                "the carried outline crosses the line at infinity or is mirrored"
+            ),
+            TransferFailure::Outline(p) => write!(f, "carried outline: {p}"),
+            TransferFailure::ImplausibleScale { scale, range } => write!(
+                f,
+                "carried outline: implausible scale change {scale:.3} (accepted {} to {})",
+                range[0], range[1]
+            ),
+            TransferFailure::TooFewAgree {
+                agree,
+                matches,
+                needed,
+            } => write!(
+                f,
+                "{agree} of this view's {matches} model matches agree with the outline carried over from the other view (need {needed})"
+            ),
+            TransferFailure::CentreBehind => write!(
+                f,
+                "the fitted plane does not give a positive disparity at the centre"
+            ),
+        }
+    }
+}
+
+/// The view whose outline is carried over: which camera, its detection and its features.
+#[derive(Clone, Copy)]
+pub struct Source<'a> {
+    pub view: View,
+    pub detection: &'a Detection,
+    pub features: &'a Features,
+}
+
+/// The other view's detection carried over from `source`, with a note of the evidence, or
+/// why it cannot be. `other` is the other view's failed detection and its features: its
+/// ratio-test matches are the corroborating evidence, of which at least `min_agree` must
+/// agree with the carried outline.
 pub fn transfer(
     model: &TargetModel,
     rig: &StereoRig,
-    found: &Detection,
-    found_is_left: bool,
-    other: &Detection,
-    (f_found, f_other): (&Features, &Features),
-    params: &LocateParams,
+    source: Source<'_>,
+    (other, f_other): (&Detection, &Features),
+    params: &TransferParams,
     min_agree: usize,
-) -> Result<(Detection, String), String> {
-    let (Some(h), Some(corners)) = (found.homography, found.corners) else {
-        return Err("the other view has no outline".into());
-    };
-    let inside = keypoints_inside(f_found, &corners);
-    let ep = EpipolarParams {
-        band_px: params.max_epipolar_px,
-        ..EpipolarParams::default()
-    };
-    let rect = rig.rectifier();
-    let to_rect = |p: Point, left: bool| if left { rect.left(p) } else { rect.right(p) };
-    let anchor_kps: std::collections::HashSet<usize> = found
-        .inliers
-        .iter()
-        .map(|&k| found.matches[k].scene)
-        .collect();
-    // (rectified x, y of the found view, disparity x_left - x_right), and whether the pair
-    // starts at a homography inlier
-    let (pts, anchors): (Vec<[f64; 3]>, Vec<bool>) =
-        epipolar_matches(rig, f_found, found_is_left, &inside, f_other, &ep)
-            .into_iter()
-            .filter_map(|(i, j, _)| {
-                let (a, b) = (f_found.keypoints[i], f_other.keypoints[j]);
-                let p = to_rect([a.x as f64, a.y as f64], found_is_left)?;
-                let q = to_rect([b.x as f64, b.y as f64], !found_is_left)?;
-                let d = if found_is_left {
-                    p[0] - q[0]
-                } else {
-                    q[0] - p[0]
-                };
-                Some(([p[0], p[1], d], anchor_kps.contains(&i)))
-            })
-            .unzip();
-    let plane = fit_plane(&pts, &anchors).ok_or_else(|| {
-        format!(
-            "{} epipolar pairs inside the other view's outline: no plane through {MIN_PLANE_INLIERS}",
-            pts.len()
-        )
-    })?;
-    let is_on = |p: &[f64; 3]| (plane_at(&plane, p[0], p[1]) - p[2]).abs() <= PLANE_THRESHOLD_PX;
-    let on_plane = pts.iter().filter(|p| is_on(p)).count();
-    let n_anchors = anchors.iter().filter(|&&a| a).count();
-    let anchors_on = pts
-        .iter()
-        .zip(&anchors)
-        .filter(|(p, &a)| a && is_on(p))
-        .count();
-    if anchors_on < MIN_ANCHORS || (anchors_on as f64) < MIN_ANCHOR_SHARE * n_anchors as f64 {
-        return Err(format!(
-            "{anchors_on} of the {n_anchors} epipolar pairs at the other view's homography inliers lie on the fitted plane (need {MIN_ANCHORS} and {:.0} %)",
-            100.0 * MIN_ANCHOR_SHARE
-        ));
-    }
-    if on_plane < MIN_PLANE_INLIERS || (on_plane as f64) < MIN_PLANE_SHARE * pts.len() as f64 {
-        return Err(format!(
-            "only {on_plane} of {} epipolar pairs inside the other view's outline lie on one plane (need {MIN_PLANE_INLIERS} and {:.0} %)",
-            pts.len(),
-            100.0 * MIN_PLANE_SHARE
-        ));
-    }
-    // The carried map is x -> (1 - a) x - b y - c (found view left) or (1 + a) x + ... (right):
-    // a plane that reverses the rows' direction would mirror the outline.
-    let stretch = if found_is_left {
-        1.0 - plane[0]
-    } else {
-        1.0 + plane[0]
+) -> Result<(Detection, TransferNote), TransferFailure> {
+    let outline = source
+        .detection
+        .outline()
+        .ok_or(TransferFailure::NoSourceOutline)?;
+    let (pts, anchors) = plane_pairs(rig, source, &outline.corners, f_other, params);
+    let (plane, support) = supported_plane(&pts, &anchors)?;
+    // The carried map is x -> (1 - a) x - b y - c (source view left) or (1 + a) x + ...
+    // (right): a plane that reverses the rows' direction would mirror the outline.
+    let stretch = match source.view {
+        View::Left => 1.0 - plane[0],
+        View::Right => 1.0 + plane[0],
     };
     if stretch.is_nan() || stretch <= MIN_STRETCH {
-        return Err(format!(
-            "the fitted plane's disparity changes by {:.2} px per px along the rows: not a surface both cameras see",
-            plane[0]
-        ));
+        return Err(TransferFailure::NotASurface { slope: plane[0] });
     }
-    // Carries a point of the target image into this view: target -> found view (its
-    // homography) -> rectified -> shifted by the plane's disparity -> this view's pixels.
-    let carry = |t: Point| -> Option<Point> {
-        let p = to_rect(h.apply(t)?, found_is_left)?;
-        let d = plane_at(&plane, p[0], p[1]);
-        // NaN fails too.
-        if d.is_nan() || d <= 0.0 {
-            return None;
-        }
-        if found_is_left {
-            rig.unrectify_right([p[0] - d, p[1]])
-        } else {
-            rig.unrectify_left([p[0] + d, p[1]])
-        }
+    let carrier = Carrier {
+        rig,
+        rect: rig.rectifier(),
+        homography: outline.homography,
+        plane,
+        from: source.view,
     };
-    let (w, hgt) = (model.width as f64, model.height as f64);
-    let tc = target_corners(model.width, model.height);
-    let new_corners = [carry(tc[0]), carry(tc[1]), carry(tc[2]), carry(tc[3])];
-    let [Some(c0), Some(c1), Some(c2), Some(c3)] = new_corners else {
-        return Err("the fitted plane does not give a positive disparity at every corner".into());
-    };
-    // A 5 x 5 grid over the target fixes the transferred homography (lens distortion makes
-    // the carried map only nearly projective).
-    let mut src = Vec::with_capacity(25);
-    let mut dst = Vec::with_capacity(25);
-    for i in 0..5 {
-        for j in 0..5 {
-            let t = [-0.5 + w * i as f64 / 4.0, -0.5 + hgt * j as f64 / 4.0];
-            if let Some(q) = carry(t) {
-                src.push(t);
-                dst.push(q);
-            }
-        }
-    }
-    let h_other = dlt(&src, &dst).ok_or("the transferred outline is degenerate")?;
-    // The checks every detection's outline passes ([`crate::detection::verify`]).
-    let corners = [c0, c1, c2, c3];
-    if tc
-        .iter()
-        .any(|&p| h_other.w(p) <= 0.0 || h_other.jacobian_det(p) <= 0.0)
-    {
-        return Err("the carried outline crosses the line at infinity or is mirrored".into());
-    }
-    if let Some(why) = outline_problem(&corners, params.detect.min_corner_angle_deg) {
-        return Err(format!("carried outline: {why}"));
-    }
-    let scale = (signed_area(&corners) / (w * hgt)).sqrt();
-    let range = params.detect.scale_range;
-    if !(range[0]..=range[1]).contains(&scale) {
-        return Err(format!(
-            "carried outline: implausible scale change {scale:.3} (accepted {} to {})",
-            range[0], range[1]
-        ));
-    }
-    let t2 = params.detect.ransac.threshold_px.powi(2);
+    let (h_other, corners) = carried_outline(model, &carrier, params)?;
+    let t2 = params.agreement_px.powi(2);
     let agree: Vec<usize> = other
         .matches
         .iter()
@@ -209,36 +273,172 @@ pub fn transfer(
         .map(|(k, _)| k)
         .collect();
     if agree.len() < min_agree {
-        return Err(format!(
-            "{} of this view's {} model matches agree with the outline carried over from the other view (need {min_agree})",
-            agree.len(),
-            other.matches.len(),
-        ));
+        return Err(TransferFailure::TooFewAgree {
+            agree: agree.len(),
+            matches: other.matches.len(),
+            needed: min_agree,
+        });
     }
-    let centre = carry([(w - 1.0) / 2.0, (hgt - 1.0) / 2.0])
-        .ok_or("the fitted plane does not give a positive disparity at the centre")?;
-    let note = format!(
-        "outline carried over from the {} view: {on_plane} of {} epipolar pairs on one plane ({anchors_on} of {n_anchors} at its homography inliers), {} of this view's {} model matches agree",
-        if found_is_left { "left" } else { "right" },
-        pts.len(),
-        agree.len(),
-        other.matches.len()
-    );
+    let (w, h) = (model.width as f64, model.height as f64);
+    let centre = carrier
+        .carry([(w - 1.0) / 2.0, (h - 1.0) / 2.0])
+        .ok_or(TransferFailure::CentreBehind)?;
+    let note = TransferNote {
+        from: source.view,
+        plane: support,
+        agree: agree.len(),
+        matches: other.matches.len(),
+        source_inliers: source.detection.inliers.len(),
+        replaced: None,
+    };
     let detection = Detection {
-        found: true,
-        reason: None,
         matches: other.matches.clone(),
         inliers: agree,
         inlier_rms_px: None,
-        homography: Some(h_other),
-        corners: Some(corners),
-        center: Some(centre),
-        corner_mean: Some([
-            corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
-            corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
-        ]),
+        outline: Ok(Outline::new(h_other, corners, centre)),
     };
     Ok((detection, note))
+}
+
+/// The epipolar pairs of the source view's keypoints inside its outline `corners`, as
+/// `(rectified x, y of the source view, disparity x_left - x_right)`, and whether each
+/// starts at one of the source's homography inliers.
+fn plane_pairs(
+    rig: &StereoRig,
+    source: Source<'_>,
+    corners: &[Point; 4],
+    f_other: &Features,
+    params: &TransferParams,
+) -> (Vec<[f64; 3]>, Vec<bool>) {
+    let f_found = source.features;
+    let inside = keypoints_inside(f_found, corners);
+    let ep = EpipolarParams {
+        band_px: params.max_epipolar_px,
+        ..EpipolarParams::default()
+    };
+    let rect = rig.rectifier();
+    let found = source.detection;
+    let anchor_kps: std::collections::HashSet<usize> = found
+        .inliers
+        .iter()
+        .map(|&k| found.matches[k].scene)
+        .collect();
+    epipolar_matches(rig, f_found, source.view, &inside, f_other, &ep)
+        .into_iter()
+        .filter_map(|(i, j, _)| {
+            let (a, b) = (f_found.keypoints[i], f_other.keypoints[j]);
+            let p = rect.of(source.view, [a.x as f64, a.y as f64])?;
+            let q = rect.of(source.view.other(), [b.x as f64, b.y as f64])?;
+            let d = match source.view {
+                View::Left => p[0] - q[0],
+                View::Right => q[0] - p[0],
+            };
+            Some(([p[0], p[1], d], anchor_kps.contains(&i)))
+        })
+        .unzip()
+}
+
+/// The plane through the pairs ([`fit_plane`]) when enough of them, and of the anchored
+/// ones, lie on it.
+fn supported_plane(
+    pts: &[[f64; 3]],
+    anchors: &[bool],
+) -> Result<([f64; 3], PlaneSupport), TransferFailure> {
+    let plane = fit_plane(pts, anchors).ok_or(TransferFailure::NoPlane { pairs: pts.len() })?;
+    let is_on = |p: &[f64; 3]| (plane_at(&plane, p[0], p[1]) - p[2]).abs() <= PLANE_THRESHOLD_PX;
+    let support = PlaneSupport {
+        on_plane: pts.iter().filter(|p| is_on(p)).count(),
+        pairs: pts.len(),
+        anchors_on: pts
+            .iter()
+            .zip(anchors)
+            .filter(|(p, &a)| a && is_on(p))
+            .count(),
+        anchors: anchors.iter().filter(|&&a| a).count(),
+    };
+    let s = support;
+    if s.anchors_on < MIN_ANCHORS || (s.anchors_on as f64) < MIN_ANCHOR_SHARE * s.anchors as f64 {
+        return Err(TransferFailure::AnchorsOffPlane {
+            on: s.anchors_on,
+            of: s.anchors,
+        });
+    }
+    if s.on_plane < MIN_PLANE_INLIERS || (s.on_plane as f64) < MIN_PLANE_SHARE * s.pairs as f64 {
+        return Err(TransferFailure::FewOnPlane {
+            on: s.on_plane,
+            of: s.pairs,
+        });
+    }
+    Ok((plane, support))
+}
+
+/// Carries points of the target image into the other view: target -> source view (its
+/// homography) -> rectified -> shifted by the plane's disparity -> the other view's pixels.
+struct Carrier<'a> {
+    rig: &'a StereoRig,
+    rect: Rectifier<'a>,
+    homography: Homography,
+    plane: [f64; 3],
+    from: View,
+}
+
+impl Carrier<'_> {
+    fn carry(&self, t: Point) -> Option<Point> {
+        let p = self.rect.of(self.from, self.homography.apply(t)?)?;
+        let d = plane_at(&self.plane, p[0], p[1]);
+        // NaN fails too.
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        match self.from {
+            View::Left => self.rig.unrectify_right([p[0] - d, p[1]]),
+            View::Right => self.rig.unrectify_left([p[0] + d, p[1]]),
+        }
+    }
+}
+
+/// The target's homography and outer corners carried into the other view, checked as every
+/// detection's outline is ([`crate::detection::check_outline`]).
+fn carried_outline(
+    model: &TargetModel,
+    carrier: &Carrier<'_>,
+    params: &TransferParams,
+) -> Result<(Homography, [Point; 4]), TransferFailure> {
+    let (w, hgt) = (model.width as f64, model.height as f64);
+    let tc = target_corners(model.width, model.height);
+    let [Some(c0), Some(c1), Some(c2), Some(c3)] = tc.map(|c| carrier.carry(c)) else {
+        return Err(TransferFailure::CornerBehind);
+    };
+    // A 5 x 5 grid over the target fixes the transferred homography (lens distortion makes
+    // the carried map only nearly projective).
+    let mut src = Vec::with_capacity(25);
+    let mut dst = Vec::with_capacity(25);
+    for i in 0..5 {
+        for j in 0..5 {
+            let t = [-0.5 + w * i as f64 / 4.0, -0.5 + hgt * j as f64 / 4.0];
+            if let Some(q) = carrier.carry(t) {
+                src.push(t);
+                dst.push(q);
+            }
+        }
+    }
+    let h_other = dlt(&src, &dst).ok_or(TransferFailure::Degenerate)?;
+    let corners = [c0, c1, c2, c3];
+    if tc
+        .iter()
+        .any(|&p| h_other.w(p) <= 0.0 || h_other.jacobian_det(p) <= 0.0)
+    {
+        return Err(TransferFailure::Mirrored);
+    }
+    if let Some(why) = outline_problem(&corners, params.min_corner_angle_deg) {
+        return Err(TransferFailure::Outline(why));
+    }
+    let scale = (signed_area(&corners) / (w * hgt)).sqrt();
+    let range = params.scale_range;
+    if !(range[0]..=range[1]).contains(&scale) {
+        return Err(TransferFailure::ImplausibleScale { scale, range });
+    }
+    Ok((h_other, corners))
 }
 
 /// Disparity of plane `[a, b, c]` at rectified `(x, y)`.
@@ -325,7 +525,7 @@ fn least_squares_plane(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
 }
 
 /// Indices of the keypoints of `f` inside the convex outline `corners`.
-pub(crate) fn keypoints_inside(f: &Features, corners: &[Point; 4]) -> Vec<usize> {
+pub fn keypoints_inside(f: &Features, corners: &[Point; 4]) -> Vec<usize> {
     f.keypoints
         .iter()
         .enumerate()

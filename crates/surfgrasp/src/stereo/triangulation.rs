@@ -16,7 +16,10 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::geometry::Point;
+use std::fmt;
+
 use crate::stereo::rig::StereoRig;
+use crate::stereo::View;
 
 /// A triangulated point and the measures of how consistent the two observations were.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,46 +36,84 @@ pub struct StereoPoint {
 }
 
 /// Why a pair of observations gives no point.
-pub type Rejection = String;
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rejection {
+    /// The pixel lies where the lens distortion model cannot be inverted.
+    OutsideLensModel { view: View, pixel: Point },
+    /// A ray points backwards in the rectified frame.
+    NotAhead,
+    /// Parallel or diverging rays: the point would be at or beyond infinity.
+    NonPositiveDisparity { disparity_px: f64 },
+    /// The rays are parallel (no common perpendicular).
+    ParallelRays,
+    /// The refined point lies behind a camera.
+    Behind { view: View, z_m: f64 },
+    /// The paper's equation 2 has no solution.
+    PaperDisparity { disparity_px: f64 },
+}
+
+impl fmt::Display for Rejection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Rejection::OutsideLensModel { view, pixel: p } => write!(
+                f,
+                "the {view} point ({:.1}, {:.1}) px lies where the lens distortion model cannot be inverted",
+                p[0], p[1]
+            ),
+            Rejection::NotAhead => write!(f, "the two rays do not both point ahead of the rig"),
+            Rejection::NonPositiveDisparity { disparity_px } => write!(
+                f,
+                "disparity {disparity_px:.3} px is not positive: the rays are parallel or diverge (the point would be at or beyond infinity; a wrong match or swapped left/right images?)"
+            ),
+            Rejection::ParallelRays => write!(f, "the two rays are parallel"),
+            Rejection::Behind { view, z_m } => {
+                write!(f, "the point lies behind the {view} camera (z = {z_m:.3} m)")
+            }
+            Rejection::PaperDisparity { disparity_px } => write!(
+                f,
+                "disparity x_left - x_right = {disparity_px:.3} px is not positive (equation 2 has no solution)"
+            ),
+        }
+    }
+}
 
 /// Triangulates in general position (see the module documentation).
 pub fn triangulate(rig: &StereoRig, left: Point, right: Point) -> Result<StereoPoint, Rejection> {
-    let outside = |side: &str, p: Point| {
-        format!(
-            "the {side} point ({:.1}, {:.1}) px lies where the lens distortion model cannot be inverted",
-            p[0], p[1]
-        )
-    };
-    let dl = rig.left.ray(left).ok_or_else(|| outside("left", left))?;
+    let outside = |view: View, pixel: Point| Rejection::OutsideLensModel { view, pixel };
+    let dl = rig
+        .left
+        .ray(left)
+        .ok_or_else(|| outside(View::Left, left))?;
     let dr_right = rig
         .right
         .ray(right)
-        .ok_or_else(|| outside("right", right))?;
+        .ok_or_else(|| outside(View::Right, right))?;
     let r_t = rig.extrinsics.rotation.inverse();
     let dr = r_t * dr_right;
     let q = rig.rectifying_rotation();
     let (lq, rq) = (q * dl, q * dr);
     if lq.z <= 0.0 || rq.z <= 0.0 {
-        return Err("the two rays do not both point ahead of the rig".into());
+        return Err(Rejection::NotAhead);
     }
     let f = rig.left.fx;
     let disparity = f * (lq.x / lq.z - rq.x / rq.z);
     let epipolar = f * (lq.y / lq.z - rq.y / rq.z).abs();
     if disparity.is_nan() || disparity <= 0.0 {
-        return Err(format!(
-            "disparity {disparity:.3} px is not positive: the rays are parallel or diverge (the point would be at or beyond infinity; a wrong match or swapped left/right images?)"
-        ));
+        return Err(Rejection::NonPositiveDisparity {
+            disparity_px: disparity,
+        });
     }
     let c = rig.right_centre();
-    let p0 = midpoint(&dl, &c, &dr).ok_or("the two rays are parallel")?;
+    let p0 = midpoint(&dl, &c, &dr).ok_or(Rejection::ParallelRays)?;
     let p = refine(rig, p0, left, right);
     let pr = rig.to_right(&p);
     if p.z <= 0.0 || pr.z <= 0.0 {
-        return Err(format!(
-            "the point lies behind the {} camera (z = {:.3} m)",
-            if p.z <= 0.0 { "left" } else { "right" },
-            if p.z <= 0.0 { p.z } else { pr.z }
-        ));
+        let (view, z_m) = if p.z <= 0.0 {
+            (View::Left, p.z)
+        } else {
+            (View::Right, pr.z)
+        };
+        return Err(Rejection::Behind { view, z_m });
     }
     Ok(StereoPoint {
         camera_xyz: p,
@@ -173,9 +214,7 @@ pub fn triangulate_paper(
     let (f, t) = (rig.left.fx, rig.baseline_m());
     let d = left[0] - right[0];
     if d.is_nan() || d <= 0.0 {
-        return Err(format!(
-            "disparity x_left - x_right = {d:.3} px is not positive (equation 2 has no solution)"
-        ));
+        return Err(Rejection::PaperDisparity { disparity_px: d });
     }
     let z = f * t / d;
     let (w, h) = (rig.left.width as f64, rig.left.height as f64);
@@ -272,7 +311,8 @@ mod tests {
         let rig = StereoRig::rectified(cam, 0.06, "t").unwrap();
         for mr in [[300.0, 200.0], [310.0, 200.0]] {
             let e = triangulate(&rig, [300.0, 200.0], mr).unwrap_err();
-            assert!(e.contains("disparity"), "{e}");
+            assert!(matches!(e, Rejection::NonPositiveDisparity { .. }), "{e}");
+            assert!(e.to_string().contains("disparity"), "{e}");
             assert!(triangulate_paper(&rig, [300.0, 200.0], mr).is_err());
         }
         assert!(triangulate(&rig, [300.0, 200.0], [299.0, 200.0]).is_ok());

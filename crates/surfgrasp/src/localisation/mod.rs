@@ -1,0 +1,506 @@
+//! Stages 3 and 4 of the pipeline: from the target recognised in the left and the right image
+//! to one 3D point in the left camera's frame, then in the robot's frame (the method's
+//! equation 3, `p_robot = R p_camera + t`), and the face's pose.
+//!
+//! ```text
+//! (TargetModel, left Features, right Features) --detection (both views)--> 2 x Detection
+//!   --corroboration, stereo transfer--> 2 x Detection
+//!   --centre in each view--> (m_l, m_r) --triangulation--> StereoPoint --robot--> p_robot
+//! ```
+//!
+//! A result that is not trustworthy is "not found" with the reason ([`NotFound`]): the target
+//! missing in either view, an epipolar error above the threshold (the two detections are not
+//! the same point, or the calibration does not fit the images), non-positive disparity, a
+//! point behind a camera, a surface that contradicts the homographies.
+
+mod centre;
+mod corroborate;
+mod params;
+
+use std::fmt;
+
+use nalgebra::Vector3;
+use surfgrasp_surf::Features;
+
+pub use centre::{local_agreement_px, surface_pairs};
+pub use params::{Centre, LocateParams, Method, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO};
+
+use crate::detection::{detect_target, Detection, Miss};
+use crate::geometry::{Point, RigidExt};
+use crate::model::TargetModel;
+use crate::pose::{self, PoseEstimate, PoseUnavailable};
+use crate::stereo::rig::StereoRig;
+use crate::stereo::transfer::{self, Source, TransferNote};
+use crate::stereo::triangulation::{triangulate, triangulate_paper, Rejection, StereoPoint};
+use crate::stereo::View;
+use centre::{local_right_centre, LocalCentre};
+use corroborate::corroborate;
+
+/// Where the target is.
+#[derive(Clone, Debug)]
+pub struct Found {
+    /// The target's centre in the left camera's optical frame, metres.
+    pub camera_xyz: Vector3<f64>,
+    /// The same in the robot's frame, when the rig carries a robot transform.
+    pub robot_xyz: Option<Vector3<f64>>,
+    /// The face's 6-DoF pose, or why there is none.
+    pub pose: Result<PoseEstimate, PoseUnavailable>,
+}
+
+/// Why the target was not located.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NotFound {
+    /// Neither view found the target.
+    NotInEitherView { left: Miss, right: Miss },
+    /// One view found the target, the other did not (and no outline could be carried over).
+    OnlyInOneView { seen: View, missing: Miss },
+    /// The two centres give no point.
+    Triangulation(Rejection),
+    /// The surface's disparity at the centre and the two homographies' disagree: one of
+    /// them is wrong and nothing says which.
+    SurfaceDisagrees {
+        surface_px: f64,
+        homographies_px: f64,
+    },
+    /// The two centres are not on each other's epipolar lines.
+    EpipolarError { error_px: f64, max_px: f64 },
+    /// Not found at the native resolution, and the images are too large for the second look
+    /// at 2x.
+    TooLargeForSecondLook {
+        native: Box<NotFound>,
+        max_pixels: usize,
+    },
+    /// Found neither at the native resolution nor on the images upsampled 2x.
+    NorUpsampled {
+        native: Box<NotFound>,
+        upsampled: Box<NotFound>,
+    },
+}
+
+impl NotFound {
+    /// The reason at the native resolution (what the second look, when it ran, adds to).
+    pub fn native(&self) -> &NotFound {
+        match self {
+            NotFound::TooLargeForSecondLook { native, .. }
+            | NotFound::NorUpsampled { native, .. } => native.native(),
+            other => other,
+        }
+    }
+}
+
+impl fmt::Display for NotFound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            NotFound::NotInEitherView { left, right } => write!(
+                f,
+                "target not found in either image (left: {left}; right: {right})"
+            ),
+            NotFound::OnlyInOneView { seen, missing } => write!(
+                f,
+                "target found only in the {seen} image ({}: {missing})",
+                seen.other()
+            ),
+            NotFound::Triangulation(why) => write!(f, "{why}"),
+            NotFound::SurfaceDisagrees {
+                surface_px,
+                homographies_px,
+            } => write!(
+                f,
+                "the target's surface gives a disparity of {surface_px:.1} px at the centre and the two homographies {homographies_px:.1} px: they disagree by more than {:.1} px",
+                local_agreement_px(*homographies_px)
+            ),
+            NotFound::EpipolarError { error_px, max_px } => write!(
+                f,
+                "epipolar error {error_px:.2} px exceeds {max_px} px: the two views disagree (a wrong detection in one image, or a rig file that does not belong to these images)"
+            ),
+            NotFound::TooLargeForSecondLook { native, max_pixels } => write!(
+                f,
+                "{native}; no second look at 2x (images above {max_pixels} pixels)"
+            ),
+            NotFound::NorUpsampled { native, upsampled } => {
+                write!(f, "{native}; on the images upsampled 2x: {upsampled}")
+            }
+        }
+    }
+}
+
+/// Found, with where; or not, with why.
+#[derive(Clone, Debug)]
+pub enum Outcome {
+    Found(Box<Found>),
+    NotFound(NotFound),
+}
+
+/// What localisation saw, found or not: the evidence a caller may want to inspect or draw.
+#[derive(Clone, Debug)]
+pub struct Evidence {
+    pub left: Detection,
+    pub right: Detection,
+    /// The image points triangulated (the centres as [`Method`] and [`Centre`] define them).
+    pub image_points: Option<[Point; 2]>,
+    /// The triangulated point and its consistency measures (present also when it was
+    /// rejected for its epipolar error, so the caller can see by how much).
+    pub point: Option<StereoPoint>,
+    /// Left-right keypoint pairs on the target's surface ([`surface_pairs`]), when both views
+    /// found it: the local centre and the pose both use them.
+    pub surface_pairs: Vec<(usize, usize)>,
+    /// When one view's outline was carried over from the other by stereo transfer
+    /// ([`crate::stereo::transfer`]), the evidence for it.
+    pub transferred: Option<TransferNote>,
+}
+
+/// The result of localisation.
+#[derive(Clone, Debug)]
+pub struct Localisation {
+    pub outcome: Outcome,
+    pub method: Method,
+    pub evidence: Evidence,
+}
+
+impl Localisation {
+    /// Where the target is, when found.
+    pub fn found(&self) -> Option<&Found> {
+        match &self.outcome {
+            Outcome::Found(f) => Some(f),
+            Outcome::NotFound(_) => None,
+        }
+    }
+
+    /// Why the target was not found, when it was not.
+    pub fn not_found(&self) -> Option<&NotFound> {
+        match &self.outcome {
+            Outcome::Found(_) => None,
+            Outcome::NotFound(why) => Some(why),
+        }
+    }
+
+    /// The face's pose, when found with one.
+    pub fn pose(&self) -> Option<&PoseEstimate> {
+        self.found().and_then(|f| f.pose.as_ref().ok())
+    }
+}
+
+/// What the steps of [`locate`] share: the target, both views' features, the rig and the
+/// settings.
+#[derive(Clone, Copy)]
+struct Context<'a> {
+    model: &'a TargetModel,
+    features: (&'a Features, &'a Features),
+    rig: &'a StereoRig,
+    params: &'a LocateParams,
+}
+
+/// Recognises the target in both views (in parallel), corroborates weak views, carries an
+/// outline over to a view that lacks one, and localises; the robot frame is the rig's
+/// ([`StereoRig::robot`]).
+pub fn locate(
+    model: &TargetModel,
+    left: &Features,
+    right: &Features,
+    rig: &StereoRig,
+    params: &LocateParams,
+) -> Localisation {
+    let cx = Context {
+        model,
+        features: (left, right),
+        rig,
+        params,
+    };
+    let weak = params.weak_detect();
+    let (dl, dr) = rayon::join(
+        || detect_target(model, left, &weak),
+        || detect_target(model, right, &weak),
+    );
+    let pre = [dl.clone(), dr.clone()];
+    let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
+    let mut transferred = None;
+    if params.method == Method::Default && !(dl.found() && dr.found()) {
+        (dl, dr, transferred) = transfer_to_missing_view(&cx, dl, dr, &pre);
+    }
+    let loc = localise(&cx, dl, dr, transferred);
+    settle_disagreement(&cx, &loc).unwrap_or(loc)
+}
+
+/// A view without an outline: the other's carried over ([`crate::stereo::transfer`]), or the
+/// reason why not added to its miss. The source is a view found after corroboration or,
+/// failing that, a view that found the target with at least `transfer_min_inliers` inliers
+/// before it (`pre`) but was too weak to stand alone (the transfer then brings the other
+/// view's evidence). A firm view wins over a demoted one, then the one with more inliers.
+fn transfer_to_missing_view(
+    cx: &Context<'_>,
+    dl: Detection,
+    dr: Detection,
+    pre: &[Detection; 2],
+) -> (Detection, Detection, Option<TransferNote>) {
+    let params = cx.params;
+    let source = |post: &Detection, pre: &Detection| {
+        if post.found() {
+            Some((post.clone(), true))
+        } else if pre.found() && pre.inliers.len() >= params.transfer_min_inliers {
+            Some((pre.clone(), false))
+        } else {
+            None
+        }
+    };
+    let pick = match (source(&dl, &pre[0]), source(&dr, &pre[1])) {
+        (Some(a), Some(b)) if (a.1, a.0.inliers.len()) >= (b.1, b.0.inliers.len()) => {
+            Some((a.0, View::Left))
+        }
+        (Some(_), Some(b)) | (None, Some(b)) => Some((b.0, View::Right)),
+        (Some(a), None) => Some((a.0, View::Left)),
+        (None, None) => None,
+    };
+    let Some((found, from)) = pick else {
+        return (dl, dr, None);
+    };
+    // A source that could not stand alone needs the other view's full bar of agreeing
+    // matches: its own few inliers may sit on clutter that both views see.
+    let firm = match from {
+        View::Left => dl.found(),
+        View::Right => dr.found(),
+    };
+    let min_agree = if firm {
+        params.weak_min_inliers
+    } else {
+        params.detect.min_inliers.max(params.weak_min_inliers)
+    };
+    match carry_over(cx, found, from, (&dl, &dr), min_agree) {
+        Ok((l, r, note)) => (l, r, Some(note)),
+        Err(why) => {
+            let with_reason = |d: Detection| {
+                let miss = d.miss().cloned().unwrap_or(Miss::NoHomography);
+                d.demoted(Miss::TransferFailed {
+                    miss: Box::new(miss),
+                    transfer: why,
+                })
+            };
+            match from {
+                View::Left => (dl, with_reason(dr), None),
+                View::Right => (with_reason(dl), dr, None),
+            }
+        }
+    }
+}
+
+/// The two detections after carrying `found`'s outline (the `from` view's) over to the other
+/// view ([`transfer::transfer`]), with the note of the evidence; `views` are the current left
+/// and right detections (the other view's matches are its corroborating evidence,
+/// `min_agree` of them needed).
+fn carry_over(
+    cx: &Context<'_>,
+    found: Detection,
+    from: View,
+    views: (&Detection, &Detection),
+    min_agree: usize,
+) -> Result<(Detection, Detection, TransferNote), transfer::TransferFailure> {
+    let (left, right) = cx.features;
+    let (other, features) = match from {
+        View::Left => (views.1, (left, right)),
+        View::Right => (views.0, (right, left)),
+    };
+    let source = Source {
+        view: from,
+        detection: &found,
+        features: features.0,
+    };
+    let (d, note) = transfer::transfer(
+        cx.model,
+        cx.rig,
+        source,
+        (other, features.1),
+        &cx.params.transfer(),
+        min_agree,
+    )?;
+    Ok(match from {
+        View::Left => (found, d, note),
+        View::Right => (d, found, note),
+    })
+}
+
+/// Both views found the target but the surface's disparity contradicts the homographies:
+/// one homography is wrong. The view with more inliers keeps its outline and the other
+/// view's is carried over from it; the result replaces `loc` only if that passes every check
+/// of the transfer and of localisation, and its disparity at the centre agrees with the
+/// surface's.
+fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisation> {
+    let Outcome::NotFound(NotFound::SurfaceDisagrees {
+        surface_px,
+        homographies_px,
+    }) = loc.outcome
+    else {
+        return None;
+    };
+    let ev = &loc.evidence;
+    if ev.transferred.is_some() {
+        return None;
+    }
+    let from = if ev.left.inliers.len() >= ev.right.inliers.len() {
+        View::Left
+    } else {
+        View::Right
+    };
+    let found = match from {
+        View::Left => &ev.left,
+        View::Right => &ev.right,
+    };
+    let weak = cx.params.weak_min_inliers;
+    let (l, r, mut note) = carry_over(cx, found.clone(), from, (&ev.left, &ev.right), weak).ok()?;
+    note.replaced = Some((homographies_px, surface_px));
+    let retry = localise(cx, l, r, Some(note));
+    let settles = retry
+        .evidence
+        .point
+        .as_ref()
+        .is_some_and(|p| (p.disparity_px - surface_px).abs() <= local_agreement_px(surface_px));
+    (retry.found().is_some() && settles).then_some(retry)
+}
+
+/// Localises from the two detections (see [`locate`]); `transferred` notes a view whose
+/// outline was carried over from the other.
+fn localise(
+    cx: &Context<'_>,
+    left: Detection,
+    right: Detection,
+    transferred: Option<TransferNote>,
+) -> Localisation {
+    let mut evidence = Evidence {
+        left,
+        right,
+        image_points: None,
+        point: None,
+        surface_pairs: Vec::new(),
+        transferred,
+    };
+    let outcome = match position(cx, &mut evidence) {
+        Ok(found) => Outcome::Found(Box::new(found)),
+        Err(why) => Outcome::NotFound(why),
+    };
+    Localisation {
+        outcome,
+        method: cx.params.method,
+        evidence,
+    }
+}
+
+/// The target's position from the two detections in `ev` (which gains the image points, the
+/// point and the surface pairs on the way), and its pose.
+fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Found, NotFound> {
+    let (rig, params) = (cx.rig, cx.params);
+    let (cl, cr) = match (ev.left.outline(), ev.right.outline()) {
+        (Some(l), Some(r)) => match params.method {
+            Method::Paper => (l.corner_mean, r.corner_mean),
+            Method::Default => (l.center, r.center),
+        },
+        (l, r) => return Err(missing_view(l.is_some(), &ev.left, r.is_some(), &ev.right)),
+    };
+    let tri = match params.method {
+        Method::Paper => triangulate_paper(rig, cl, cr),
+        Method::Default => triangulate(rig, cl, cr),
+    };
+    ev.image_points = Some([cl, cr]);
+    let mut p = tri.map_err(NotFound::Triangulation)?;
+    ev.surface_pairs = surface_pairs(
+        rig,
+        &ev.left,
+        &ev.right,
+        cx.features,
+        params.max_epipolar_px,
+    );
+    // The local centre lies on the epipolar line by construction, so the consistency of the
+    // two views is judged on the two independent homography centres above.
+    // A transferred outline's centre already comes from a fit of the surface's disparity over
+    // the whole face, so the local fit near the centre is not repeated: an occluder over the
+    // centre could dominate its pairs.
+    if params.method == Method::Default
+        && params.centre == Centre::Local
+        && ev.transferred.is_none()
+    {
+        let centre =
+            local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl);
+        match centre {
+            LocalCentre::Found(cr_local) => {
+                if let Ok(q) = triangulate(rig, cl, cr_local) {
+                    ev.image_points = Some([cl, cr_local]);
+                    p = StereoPoint {
+                        epipolar_error_px: p.epipolar_error_px,
+                        ..q
+                    };
+                }
+            }
+            LocalCentre::Disagrees {
+                surface,
+                homographies,
+            } => {
+                ev.point = Some(p);
+                return Err(NotFound::SurfaceDisagrees {
+                    surface_px: surface,
+                    homographies_px: homographies,
+                });
+            }
+            LocalCentre::TooFew => {}
+        }
+    }
+    let epipolar = p.epipolar_error_px;
+    let camera_xyz = p.camera_xyz;
+    ev.point = Some(p);
+    if epipolar > params.max_epipolar_px {
+        return Err(NotFound::EpipolarError {
+            error_px: epipolar,
+            max_px: params.max_epipolar_px,
+        });
+    }
+    Ok(Found {
+        camera_xyz,
+        robot_xyz: rig.robot.map(|r| r.apply(&camera_xyz)),
+        pose: face_pose(cx, ev),
+    })
+}
+
+/// Why the views do not both have an outline.
+fn missing_view(
+    left_found: bool,
+    left: &Detection,
+    right_found: bool,
+    right: &Detection,
+) -> NotFound {
+    let miss = |d: &Detection| d.miss().cloned().unwrap_or(Miss::NoHomography);
+    match (left_found, right_found) {
+        (false, true) => NotFound::OnlyInOneView {
+            seen: View::Right,
+            missing: miss(left),
+        },
+        (true, false) => NotFound::OnlyInOneView {
+            seen: View::Left,
+            missing: miss(right),
+        },
+        _ => NotFound::NotInEitherView {
+            left: miss(left),
+            right: miss(right),
+        },
+    }
+}
+
+/// The face's pose from the evidence of a found target ([`pose::estimate`]), when the
+/// target's physical size is known.
+fn face_pose(cx: &Context<'_>, ev: &Evidence) -> Result<PoseEstimate, PoseUnavailable> {
+    let size = cx.model.target_size_m.ok_or(PoseUnavailable::SizeUnknown)?;
+    let (left, right) = cx.features;
+    let partner: std::collections::HashMap<usize, usize> =
+        ev.surface_pairs.iter().copied().collect();
+    let pts = pose::face_points(cx.model, size, &ev.left, &ev.right, (left, right), &partner);
+    let surface: Vec<pose::SurfacePoint> = ev
+        .surface_pairs
+        .iter()
+        .map(|&(i, j)| {
+            let (a, b) = (left.keypoints[i], right.keypoints[j]);
+            pose::SurfacePoint {
+                left: [a.x as f64, a.y as f64],
+                right: [b.x as f64, b.y as f64],
+                sigma: [pose::keypoint_sigma(a.scale), pose::keypoint_sigma(b.scale)],
+            }
+        })
+        .collect();
+    let homography = ev.left.homography();
+    let dims = (size, [cx.model.width, cx.model.height]);
+    pose::estimate(cx.rig, &pts, &surface, homography.as_ref(), dims)
+}

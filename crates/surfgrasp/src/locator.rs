@@ -1,0 +1,418 @@
+//! The entry point a robot application calls: a [`Locator`] holds the target model, the rig
+//! (with its robot transform) and the settings, and locates the target in stereo pairs, one
+//! at a time ([`Locator::locate`]) or as a stream ([`Locator::stream`], and
+//! [`Locator::stream_list`] for a list of image files).
+//!
+//! Each pair runs stages 1-4: the features of both views (in parallel), then
+//! [`localisation::locate`]; when the target is not found, a second look at twice the
+//! resolution.
+//!
+//! Why the second look: a far target covers few pixels, and its texture's fine detail falls
+//! below SURF's smallest filter (9 px, scale 1.2), so each view keeps only a handful of the
+//! model's features (4-7 homography inliers on the synthetic set's misses beyond 0.7 m).
+//! Doubling the scene images, as SIFT does for every image (Lowe 2004, section 3.3), brings
+//! those features back. It costs about four times the features' time, so it is spent only on
+//! frames where the native resolution found nothing: a frame where the target is found is
+//! exactly what it was without the retry. A retry's result passes every check of
+//! [`localisation::locate`] on its own, so "found" means the same in both passes.
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+use surfgrasp_surf::Features;
+
+use crate::error::{Error, Result};
+use crate::features;
+use crate::image_io::{load_gray, GrayImage};
+use crate::localisation::{self, Found, Localisation, LocateParams, Method, NotFound, Outcome};
+use crate::model::TargetModel;
+use crate::stereo::rig::StereoRig;
+
+/// Wall-clock times of one pair, milliseconds, decoding excluded.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct PairTiming {
+    /// Both views' features at the native resolution (computed in parallel).
+    pub features: f64,
+    /// Recognition, triangulation and pose on them.
+    pub recognition_and_triangulation: f64,
+    /// The second look at 2x, features and recognition together, when it ran.
+    pub upsampled_retry: Option<f64>,
+    /// Everything above.
+    pub total: f64,
+}
+
+/// An image of a pair: where it came from and its size.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageInfo {
+    pub name: String,
+    pub width: usize,
+    pub height: usize,
+}
+
+/// The result of one stereo pair.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub localisation: Localisation,
+    /// The features the localisation's indices refer to: the native ones, or the upsampled
+    /// pass's when that found the target.
+    pub features: [Features; 2],
+    /// The left and right images.
+    pub images: [ImageInfo; 2],
+    /// Whether the result is the second look's at 2x.
+    pub upsampled: bool,
+    pub timing: PairTiming,
+}
+
+impl Frame {
+    /// Found (where, and the pose) or not found (why).
+    pub fn outcome(&self) -> &Outcome {
+        &self.localisation.outcome
+    }
+
+    /// Where the target is, when found.
+    pub fn found(&self) -> Option<&Found> {
+        self.localisation.found()
+    }
+
+    /// Whether the second look at 2x ran (its time is then in the timing).
+    pub fn upsampled_tried(&self) -> bool {
+        self.timing.upsampled_retry.is_some()
+    }
+}
+
+/// A decoded stereo pair, with the names its images are reported by.
+#[derive(Clone, Debug)]
+pub struct StereoPair {
+    pub left: GrayImage,
+    pub right: GrayImage,
+    pub names: [String; 2],
+    /// The time decoding took, milliseconds (0 for pairs made in memory).
+    pub decode_ms: f64,
+}
+
+impl StereoPair {
+    /// Two images already in memory.
+    pub fn new(left: GrayImage, right: GrayImage, names: [String; 2]) -> Self {
+        StereoPair {
+            left,
+            right,
+            names,
+            decode_ms: 0.0,
+        }
+    }
+
+    /// Reads and decodes the two image files.
+    pub fn load(left: &Path, right: &Path) -> Result<Self> {
+        let t = Instant::now();
+        let (l, r) = (load_gray(left)?, load_gray(right)?);
+        Ok(StereoPair {
+            left: l,
+            right: r,
+            names: [left.display().to_string(), right.display().to_string()],
+            decode_ms: ms(t),
+        })
+    }
+}
+
+/// A list of stereo pairs, one `LEFT RIGHT` pair of image paths per line (blank lines and
+/// lines starting with `#` are skipped; paths are relative to `base`), read as the lines
+/// arrive: each item is a pair of paths, or the error of a line that cannot be read or is
+/// not two paths (which ends the list).
+pub struct PairList<R> {
+    lines: std::io::Lines<R>,
+    base: PathBuf,
+    name: String,
+    line: usize,
+    failed: bool,
+}
+
+impl PairList<std::io::BufReader<std::fs::File>> {
+    /// The list in a file; its paths are relative to the file's folder.
+    pub fn open(path: &Path) -> Result<Self> {
+        let f = std::fs::File::open(path).map_err(|err| Error::io(path, err))?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(PairList::new(
+            std::io::BufReader::new(f),
+            base,
+            path.display().to_string(),
+        ))
+    }
+}
+
+impl<R: BufRead> PairList<R> {
+    /// The list read from `reader`, paths relative to `base`, `name` naming it in errors.
+    pub fn new(reader: R, base: PathBuf, name: String) -> Self {
+        PairList {
+            lines: reader.lines(),
+            base,
+            name,
+            line: 0,
+            failed: false,
+        }
+    }
+}
+
+impl<R: BufRead> Iterator for PairList<R> {
+    type Item = Result<[PathBuf; 2]>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            let line = self.lines.next()?;
+            self.line += 1;
+            let line = match line {
+                Ok(l) => l,
+                Err(err) => {
+                    self.failed = true;
+                    return Some(Err(Error::io(
+                        format!("{}: cannot read line {}", self.name, self.line),
+                        err,
+                    )));
+                }
+            };
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.split_whitespace().collect();
+            let [l, r] = fields[..] else {
+                self.failed = true;
+                return Some(Err(Error::PairList {
+                    list: self.name.clone(),
+                    line: self.line,
+                    problem: format!(
+                        "expected two image paths, LEFT RIGHT, got {} field(s): {line:?}",
+                        fields.len()
+                    ),
+                }));
+            };
+            return Some(Ok([self.base.join(l), self.base.join(r)]));
+        }
+    }
+}
+
+/// One pair of a [`PairList`], located or not.
+pub struct ListedFrame {
+    /// The pair's image files.
+    pub paths: [PathBuf; 2],
+    /// Decoding time, milliseconds (0 when the files could not be read).
+    pub decode_ms: f64,
+    /// The frame, or why the pair could not be read or located.
+    pub frame: Result<Frame>,
+}
+
+/// Locates one target in stereo pairs.
+///
+/// ```
+/// # fn main() -> surfgrasp::Result<()> {
+/// # let s = surfgrasp_synth::stereo_sample::paper_sample()?;
+/// # let (target, rig, left, right) = (s.target, s.rig, s.left, s.right);
+/// use surfgrasp::{LocateParams, Locator, Outcome, TargetModel};
+/// let model = TargetModel::build(&target, &Default::default(), "target")?;
+/// let locator = Locator::new(model, rig, LocateParams::default())?;
+/// match locator.locate(&left, &right)?.outcome() {
+///     Outcome::Found(f) => println!("robot frame: {:?}", f.robot_xyz),
+///     Outcome::NotFound(why) => println!("not found: {why}"),
+/// }
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Clone, Debug)]
+pub struct Locator {
+    model: TargetModel,
+    rig: StereoRig,
+    params: LocateParams,
+    rig_name: String,
+}
+
+impl Locator {
+    /// A locator for `model` seen by `rig` (whose robot section, when present, gives the
+    /// robot frame), with `params`. Errors for settings no localisation can work with.
+    pub fn new(model: TargetModel, rig: StereoRig, params: LocateParams) -> Result<Self> {
+        check_params(&params)?;
+        Ok(Locator {
+            model,
+            rig,
+            params,
+            rig_name: "the rig".into(),
+        })
+    }
+
+    /// The name the rig is reported by (its files) in errors.
+    pub fn with_rig_name(mut self, name: impl Into<String>) -> Self {
+        self.rig_name = name.into();
+        self
+    }
+
+    pub fn model(&self) -> &TargetModel {
+        &self.model
+    }
+
+    pub fn rig(&self) -> &StereoRig {
+        &self.rig
+    }
+
+    pub fn params(&self) -> &LocateParams {
+        &self.params
+    }
+
+    /// Locates the target in one stereo pair.
+    pub fn locate(&self, left: &GrayImage, right: &GrayImage) -> Result<Frame> {
+        self.locate_named([left, right], ["left image", "right image"])
+    }
+
+    /// Locates the target in a decoded pair.
+    pub fn locate_pair(&self, pair: &StereoPair) -> Result<Frame> {
+        self.locate_named([&pair.left, &pair.right], [&pair.names[0], &pair.names[1]])
+    }
+
+    /// Locates the target in every pair, lazily, in order: a camera loop. A pair that is an
+    /// error stays one; the others go on.
+    pub fn stream<'a, I>(&'a self, pairs: I) -> impl Iterator<Item = Result<Frame>> + 'a
+    where
+        I: IntoIterator<Item = Result<StereoPair>> + 'a,
+    {
+        pairs
+            .into_iter()
+            .map(move |pair| pair.and_then(|p| self.locate_pair(&p)))
+    }
+
+    /// Locates the target in every pair of a list of image files, lazily, in order. An item
+    /// is an error when the list itself cannot be read (which ends it); a pair whose files
+    /// cannot be read or located is a [`ListedFrame`] whose `frame` is the error.
+    pub fn stream_list<'a, R: BufRead + 'a>(
+        &'a self,
+        list: PairList<R>,
+    ) -> impl Iterator<Item = Result<ListedFrame>> + 'a {
+        list.map(move |paths| {
+            let paths = paths?;
+            let pair = StereoPair::load(&paths[0], &paths[1]);
+            let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
+            let frame = pair.and_then(|p| self.locate_pair(&p));
+            Ok(ListedFrame {
+                paths,
+                decode_ms,
+                frame,
+            })
+        })
+    }
+
+    /// Locates the target in `images` (left, right; `names` label errors and the frame),
+    /// with the second look at 2x when [`LocateParams::upsampled_retry`] is set, the method
+    /// is [`Method::Default`], neither image is larger than
+    /// [`LocateParams::upsampled_retry_max_pixels`] and the native pass did not find the
+    /// target. When neither pass finds it, the native pass's reason is reported with the
+    /// retry's.
+    pub fn locate_named(&self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
+        let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
+        let rig = self.rig.for_images(size(0), size(1), &self.rig_name)?;
+        let features_of = |i: usize, upsampled: bool| {
+            let f = if upsampled {
+                features::extract_upsampled(images[i], &self.model.params)
+            } else {
+                features::extract(images[i], &self.model.params, None)
+            };
+            f.map(|f| f.0).map_err(|e| Error::surf(names[i], e))
+        };
+        let t0 = Instant::now();
+        let (l, r) = rayon::join(|| features_of(0, false), || features_of(1, false));
+        let (lf, rf) = (l?, r?);
+        let features_ms = ms(t0);
+        let t1 = Instant::now();
+        let mut loc = localisation::locate(&self.model, &lf, &rf, &rig, &self.params);
+        let mut timing = PairTiming {
+            features: features_ms,
+            recognition_and_triangulation: ms(t1),
+            upsampled_retry: None,
+            total: 0.0,
+        };
+        let mut features = [lf, rf];
+        let mut upsampled = false;
+        let p = &self.params;
+        let small = images
+            .iter()
+            .all(|im| im.width() * im.height() <= p.upsampled_retry_max_pixels);
+        let wanted = p.upsampled_retry && p.method == Method::Default;
+        if let (true, Outcome::NotFound(native)) = (wanted, &loc.outcome) {
+            let native = Box::new(native.clone());
+            if !small {
+                loc.outcome = Outcome::NotFound(NotFound::TooLargeForSecondLook {
+                    native,
+                    max_pixels: p.upsampled_retry_max_pixels,
+                });
+            } else {
+                let t2 = Instant::now();
+                // One view after the other, each parallel inside: at 2x, a view's response
+                // layers take about 20 MB, and two at once would take `locate` over 50 MB
+                // resident.
+                let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
+                let retry = localisation::locate(&self.model, &ul, &ur, &rig, p);
+                timing.upsampled_retry = Some(ms(t2));
+                match retry.outcome {
+                    Outcome::Found(_) => {
+                        loc = retry;
+                        features = [ul, ur];
+                        upsampled = true;
+                    }
+                    Outcome::NotFound(why) => {
+                        loc.outcome = Outcome::NotFound(NotFound::NorUpsampled {
+                            native,
+                            upsampled: Box::new(why),
+                        });
+                    }
+                }
+            }
+        }
+        timing.total = ms(t0);
+        let info = |i: usize| ImageInfo {
+            name: names[i].to_string(),
+            width: images[i].width(),
+            height: images[i].height(),
+        };
+        Ok(Frame {
+            localisation: loc,
+            features,
+            images: [info(0), info(1)],
+            upsampled,
+            timing,
+        })
+    }
+}
+
+/// Settings no localisation can work with: a non-positive or non-finite threshold.
+fn check_params(p: &LocateParams) -> Result<()> {
+    let positive = |name: &'static str, v: f64, unit: &'static str| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(Error::Parameter {
+                name,
+                expected: unit,
+                value: v.to_string(),
+            })
+        }
+    };
+    positive(
+        "max_epipolar_px",
+        p.max_epipolar_px,
+        "a positive number of pixels",
+    )?;
+    positive(
+        "detect.ransac.threshold_px",
+        p.detect.ransac.threshold_px,
+        "a positive number of pixels",
+    )?;
+    positive(
+        "detect.matching.ratio",
+        p.detect.matching.ratio as f64,
+        "a positive number",
+    )
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

@@ -1,0 +1,359 @@
+//! `locate --json`: one object per stereo frame.
+
+use serde::Serialize;
+use surfgrasp_surf::SurfParams;
+
+use super::{xyz, DetectionReport, ImageReport};
+use crate::geometry::rotation::{quaternion_xyzw, rotation_error_deg};
+use crate::geometry::{Point, Rigid};
+use crate::localisation::{Centre, LocateParams, Method};
+use crate::locator::{Frame, ImageInfo, Locator};
+use crate::pose::{grasp, PoseEstimate};
+
+/// One view of a located frame: its detection, the image point triangulated and the image.
+#[derive(Clone, Debug, Serialize)]
+pub struct SideReport {
+    #[serde(flatten)]
+    pub detection: DetectionReport,
+    pub image_point: Option<Point>,
+    pub image: ImageReport,
+}
+
+/// The rig a frame was located with.
+#[derive(Clone, Debug, Serialize)]
+pub struct RigReport {
+    pub path: String,
+    pub baseline_m: f64,
+    pub left_fx: f64,
+    pub right_fx: f64,
+}
+
+/// The settings a frame was located with.
+#[derive(Clone, Debug, Serialize)]
+pub struct LocateParamsReport {
+    pub surf: SurfParams,
+    pub locate: LocateParams,
+}
+
+/// The times of a frame, milliseconds: getting the images (`decode`, or `render` for the
+/// built-in sample), building or loading the target (`target`, 0 after a stream's first
+/// frame), and the per-frame work (the rest, decoding excluded).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct LocateTiming {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub render: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decode: Option<f64>,
+    pub target: f64,
+    pub features: f64,
+    pub recognition_and_triangulation: f64,
+    pub upsampled_retry: Option<f64>,
+    pub total: f64,
+}
+
+/// A pose in one frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct PoseSide {
+    pub position_m: [f64; 3],
+    pub quaternion_xyzw: [f64; 4],
+}
+
+impl PoseSide {
+    pub fn new(p: &Rigid) -> Self {
+        PoseSide {
+            position_m: xyz(&p.translation.vector),
+            quaternion_xyzw: quaternion_xyzw(&p.rotation),
+        }
+    }
+}
+
+/// The monocular cross-check of the pose and how far it is from the stereo pose.
+#[derive(Clone, Debug, Serialize)]
+pub struct MonocularReport {
+    pub camera: PoseSide,
+    pub position_difference_m: f64,
+    pub rotation_difference_deg: f64,
+}
+
+/// The face's 6-DoF pose: target frame to camera frame (and robot frame), its uncertainty
+/// and the points it rests on.
+#[derive(Clone, Debug, Serialize)]
+pub struct PoseReport {
+    pub camera: PoseSide,
+    pub robot: Option<PoseSide>,
+    pub std_position_m: [f64; 3],
+    pub std_rotation_deg: [f64; 3],
+    pub reprojection_rms_px: [f64; 2],
+    pub points_triangulated: usize,
+    pub points_used: usize,
+    pub monocular: Option<MonocularReport>,
+}
+
+impl PoseReport {
+    pub fn new(p: &PoseEstimate, robot: Option<&Rigid>) -> Self {
+        PoseReport {
+            camera: PoseSide::new(&p.camera),
+            robot: robot.map(|r| PoseSide::new(&(r * p.camera))),
+            std_position_m: p.std_position_m,
+            std_rotation_deg: p.std_rotation_deg,
+            reprojection_rms_px: p.reprojection_rms_px,
+            points_triangulated: p.points_triangulated,
+            points_used: p.points_used,
+            monocular: p.monocular.as_ref().map(|m| MonocularReport {
+                camera: PoseSide::new(m),
+                position_difference_m: (m.translation.vector - p.camera.translation.vector).norm(),
+                rotation_difference_deg: rotation_error_deg(&m.rotation, &p.camera.rotation),
+            }),
+        }
+    }
+}
+
+/// The box's axes in the grasp's frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct Axes {
+    pub x: [f64; 3],
+    pub y: [f64; 3],
+    pub z: [f64; 3],
+}
+
+/// A parallel gripper's contacts and jaw opening.
+#[derive(Clone, Debug, Serialize)]
+pub struct ParallelGrasp {
+    pub contacts_m: [[f64; 3]; 2],
+    pub width_m: f64,
+}
+
+/// A three-finger hand's contacts.
+#[derive(Clone, Debug, Serialize)]
+pub struct ThreeFingerGrasp {
+    pub contacts_m: [[f64; 3]; 3],
+}
+
+/// Grasp points on the box behind the face, in the robot frame (the camera frame without a
+/// robot transform, as `frame` says).
+#[derive(Clone, Debug, Serialize)]
+pub struct GraspReport {
+    pub frame: &'static str,
+    pub box_depth_m: f64,
+    pub box_centre_m: [f64; 3],
+    pub axes: Axes,
+    pub approach: [f64; 3],
+    pub parallel: ParallelGrasp,
+    pub three_finger: ThreeFingerGrasp,
+}
+
+impl GraspReport {
+    pub fn new(p: &PoseEstimate, size_m: [f64; 2], depth_m: f64, robot: Option<&Rigid>) -> Self {
+        let (pose, frame) = match robot {
+            Some(r) => (r * p.camera, "robot"),
+            None => (p.camera, "camera"),
+        };
+        let g = grasp(&pose, size_m, depth_m);
+        let col = |k: usize| xyz(&g.axes.column(k).into_owned());
+        GraspReport {
+            frame,
+            box_depth_m: depth_m,
+            box_centre_m: xyz(&g.box_centre),
+            axes: Axes {
+                x: col(0),
+                y: col(1),
+                z: col(2),
+            },
+            approach: xyz(&g.approach),
+            parallel: ParallelGrasp {
+                contacts_m: g.parallel.map(|c| xyz(&c)),
+                width_m: g.parallel_width_m,
+            },
+            three_finger: ThreeFingerGrasp {
+                contacts_m: g.three_finger.map(|c| xyz(&c)),
+            },
+        }
+    }
+}
+
+/// The built-in sample's truth and the errors against it.
+#[derive(Clone, Debug, Serialize)]
+pub struct SampleTruth {
+    pub camera_xyz_m: [f64; 3],
+    pub robot_xyz_m: [f64; 3],
+    pub camera_error_m: Option<f64>,
+    pub camera_quaternion_xyzw: [f64; 4],
+    pub rotation_error_deg: Option<f64>,
+}
+
+impl SampleTruth {
+    /// The truth (the target's centre in the camera and robot frames, its rotation in the
+    /// camera frame) against what `frame` found.
+    pub fn new(
+        camera: &nalgebra::Vector3<f64>,
+        robot: &nalgebra::Vector3<f64>,
+        rotation: &nalgebra::Rotation3<f64>,
+        frame: &Frame,
+    ) -> Self {
+        let found = frame.found();
+        SampleTruth {
+            camera_xyz_m: xyz(camera),
+            robot_xyz_m: xyz(robot),
+            camera_error_m: found.map(|f| (f.camera_xyz - camera).norm()),
+            camera_quaternion_xyzw: quaternion_xyzw(rotation),
+            rotation_error_deg: frame
+                .localisation
+                .pose()
+                .map(|p| rotation_error_deg(&p.camera.rotation, rotation)),
+        }
+    }
+}
+
+/// What a frame's report says about its inputs besides the frame itself.
+#[derive(Clone, Debug)]
+pub struct LocateInputs {
+    /// The target's file (or the name it is reported by).
+    pub target: String,
+    /// The rig's files, joined by ` + `.
+    pub rig: String,
+    /// Building or loading the target model, milliseconds.
+    pub target_ms: f64,
+    /// Getting the images, milliseconds, and whether they were rendered (the built-in
+    /// sample) rather than decoded.
+    pub images_ms: f64,
+    pub rendered: bool,
+    /// With a box depth, the report has grasp points.
+    pub box_depth_m: Option<f64>,
+}
+
+/// `locate --json`: one stereo frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct LocateReport {
+    pub found: bool,
+    pub reason: Option<String>,
+    pub method: Method,
+    pub centre: Centre,
+    pub left: SideReport,
+    pub right: SideReport,
+    /// The evidence for an outline carried over from the other view.
+    pub transferred: Option<String>,
+    pub disparity_px: Option<f64>,
+    pub epipolar_error_px: Option<f64>,
+    pub reprojection_px: Option<[f64; 2]>,
+    pub camera_xyz_m: Option<[f64; 3]>,
+    pub robot_xyz_m: Option<[f64; 3]>,
+    pub target: ImageReport,
+    pub rig: RigReport,
+    pub params: LocateParamsReport,
+    pub timing_ms: LocateTiming,
+    /// Whether the result is the second look's at 2x.
+    pub upsampled: bool,
+    pub pose: Option<PoseReport>,
+    pub pose_reason: Option<String>,
+    /// Present with a box depth: null without a pose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grasp: Option<Option<GraspReport>>,
+    /// Present for the built-in sample.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_truth: Option<SampleTruth>,
+    /// The frame's number in a stream, from 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame: Option<usize>,
+}
+
+impl LocateReport {
+    /// The report of `frame`, located by `locator`.
+    pub fn new(frame: &Frame, locator: &Locator, inputs: &LocateInputs) -> Self {
+        let loc = &frame.localisation;
+        let ev = &loc.evidence;
+        let (model, rig, params) = (locator.model(), locator.rig(), locator.params());
+        let found = loc.found();
+        let point = ev.point.as_ref();
+        let side = |i: usize, d, info: &ImageInfo| SideReport {
+            detection: DetectionReport::new(d),
+            image_point: ev.image_points.map(|p| p[i]),
+            image: ImageReport {
+                path: info.name.clone(),
+                width: info.width,
+                height: info.height,
+                keypoints: frame.features[i].len(),
+            },
+        };
+        let t = &frame.timing;
+        let pose = loc.pose();
+        LocateReport {
+            found: found.is_some(),
+            reason: loc.not_found().map(|n| n.to_string()),
+            method: loc.method,
+            centre: params.centre,
+            left: side(0, &ev.left, &frame.images[0]),
+            right: side(1, &ev.right, &frame.images[1]),
+            transferred: ev.transferred.map(|n| n.to_string()),
+            disparity_px: point.map(|p| p.disparity_px),
+            epipolar_error_px: point.map(|p| p.epipolar_error_px),
+            reprojection_px: point.map(|p| p.reprojection_px),
+            camera_xyz_m: found.map(|f| xyz(&f.camera_xyz)),
+            robot_xyz_m: found.and_then(|f| f.robot_xyz.as_ref().map(xyz)),
+            target: ImageReport::of_model(&inputs.target, model),
+            rig: RigReport {
+                path: inputs.rig.clone(),
+                baseline_m: rig.baseline_m(),
+                left_fx: rig.left.fx,
+                right_fx: rig.right.fx,
+            },
+            params: LocateParamsReport {
+                surf: model.params.clone(),
+                locate: params.clone(),
+            },
+            timing_ms: LocateTiming {
+                render: inputs.rendered.then_some(inputs.images_ms),
+                decode: (!inputs.rendered).then_some(inputs.images_ms),
+                target: inputs.target_ms,
+                features: t.features,
+                recognition_and_triangulation: t.recognition_and_triangulation,
+                upsampled_retry: t.upsampled_retry,
+                total: t.total,
+            },
+            upsampled: frame.upsampled,
+            pose: pose.map(|p| PoseReport::new(p, rig.robot.as_ref())),
+            pose_reason: found.and_then(|f| f.pose.as_ref().err().map(|e| e.to_string())),
+            grasp: inputs.box_depth_m.map(|depth| {
+                let size = model.target_size_m?;
+                pose.map(|p| GraspReport::new(p, size, depth, rig.robot.as_ref()))
+            }),
+            sample_truth: None,
+            frame: None,
+        }
+    }
+}
+
+/// A frame of a stream that could not be read or located.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameError {
+    pub error: String,
+    pub left: PathOnly,
+    pub right: PathOnly,
+    pub frame: usize,
+}
+
+/// An image known only by its path.
+#[derive(Clone, Debug, Serialize)]
+pub struct PathOnly {
+    pub image: PathReport,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PathReport {
+    pub path: String,
+}
+
+impl FrameError {
+    pub fn new(error: String, paths: [&std::path::Path; 2], frame: usize) -> Self {
+        let only = |p: &std::path::Path| PathOnly {
+            image: PathReport {
+                path: p.display().to_string(),
+            },
+        };
+        FrameError {
+            error,
+            left: only(paths[0]),
+            right: only(paths[1]),
+            frame,
+        }
+    }
+}
