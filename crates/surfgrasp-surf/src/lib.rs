@@ -253,7 +253,29 @@ pub fn detect(
     spare.extend(carried.into_iter().map(|layer| layer.det));
     let (cols, rows) = hessian::grid_dims(w, h, params.initial_step);
     keep_for_next_call(spare, cols * rows);
-    let mut kps: Vec<Keypoint> = found
+    let mut kps = keypoints_of(ii, found, mask);
+    kps.sort_by(|a, b| {
+        b.response
+            .total_cmp(&a.response)
+            .then(a.y.total_cmp(&b.y))
+            .then(a.x.total_cmp(&b.x))
+            .then(a.scale.total_cmp(&b.scale))
+    });
+    if let Some(n) = params.max_keypoints {
+        kps.truncate(n);
+    }
+    Ok(kps)
+}
+
+/// The keypoints of interpolated maxima `found`: their scale `s = 1.2 L / 9` and Laplacian
+/// sign, keeping those where `mask` (when given) is non-zero.
+fn keypoints_of(
+    ii: &IntegralImage,
+    found: Vec<extrema::Extremum>,
+    mask: Option<Mask<'_>>,
+) -> Vec<Keypoint> {
+    let (w, h) = (ii.width(), ii.height());
+    found
         .into_iter()
         .filter_map(|e| {
             let (dxx, dyy, _) = hessian_at(ii, e.sample_size, e.sample_x, e.sample_y)?;
@@ -274,18 +296,7 @@ pub fn detect(
                 m.data[y * w + x] != 0
             }
         })
-        .collect();
-    kps.sort_by(|a, b| {
-        b.response
-            .total_cmp(&a.response)
-            .then(a.y.total_cmp(&b.y))
-            .then(a.x.total_cmp(&b.x))
-            .then(a.scale.total_cmp(&b.scale))
-    });
-    if let Some(n) = params.max_keypoints {
-        kps.truncate(n);
-    }
-    Ok(kps)
+        .collect()
 }
 
 /// Assigns each keypoint its orientation (unless [`SurfParams::upright`]) and computes its

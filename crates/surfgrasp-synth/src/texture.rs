@@ -8,7 +8,18 @@ use surfgrasp::util::Rng;
 pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
     let mut rng = Rng::new(seed);
     let mut img = vec![0f32; width * height];
-    // Value noise: bilinear interpolation of random lattices at 4 scales.
+    add_value_noise(&mut img, width, height, &mut rng);
+    for v in img.iter_mut() {
+        *v += 128.0;
+    }
+    add_shapes(&mut img, width, height, &mut rng);
+    add_text_rows(&mut img, width, height, &mut rng);
+    img.iter().map(|v| v.clamp(0.0, 255.0)).collect()
+}
+
+/// Smooth value noise: bilinear interpolation (smoothstep-weighted) of random lattices at
+/// four scales.
+fn add_value_noise(img: &mut [f32], width: usize, height: usize, rng: &mut Rng) {
     for &(cell, amp) in &[(96.0f32, 50.0f32), (40.0, 30.0), (17.0, 18.0), (7.0, 9.0)] {
         let gw = (width as f32 / cell) as usize + 2;
         let gh = (height as f32 / cell) as usize + 2;
@@ -28,11 +39,12 @@ pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
             }
         }
     }
-    for v in img.iter_mut() {
-        *v += 128.0;
-    }
+}
+
+/// Anti-aliased ellipses and rectangles: a count proportional to the area, sizes spread over
+/// a decade.
+fn add_shapes(img: &mut [f32], width: usize, height: usize, rng: &mut Rng) {
     let area = (width * height) as f64;
-    // Shapes: count proportional to the area, sizes spread over a decade.
     let shapes = (area / 2500.0) as usize + 8;
     for _ in 0..shapes {
         let (cx, cy) = (rng.range(0.0, width as f64), rng.range(0.0, height as f64));
@@ -53,7 +65,7 @@ pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
             }
         };
         paint(
-            &mut img,
+            img,
             width,
             height,
             (cx, cy, a.max(b) * 1.5),
@@ -62,7 +74,11 @@ pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
             inside,
         );
     }
-    // Text-like rows: short strokes in glyph cells along horizontal lines.
+}
+
+/// Text-like rows: short strokes in glyph cells along horizontal lines.
+fn add_text_rows(img: &mut [f32], width: usize, height: usize, rng: &mut Rng) {
+    let area = (width * height) as f64;
     let lines = (area / 40000.0) as usize + 2;
     for _ in 0..lines {
         let glyph_h = rng.range(6.0, 16.0);
@@ -94,7 +110,7 @@ pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
                 let inside =
                     |x: f64, y: f64| segment_distance(x, y, ax, ay, bx, by) <= stroke / 2.0;
                 paint(
-                    &mut img,
+                    img,
                     width,
                     height,
                     (mx, my, half + stroke),
@@ -105,7 +121,6 @@ pub fn texture_f32(width: usize, height: usize, seed: u64) -> Vec<f32> {
             }
         }
     }
-    img.iter().map(|v| v.clamp(0.0, 255.0)).collect()
 }
 
 /// The texture quantised to 8 bits.

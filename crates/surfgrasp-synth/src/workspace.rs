@@ -331,9 +331,57 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             (format!("S{:04}", index + 1), present, c, axes)
         }
     };
-    // Lighting: the paper's lab is evenly lit; random scenes vary in gain and direction.
-    // `light` points towards the light (camera frame: up is -y, towards the camera -z).
-    let (gain, light) = match p.preset {
+    let (gain, light) = lighting(p, &mut rng);
+    let size = [fw, fh, p.box_depth_m];
+    add_box_and_table(&mut world, (&centre, &axes, size), present, (gain, &light));
+    add_wall_and_clutter(&mut world, &centre, gain, &mut rng);
+    let mut occlusion = 0.0;
+    if p.preset == Preset::Random && p.max_occlusion > 0.0 && rng.uniform() < 0.5 {
+        let want = rng.range(0.02, p.max_occlusion);
+        occlusion = add_occluder(&mut world, &centre, &axes, [fw, fh], want, &mut rng, gain);
+    }
+    let mut left = render(
+        &world,
+        &rig.left,
+        (&Rotation3::identity(), &Vector3::zeros()),
+        p.supersample,
+    );
+    let mut right = render(
+        &world,
+        &rig.right,
+        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
+        p.supersample,
+    );
+    let (rg, ro) = match p.preset {
+        Preset::Paper => (0.97, 2.0),
+        Preset::Random => (rng.range(0.88, 1.12), rng.range(-8.0, 8.0)),
+    };
+    let w = rig.left.width;
+    sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
+    sensor(&mut right, w, p.blur, p.noise, rg, ro, &mut rng);
+    let (tilt, spin) = face_angles(&centre, &axes);
+    RenderedScene {
+        truth: SceneTruth {
+            name,
+            present,
+            camera_xyz: present.then_some(centre),
+            robot_xyz: present.then(|| robot.apply(&centre)),
+            camera_rotation: present.then_some(axes),
+            distance_m: present.then(|| centre.norm()),
+            tilt_deg: present.then_some(tilt),
+            spin_deg: present.then_some(spin),
+            occlusion: if present { occlusion } else { 0.0 },
+        },
+        left: to_u8(left),
+        right: to_u8(right),
+    }
+}
+
+/// The scene's lighting: its gain and the direction towards the light (camera frame: up is
+/// -y, towards the camera -z). The paper's lab is evenly lit; random scenes vary in gain and
+/// direction.
+fn lighting(p: &SynthParams, rng: &mut Rng) -> (f64, Vector3<f64>) {
+    match p.preset {
         Preset::Paper => (1.0, Vector3::new(0.3, -0.8, -0.5).normalize()),
         Preset::Random => (
             rng.range(0.6, 1.25),
@@ -344,16 +392,26 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             )
             .normalize(),
         ),
-    };
+    }
+}
+
+/// The box (the target face on its front when `present`, a decoy otherwise) at `centre`
+/// with `axes` and `size`, shaded for `(gain, light)`, and the table under it.
+fn add_box_and_table(
+    world: &mut World,
+    (centre, axes, size): (&Vector3<f64>, &Rotation3<f64>, [f64; 3]),
+    present: bool,
+    (gain, light): (f64, &Vector3<f64>),
+) {
     // Shade of a surface with outward normal n: ambient plus Lambert.
-    let shade = |n: Vector3<f64>| (gain * (0.55 + 0.45 * n.dot(&light).max(0.0))) as f32;
+    let shade = |n: Vector3<f64>| (gain * (0.55 + 0.45 * n.dot(light).max(0.0))) as f32;
     let col = |k: usize| axes.matrix().column(k).into_owned();
     // Outward normals in the order of BoxObject::shade: front (-z), back, -x, +x, -y, +y.
     let shades = [-col(2), col(2), -col(0), col(0), -col(1), col(1)].map(shade);
     world.target = Some(BoxObject {
-        centre,
-        axes,
-        size: [fw, fh, p.box_depth_m],
+        centre: *centre,
+        axes: *axes,
+        size,
         front: if present { 0 } else { 5 },
         sides: 1,
         side_px_per_m: 1500.0,
@@ -362,7 +420,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
     // The table under the box (camera y is down), and the wall behind everything. The table
     // top stays below the cameras (y > 0.04 m) so that they never look at its underside: the
     // paper's L08-L09 lift the box 6-8 cm above the table level of L01.
-    let low = box_lowest_y(&centre, &axes, [fw, fh, p.box_depth_m]).max(0.04);
+    let low = box_lowest_y(centre, axes, size).max(0.04);
     world.surfaces.push(Surface {
         centre: Vector3::new(0.0, low + 0.0005, centre.z),
         ax: Vector3::x(),
@@ -372,6 +430,11 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
         px_per_m: 700.0,
         shade: shade(-Vector3::y()),
     });
+}
+
+/// The wall behind everything, at a random distance behind the box at `centre`, and a few
+/// textured panels on the wall side of the box (clutter).
+fn add_wall_and_clutter(world: &mut World, centre: &Vector3<f64>, gain: f64, rng: &mut Rng) {
     let wall_z = centre.z + 0.35 + rng.range(0.0, 0.5);
     world.surfaces.push(Surface {
         centre: Vector3::new(0.0, 0.0, wall_z),
@@ -400,30 +463,11 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             shade: (gain * rng.range(0.7, 1.1)) as f32,
         });
     }
-    let mut occlusion = 0.0;
-    if p.preset == Preset::Random && p.max_occlusion > 0.0 && rng.uniform() < 0.5 {
-        let want = rng.range(0.02, p.max_occlusion);
-        occlusion = add_occluder(&mut world, &centre, &axes, [fw, fh], want, &mut rng, gain);
-    }
-    let mut left = render(
-        &world,
-        &rig.left,
-        (&Rotation3::identity(), &Vector3::zeros()),
-        p.supersample,
-    );
-    let mut right = render(
-        &world,
-        &rig.right,
-        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
-        p.supersample,
-    );
-    let (rg, ro) = match p.preset {
-        Preset::Paper => (0.97, 2.0),
-        Preset::Random => (rng.range(0.88, 1.12), rng.range(-8.0, 8.0)),
-    };
-    let w = rig.left.width;
-    sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
-    sensor(&mut right, w, p.blur, p.noise, rg, ro, &mut rng);
+}
+
+/// The face's tilt (its normal against the line of sight) and spin (its x axis against the
+/// camera's, seen along the line of sight), degrees.
+fn face_angles(centre: &Vector3<f64>, axes: &Rotation3<f64>) -> (f64, f64) {
     let line_of_sight = centre.normalize();
     let normal_in = axes.matrix().column(2).into_owned();
     let tilt = normal_in
@@ -432,7 +476,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
         .acos()
         .to_degrees();
     // Spin: the face's x axis against the camera's, seen along the line of sight.
-    let base = facing(&centre);
+    let base = facing(centre);
     let ex = axes.matrix().column(0).into_owned();
     let bx = base.matrix().column(0).into_owned();
     let by = base.matrix().column(1).into_owned();
@@ -441,21 +485,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
         .atan2(ex.dot(&bx))
         .to_degrees()
         .rem_euclid(360.0);
-    RenderedScene {
-        truth: SceneTruth {
-            name,
-            present,
-            camera_xyz: present.then_some(centre),
-            robot_xyz: present.then(|| robot.apply(&centre)),
-            camera_rotation: present.then_some(axes),
-            distance_m: present.then(|| centre.norm()),
-            tilt_deg: present.then_some(tilt),
-            spin_deg: present.then_some(spin),
-            occlusion: if present { occlusion } else { 0.0 },
-        },
-        left: to_u8(left),
-        right: to_u8(right),
-    }
+    (tilt, spin)
 }
 
 /// Renders every scene of a set (scenes in parallel; each scene is deterministic alone).

@@ -135,11 +135,6 @@ pub enum Miss {
         /// Whether the other view was strong (the outlines then did not agree).
         other_strong: bool,
     },
-    /// A view's miss, and why the other view's outline could not be carried over to it.
-    TransferFailed {
-        miss: Box<Miss>,
-        transfer: crate::stereo::transfer::TransferFailure,
-    },
 }
 
 impl fmt::Display for Miss {
@@ -195,9 +190,6 @@ impl fmt::Display for Miss {
                 } else {
                     write!(f, ", or the other view to find the target)")
                 }
-            }
-            Miss::TransferFailed { miss, transfer } => {
-                write!(f, "{miss}; stereo transfer: {transfer}")
             }
         }
     }

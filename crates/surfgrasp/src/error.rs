@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use crate::stereo::View;
+use crate::geometry::View;
 
 /// The crate's error type.
 #[derive(Debug, thiserror::Error)]
@@ -145,6 +145,14 @@ impl Error {
         Error::MissingKey {
             file: file.to_string(),
             key: key.into(),
+        }
+    }
+
+    /// A camera or rig from `what` that cannot work as given.
+    pub fn camera(what: impl std::fmt::Display, problem: impl std::fmt::Display) -> Self {
+        Error::Camera {
+            what: what.to_string(),
+            problem: problem.to_string(),
         }
     }
 

@@ -68,7 +68,8 @@ fn camera(node: &Node<'_>) -> Result<Camera> {
         width: wh[0] as usize,
         height: wh[1] as usize,
     };
-    cam.validate(&format!("{}: {}", node.file, node.key))?;
+    cam.validate()
+        .map_err(|p| Error::camera(format!("{}: {}", node.file, node.key), p))?;
     Ok(cam)
 }
 

@@ -89,7 +89,7 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraInfo> {
             .err("focal lengths P[0][0] and P[1][1] must be positive"));
     }
     let camera = Camera::from_opencv(&k, &d, width, height);
-    camera.validate(&file)?;
+    camera.validate().map_err(|p| Error::camera(&file, p))?;
     Ok(CameraInfo {
         camera,
         rectification: rect.into_inner(),

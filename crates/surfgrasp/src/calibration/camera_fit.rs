@@ -256,7 +256,9 @@ pub fn calibrate_camera(
     let dof = 2 * views.len() * object.len() - unknowns;
     let s = parameter_std(&sol.normal, sol.cost, dof, &fixed, N_INTRINSICS);
     let camera = camera_of(k, width, height);
-    camera.validate("the calibrated camera")?;
+    camera
+        .validate()
+        .map_err(|p| Error::camera("the calibrated camera", p))?;
     Ok(CameraCalibration {
         camera,
         poses,

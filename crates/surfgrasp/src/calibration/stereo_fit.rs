@@ -114,23 +114,12 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Calibrates the rig from views whose board was found whole in both images (`left[i]` and
-/// `right[i]` the same corners, in `object` order), for images of `width x height`, holding
-/// fixed in both cameras what `opts` says (in the cameras' own fits and in the joint one).
-pub fn calibrate_stereo(
-    object: &[[f64; 3]],
-    left: &[Vec<Point>],
-    right: &[Vec<Point>],
-    width: usize,
-    height: usize,
-    opts: FitOptions,
-) -> Result<StereoCalibration> {
-    assert_eq!(left.len(), right.len(), "one right view per left view");
-    let within = |side: &str, e: Error| calibration_error(format!("{side} camera: {e}"));
-    let lc = calibrate_camera(object, left, width, height, opts).map_err(|e| within("left", e))?;
-    let rc =
-        calibrate_camera(object, right, width, height, opts).map_err(|e| within("right", e))?;
-    // Median start for R, T over the views (robust to one badly posed view).
+/// The start for `R, T`: each view's relative pose of the two cameras, the median of each
+/// component over the views (robust to one badly posed view).
+fn median_extrinsics(
+    lc: &CameraCalibration,
+    rc: &CameraCalibration,
+) -> (Vector3<f64>, Vector3<f64>) {
     let per_view: Vec<(Vector3<f64>, Vector3<f64>)> = lc
         .poses
         .iter()
@@ -150,6 +139,71 @@ pub fn calibrate_stereo(
     };
     let rvec0 = Vector3::new(med(0), med(1), med(2));
     let t0 = Vector3::new(med(3), med(4), med(5));
+
+    (rvec0, t0)
+}
+
+/// The RMS reprojection error of each view of the joint fit at `s`, left and right image
+/// (`views` views of `n` corners).
+fn per_view_rms(problem: &Joint<'_>, s: &[f64], views: usize, n: usize) -> Vec<[f64; 2]> {
+    (0..views)
+        .map(|v| {
+            let side = |k: usize| {
+                let sum: f64 = (0..n)
+                    .map(|j| {
+                        let b = 2 * n * v + k * n + j;
+                        let l: Vec<f64> = problem.block_params(b).iter().map(|&i| s[i]).collect();
+                        let r = problem.residual(b, &l);
+                        r[0] * r[0] + r[1] * r[1]
+                    })
+                    .sum();
+                (sum / n as f64).sqrt()
+            };
+            [side(0), side(1)]
+        })
+        .collect()
+}
+
+/// The standard deviation of the baseline `|T|` from `T`'s covariance block, to first order:
+/// `u^T C u` with `u = T / |T|`, `C = s^2 (J^T J)^-1`; NaN when the normal matrix is singular.
+fn baseline_std(sol: &lm::Solution, dof: usize, translation: &Vector3<f64>) -> f64 {
+    let s2 = sol.cost / dof.max(1) as f64;
+    match sol.normal.clone().try_inverse() {
+        Some(inv) => {
+            let u = translation / translation.norm();
+            let mut v = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    v += u[i] * u[j] * inv[(EXTRINSICS + 3 + i, EXTRINSICS + 3 + j)];
+                }
+            }
+            if s2 * v > 0.0 {
+                (s2 * v).sqrt()
+            } else {
+                f64::NAN
+            }
+        }
+        None => f64::NAN,
+    }
+}
+
+/// Calibrates the rig from views whose board was found whole in both images (`left[i]` and
+/// `right[i]` the same corners, in `object` order), for images of `width x height`, holding
+/// fixed in both cameras what `opts` says (in the cameras' own fits and in the joint one).
+pub fn calibrate_stereo(
+    object: &[[f64; 3]],
+    left: &[Vec<Point>],
+    right: &[Vec<Point>],
+    width: usize,
+    height: usize,
+    opts: FitOptions,
+) -> Result<StereoCalibration> {
+    assert_eq!(left.len(), right.len(), "one right view per left view");
+    let within = |side: &str, e: Error| calibration_error(format!("{side} camera: {e}"));
+    let lc = calibrate_camera(object, left, width, height, opts).map_err(|e| within("left", e))?;
+    let rc =
+        calibrate_camera(object, right, width, height, opts).map_err(|e| within("right", e))?;
+    let (rvec0, t0) = median_extrinsics(&lc, &rc);
 
     let mut x = Vec::new();
     x.extend_from_slice(&intrinsic_vector(&lc.camera));
@@ -188,46 +242,11 @@ pub fn calibrate_stereo(
         })
         .collect();
     let n = object.len();
-    let per_view_rms_px: Vec<[f64; 2]> = (0..left.len())
-        .map(|v| {
-            let side = |k: usize| {
-                let sum: f64 = (0..n)
-                    .map(|j| {
-                        let b = 2 * n * v + k * n + j;
-                        let l: Vec<f64> = problem.block_params(b).iter().map(|&i| s[i]).collect();
-                        let r = problem.residual(b, &l);
-                        r[0] * r[0] + r[1] * r[1]
-                    })
-                    .sum();
-                (sum / n as f64).sqrt()
-            };
-            [side(0), side(1)]
-        })
-        .collect();
+    let per_view_rms_px = per_view_rms(&problem, s, left.len(), n);
     let rms_px = (sol.cost / (2 * n * left.len()) as f64).sqrt();
     let dof = 4 * n * left.len() - free;
     let std = parameter_std(&sol.normal, sol.cost, dof, &fixed, POSES);
-    // |T|'s variance from T's covariance block, to first order: u^T C u, u = T/|T|.
-    let std_baseline_m = {
-        let s2 = sol.cost / dof.max(1) as f64;
-        match sol.normal.clone().try_inverse() {
-            Some(inv) => {
-                let u = translation / translation.norm();
-                let mut v = 0.0;
-                for i in 0..3 {
-                    for j in 0..3 {
-                        v += u[i] * u[j] * inv[(EXTRINSICS + 3 + i, EXTRINSICS + 3 + j)];
-                    }
-                }
-                if s2 * v > 0.0 {
-                    (s2 * v).sqrt()
-                } else {
-                    f64::NAN
-                }
-            }
-            None => f64::NAN,
-        }
-    };
+    let std_baseline_m = baseline_std(&sol, dof, &translation);
     let cam = |k: &[f64]| -> Camera { camera_of(k, width, height) };
     let rig = StereoRig::new(
         cam(kl),

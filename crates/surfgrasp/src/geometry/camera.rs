@@ -19,8 +19,41 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::error::{Error, Result};
 use crate::geometry::Point;
+
+/// Why a camera's values cannot describe a camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CameraProblem {
+    NotFinite {
+        name: &'static str,
+        value: f64,
+    },
+    FocalNotPositive {
+        name: &'static str,
+        value: f64,
+    },
+    /// One of width and height is 0 and the other not.
+    EmptySize {
+        width: usize,
+        height: usize,
+    },
+}
+
+impl std::fmt::Display for CameraProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CameraProblem::NotFinite { name, value } => {
+                write!(f, "{name} is not finite ({value})")
+            }
+            CameraProblem::FocalNotPositive { name, value } => {
+                write!(f, "focal length {name} must be positive, got {value}")
+            }
+            CameraProblem::EmptySize { width, height } => {
+                write!(f, "image size {width}x{height} is empty")
+            }
+        }
+    }
+}
 
 /// `K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`.
 pub fn intrinsic_matrix(fx: f64, fy: f64, cx: f64, cy: f64, skew: f64) -> Matrix3<f64> {
@@ -91,9 +124,8 @@ impl Camera {
         }
     }
 
-    /// Checks every value: finite, positive focal lengths and image size. `what` names the
-    /// file and camera in the error ("rig.yml: left camera").
-    pub fn validate(&self, what: &str) -> Result<()> {
+    /// Checks every value: finite, positive focal lengths and image size.
+    pub fn validate(&self) -> Result<(), CameraProblem> {
         let named = [
             ("fx", self.fx),
             ("fy", self.fy),
@@ -111,24 +143,18 @@ impl Camera {
         ];
         for (k, v) in named {
             if !v.is_finite() {
-                return Err(Error::Camera {
-                    what: what.to_string(),
-                    problem: format!("{k} is not finite ({v})"),
-                });
+                return Err(CameraProblem::NotFinite { name: k, value: v });
             }
         }
         for (k, v) in [("fx", self.fx), ("fy", self.fy)] {
             if v <= 0.0 {
-                return Err(Error::Camera {
-                    what: what.to_string(),
-                    problem: format!("focal length {k} must be positive, got {v}"),
-                });
+                return Err(CameraProblem::FocalNotPositive { name: k, value: v });
             }
         }
         if (self.width == 0) != (self.height == 0) {
-            return Err(Error::Camera {
-                what: what.to_string(),
-                problem: format!("image size {}x{} is empty", self.width, self.height),
+            return Err(CameraProblem::EmptySize {
+                width: self.width,
+                height: self.height,
             });
         }
         Ok(())
@@ -364,17 +390,21 @@ mod tests {
     fn validation_names_the_bad_value() {
         let mut cam = distorted();
         cam.fx = -5.0;
-        let e = cam
-            .validate("rig.yml: left camera")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("rig.yml: left camera") && e.contains("fx"),
-            "{e}"
+        let e = cam.validate().unwrap_err();
+        assert_eq!(
+            e,
+            CameraProblem::FocalNotPositive {
+                name: "fx",
+                value: -5.0
+            }
         );
+        assert_eq!(e.to_string(), "focal length fx must be positive, got -5");
         let mut cam = distorted();
         cam.distortion[1] = f64::NAN;
-        let e = cam.validate("x").unwrap_err().to_string();
-        assert!(e.contains("k2"), "{e}");
+        let e = cam.validate().unwrap_err();
+        assert!(
+            matches!(e, CameraProblem::NotFinite { name: "k2", .. }),
+            "{e}"
+        );
     }
 }

@@ -30,7 +30,7 @@ use crate::geometry::{Point, RigidExt};
 use crate::model::TargetModel;
 use crate::pose::{self, PoseEstimate, PoseUnavailable};
 use crate::stereo::rig::StereoRig;
-use crate::stereo::transfer::{self, Source, TransferNote};
+use crate::stereo::transfer::{self, Source, TransferFailure, TransferNote};
 use crate::stereo::triangulation::{triangulate, triangulate_paper, Rejection, StereoPoint};
 use crate::stereo::View;
 use centre::{local_right_centre, LocalCentre};
@@ -47,13 +47,31 @@ pub struct Found {
     pub pose: Result<PoseEstimate, PoseUnavailable>,
 }
 
+/// Why a view of the pair has no outline: its detection's miss and, when the other view's
+/// outline could not be carried over to it, why not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewMiss {
+    pub miss: Miss,
+    pub transfer: Option<TransferFailure>,
+}
+
+impl fmt::Display for ViewMiss {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.miss)?;
+        if let Some(t) = &self.transfer {
+            write!(f, "; stereo transfer: {t}")?;
+        }
+        Ok(())
+    }
+}
+
 /// Why the target was not located.
 #[derive(Clone, Debug, PartialEq)]
 pub enum NotFound {
     /// Neither view found the target.
-    NotInEitherView { left: Miss, right: Miss },
+    NotInEitherView { left: ViewMiss, right: ViewMiss },
     /// One view found the target, the other did not (and no outline could be carried over).
-    OnlyInOneView { seen: View, missing: Miss },
+    OnlyInOneView { seen: View, missing: ViewMiss },
     /// The two centres give no point.
     Triangulation(Rejection),
     /// The surface's disparity at the centre and the two homographies' disagree: one of
@@ -147,6 +165,26 @@ pub struct Evidence {
     /// When one view's outline was carried over from the other by stereo transfer
     /// ([`crate::stereo::transfer`]), the evidence for it.
     pub transferred: Option<TransferNote>,
+    /// When a view lacked an outline and the other's could not be carried over to it: that
+    /// view, and why not.
+    pub transfer_failure: Option<(View, TransferFailure)>,
+}
+
+impl Evidence {
+    /// Why `view` has no outline (`None` when it has one).
+    pub fn view_miss(&self, view: View) -> Option<ViewMiss> {
+        let d = match view {
+            View::Left => &self.left,
+            View::Right => &self.right,
+        };
+        let transfer = self
+            .transfer_failure
+            .and_then(|(v, t)| (v == view).then_some(t));
+        d.miss().map(|m| ViewMiss {
+            miss: m.clone(),
+            transfer,
+        })
+    }
 }
 
 /// The result of localisation.
@@ -213,16 +251,20 @@ pub fn locate(
     );
     let pre = [dl.clone(), dr.clone()];
     let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
-    let mut transferred = None;
+    let mut transfer = Ok(None);
     if params.method == Method::Default && !(dl.found() && dr.found()) {
-        (dl, dr, transferred) = transfer_to_missing_view(&cx, dl, dr, &pre);
+        (dl, dr, transfer) = transfer_to_missing_view(&cx, dl, dr, &pre);
     }
-    let loc = localise(&cx, dl, dr, transferred);
+    let (transferred, failure) = match transfer {
+        Ok(note) => (note, None),
+        Err(failure) => (None, Some(failure)),
+    };
+    let loc = localise(&cx, dl, dr, transferred, failure);
     settle_disagreement(&cx, &loc).unwrap_or(loc)
 }
 
-/// A view without an outline: the other's carried over ([`crate::stereo::transfer`]), or the
-/// reason why not added to its miss. The source is a view found after corroboration or,
+/// A view without an outline: the other's carried over ([`crate::stereo::transfer`]) with
+/// its note, or the view and why not. The source is a view found after corroboration or,
 /// failing that, a view that found the target with at least `transfer_min_inliers` inliers
 /// before it (`pre`) but was too weak to stand alone (the transfer then brings the other
 /// view's evidence). A firm view wins over a demoted one, then the one with more inliers.
@@ -231,7 +273,11 @@ fn transfer_to_missing_view(
     dl: Detection,
     dr: Detection,
     pre: &[Detection; 2],
-) -> (Detection, Detection, Option<TransferNote>) {
+) -> (
+    Detection,
+    Detection,
+    Result<Option<TransferNote>, (View, transfer::TransferFailure)>,
+) {
     let params = cx.params;
     let source = |post: &Detection, pre: &Detection| {
         if post.found() {
@@ -251,7 +297,7 @@ fn transfer_to_missing_view(
         (None, None) => None,
     };
     let Some((found, from)) = pick else {
-        return (dl, dr, None);
+        return (dl, dr, Ok(None));
     };
     // A source that could not stand alone needs the other view's full bar of agreeing
     // matches: its own few inliers may sit on clutter that both views see.
@@ -265,20 +311,8 @@ fn transfer_to_missing_view(
         params.detect.min_inliers.max(params.weak_min_inliers)
     };
     match carry_over(cx, found, from, (&dl, &dr), min_agree) {
-        Ok((l, r, note)) => (l, r, Some(note)),
-        Err(why) => {
-            let with_reason = |d: Detection| {
-                let miss = d.miss().cloned().unwrap_or(Miss::NoHomography);
-                d.demoted(Miss::TransferFailed {
-                    miss: Box::new(miss),
-                    transfer: why,
-                })
-            };
-            match from {
-                View::Left => (dl, with_reason(dr), None),
-                View::Right => (with_reason(dl), dr, None),
-            }
-        }
+        Ok((l, r, note)) => (l, r, Ok(Some(note))),
+        Err(why) => (dl, dr, Err((from.other(), why))),
     }
 }
 
@@ -346,7 +380,7 @@ fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisat
     let weak = cx.params.weak_min_inliers;
     let (l, r, mut note) = carry_over(cx, found.clone(), from, (&ev.left, &ev.right), weak).ok()?;
     note.replaced = Some((homographies_px, surface_px));
-    let retry = localise(cx, l, r, Some(note));
+    let retry = localise(cx, l, r, Some(note), None);
     let settles = retry
         .evidence
         .point
@@ -356,12 +390,14 @@ fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisat
 }
 
 /// Localises from the two detections (see [`locate`]); `transferred` notes a view whose
-/// outline was carried over from the other.
+/// outline was carried over from the other, `transfer_failure` a view whose outline could
+/// not be.
 fn localise(
     cx: &Context<'_>,
     left: Detection,
     right: Detection,
     transferred: Option<TransferNote>,
+    transfer_failure: Option<(View, TransferFailure)>,
 ) -> Localisation {
     let mut evidence = Evidence {
         left,
@@ -370,11 +406,9 @@ fn localise(
         point: None,
         surface_pairs: Vec::new(),
         transferred,
+        transfer_failure,
     };
-    let outcome = match position(cx, &mut evidence) {
-        Ok(found) => Outcome::Found(Box::new(found)),
-        Err(why) => Outcome::NotFound(why),
-    };
+    let outcome = position(cx, &mut evidence);
     Localisation {
         outcome,
         method: cx.params.method,
@@ -384,21 +418,24 @@ fn localise(
 
 /// The target's position from the two detections in `ev` (which gains the image points, the
 /// point and the surface pairs on the way), and its pose.
-fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Found, NotFound> {
+fn position(cx: &Context<'_>, ev: &mut Evidence) -> Outcome {
     let (rig, params) = (cx.rig, cx.params);
     let (cl, cr) = match (ev.left.outline(), ev.right.outline()) {
         (Some(l), Some(r)) => match params.method {
             Method::Paper => (l.corner_mean, r.corner_mean),
             Method::Default => (l.center, r.center),
         },
-        (l, r) => return Err(missing_view(l.is_some(), &ev.left, r.is_some(), &ev.right)),
+        _ => return Outcome::NotFound(missing_view(ev).expect("a view without an outline")),
     };
     let tri = match params.method {
         Method::Paper => triangulate_paper(rig, cl, cr),
         Method::Default => triangulate(rig, cl, cr),
     };
     ev.image_points = Some([cl, cr]);
-    let mut p = tri.map_err(NotFound::Triangulation)?;
+    let mut p = match tri {
+        Ok(p) => p,
+        Err(why) => return Outcome::NotFound(NotFound::Triangulation(why)),
+    };
     ev.surface_pairs = surface_pairs(
         rig,
         &ev.left,
@@ -432,7 +469,7 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Found, NotFound> {
                 homographies,
             } => {
                 ev.point = Some(p);
-                return Err(NotFound::SurfaceDisagrees {
+                return Outcome::NotFound(NotFound::SurfaceDisagrees {
                     surface_px: surface,
                     homographies_px: homographies,
                 });
@@ -444,39 +481,31 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Found, NotFound> {
     let camera_xyz = p.camera_xyz;
     ev.point = Some(p);
     if epipolar > params.max_epipolar_px {
-        return Err(NotFound::EpipolarError {
+        return Outcome::NotFound(NotFound::EpipolarError {
             error_px: epipolar,
             max_px: params.max_epipolar_px,
         });
     }
-    Ok(Found {
+    Outcome::Found(Box::new(Found {
         camera_xyz,
         robot_xyz: rig.robot.map(|r| r.apply(&camera_xyz)),
         pose: face_pose(cx, ev),
-    })
+    }))
 }
 
-/// Why the views do not both have an outline.
-fn missing_view(
-    left_found: bool,
-    left: &Detection,
-    right_found: bool,
-    right: &Detection,
-) -> NotFound {
-    let miss = |d: &Detection| d.miss().cloned().unwrap_or(Miss::NoHomography);
-    match (left_found, right_found) {
-        (false, true) => NotFound::OnlyInOneView {
+/// Why the views do not both have an outline (`None` when they do).
+fn missing_view(ev: &Evidence) -> Option<NotFound> {
+    match (ev.view_miss(View::Left), ev.view_miss(View::Right)) {
+        (None, None) => None,
+        (Some(missing), None) => Some(NotFound::OnlyInOneView {
             seen: View::Right,
-            missing: miss(left),
-        },
-        (true, false) => NotFound::OnlyInOneView {
+            missing,
+        }),
+        (None, Some(missing)) => Some(NotFound::OnlyInOneView {
             seen: View::Left,
-            missing: miss(right),
-        },
-        _ => NotFound::NotInEitherView {
-            left: miss(left),
-            right: miss(right),
-        },
+            missing,
+        }),
+        (Some(left), Some(right)) => Some(NotFound::NotInEitherView { left, right }),
     }
 }
 

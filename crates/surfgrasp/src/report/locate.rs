@@ -5,7 +5,7 @@ use surfgrasp_surf::SurfParams;
 
 use super::{xyz, DetectionReport, ImageReport};
 use crate::geometry::rotation::{quaternion_xyzw, rotation_error_deg};
-use crate::geometry::{Point, Rigid};
+use crate::geometry::{Point, Rigid, View};
 use crate::localisation::{Centre, LocateParams, Method};
 use crate::locator::{Frame, ImageInfo, Locator};
 use crate::pose::{grasp, PoseEstimate};
@@ -264,8 +264,12 @@ impl LocateReport {
         let (model, rig, params) = (locator.model(), locator.rig(), locator.params());
         let found = loc.found();
         let point = ev.point.as_ref();
-        let side = |i: usize, d, info: &ImageInfo| SideReport {
-            detection: DetectionReport::new(d),
+        let side = |i: usize, view: View, d, info: &ImageInfo| SideReport {
+            detection: DetectionReport {
+                // A view's reason includes why the other's outline was not carried over.
+                reason: ev.view_miss(view).map(|m| m.to_string()),
+                ..DetectionReport::new(d)
+            },
             image_point: ev.image_points.map(|p| p[i]),
             image: ImageReport {
                 path: info.name.clone(),
@@ -281,8 +285,8 @@ impl LocateReport {
             reason: loc.not_found().map(|n| n.to_string()),
             method: loc.method,
             centre: params.centre,
-            left: side(0, &ev.left, &frame.images[0]),
-            right: side(1, &ev.right, &frame.images[1]),
+            left: side(0, View::Left, &ev.left, &frame.images[0]),
+            right: side(1, View::Right, &ev.right, &frame.images[1]),
             transferred: ev.transferred.map(|n| n.to_string()),
             disparity_px: point.map(|p| p.disparity_px),
             epipolar_error_px: point.map(|p| p.epipolar_error_px),

@@ -62,8 +62,12 @@ impl StereoRig {
     /// and a baseline that is not along the left optical axis (such a rig cannot triangulate
     /// the centre of its view). `what` names the file in errors.
     pub fn new(left: Camera, right: Camera, extrinsics: Rigid, what: &str) -> Result<Self> {
-        left.validate(&format!("{what}: left camera"))?;
-        right.validate(&format!("{what}: right camera"))?;
+        let check = |c: &Camera, side: &str| {
+            c.validate()
+                .map_err(|p| Error::camera(format!("{what}: {side} camera"), p))
+        };
+        check(&left, "left")?;
+        check(&right, "right")?;
         let translation = extrinsics.translation.vector;
         if translation.iter().any(|v| !v.is_finite()) {
             return Err(camera_error(
