@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Issue 6's scaling and memory tables: detect+describe time against image area (0.3, 1, 3 and
-# 12 Mpx crops of a mosaic of real photos) and against keypoint count (one VGA image, several
-# thresholds), at 1 and 2 threads; peak resident memory of `detect` on the 12-Mpx image and of
-# `locate` on the built-in VGA stereo sample with a saved target model.
+# The scaling and memory tables of docs/measurements.md: detect+describe time against image
+# area (0.3, 1, 3 and 12 Mpx crops of a mosaic of real photos) and against keypoint count (one
+# VGA image, several thresholds), at 1 and 2 threads; peak resident memory of `detect` on the
+# 12-Mpx image and of `locate` on the built-in VGA stereo sample with a saved target model.
 #   PY=/path/to/python-with-Pillow scripts/bench_scaling.sh [OUT_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."

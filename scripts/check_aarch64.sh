@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 6's portability check: build surfgrasp for aarch64, run the `surf` crate's tests under
+# Portability check: build surfgrasp for aarch64, run the SURF crate's tests under
 # qemu's user-mode emulation (its kernels take the NEON path there), and compare `detect` and
 # `locate` on aarch64 with the native x86-64 build, bit for bit where they should be.
 # Needs the aarch64 standard library, a cross linker and qemu, e.g. on Debian:
@@ -14,8 +14,8 @@ DIR=${A64_TARGET_DIR:-target/aarch64-check}
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=${A64_LINKER:-aarch64-linux-gnu-gcc}
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L ${A64_SYSROOT:-/usr/aarch64-linux-gnu}"
 cargo build --release -q
-cargo build --release -q --target $TGT --target-dir "$DIR" -p surfgrasp --bin surfgrasp
-cargo test --release -q --target $TGT --target-dir "$DIR" -p surf 2>&1 | grep -E 'test result|FAILED|panicked'
+cargo build --release -q --target $TGT --target-dir "$DIR" -p surfgrasp-cli --bin surfgrasp
+cargo test --release -q --target $TGT --target-dir "$DIR" -p surfgrasp-surf 2>&1 | grep -E 'test result|FAILED|panicked'
 X86=./target/release/surfgrasp
 ARM="$CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER $DIR/$TGT/release/surfgrasp"
 TMP=$(mktemp -d)

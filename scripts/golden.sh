@@ -419,7 +419,7 @@ CB=data/opencv-stereo-chessboard
 MB=data/middlebury/2014-Q
 
 # ---- generated inputs ---------------------------------------------------------------------
-gen py crop $MB/Adirondack/im0.png 72 168 128 128 inputs/adirondack_crop.png   # as tests/cli_locate.rs
+gen py crop $MB/Adirondack/im0.png 72 168 128 128 inputs/adirondack_crop.png   # as crates/surfgrasp-cli/tests/cli/locate.rs
 gen py crop $MB/Motorcycle/im0.png 312 168 128 128 inputs/motorcycle_crop.png
 gen py luma16 $MB/Adirondack/im0.png inputs/adirondack_16bit.png
 gen py mask 512 384 inputs/box_in_scene_mask.png
@@ -533,7 +533,7 @@ run locate_pairs_sample locate --target out/models/sample.model --rig sample/rig
 run locate_pairs_stdin --stdin inputs/pairs_stdin.txt locate --target sample/target.png --rig sample/rig.yaml --pairs -
 fail locate_pairs_missing_image locate --target sample/target.png --rig sample/rig.yaml --pairs sample/pairs_missing.txt
 
-# ---- locate: Middlebury 2014-Q through calib.txt (as tests/cli_locate.rs) -----------------
+# ---- locate: Middlebury 2014-Q through calib.txt (as crates/surfgrasp-cli/tests/cli/locate.rs) -----------------
 MBA=(--left $MB/Adirondack/im0.png --right $MB/Adirondack/im1.png --rig $MB/Adirondack/calib.txt)
 run locate_middlebury_adirondack locate --json --target inputs/adirondack_crop.png "${MBA[@]}"
 run locate_middlebury_adirondack_homography locate --json --target inputs/adirondack_crop.png "${MBA[@]}" --centre homography

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Writes the images of the speed-vs-area table (issue 6): one 4096x3072 mosaic of real photos
-from ../shared/data (640x480 centre crops of the Oxford graf, boat, bikes, leuven first images and
+"""Writes the images of the speed-vs-area table in docs/measurements.md: one 4096x3072 mosaic
+of real photos from ../shared/data (640x480 centre crops of the Oxford graf, boat, bikes, leuven first images and
 the Middlebury 2014-Q left views, at native resolution, tiled in turn), and its top-left crops of 0.3, 1, 3 and
 12 Mpx. Native-resolution tiles keep the texture density of real photos, so the keypoint count
 grows with the area as it would with a larger sensor, unlike an upsampled image.

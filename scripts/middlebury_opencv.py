@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""OpenCV by hand on the Middlebury crops that `examples/middlebury_grid.rs` lists: SIFT (or
-SURF with the non-free build) on the crop and on both full images, 2-NN ratio test 0.8,
-cv2.findHomography (RANSAC, 3 px), at least 12 inliers in each image, the crop centre mapped
+"""OpenCV by hand on the Middlebury crops that `crates/surfgrasp-synth/examples/middlebury_grid.rs`
+lists: SIFT (or SURF with the non-free build) on the crop and on both full images, 2-NN ratio
+test 0.8, cv2.findHomography (RANSAC, 3 px), at least 12 inliers in each image, the crop centre mapped
 into both images, then the same triangulation for a rectified pair as Middlebury defines it:
 Z = baseline f / (x_l - x_r + doffs).
 
-    cargo run --release -p surfgrasp --example middlebury_grid -- --crops-csv crops.csv
+    cargo run --release -p surfgrasp-synth --example middlebury_grid -- --crops-csv crops.csv
     python scripts/middlebury_opencv.py crops.csv [--method sift|surf] [--out opencv.json]
 
 Prints per scene how many crops were found, how many within 1 % of the true depth, and the

@@ -1,5 +1,6 @@
-//! The `surfgrasp` command line: parse arguments, call the library, print JSON or text, and map
-//! errors to a message on stderr and a non-zero exit code. No pipeline logic lives here.
+//! The `surfgrasp` command line: parse arguments, call the library, print its reports as JSON
+//! or text, and map errors to a message on stderr and a non-zero exit code. No pipeline logic
+//! lives here: each subcommand's module turns flags into the library's parameters.
 
 mod args;
 mod bench;
@@ -44,7 +45,8 @@ enum Command {
     Synth(Box<synth::SynthArgs>),
     /// Run locate on every scene of a synthetic set and compare with its truth.
     Eval(Box<eval::EvalArgs>),
-    /// Calibration with the tool itself: `robot` (camera-to-robot transform from point pairs).
+    /// Calibration with the tool itself: `stereo` (the rig from chessboard views) and `robot`
+    /// (the camera-to-robot transform from point pairs).
     #[command(subcommand)]
     Calibrate(calibrate::CalibrateCommand),
     /// Time detect+describe: medians over repeated runs after a warm-up, as JSON.

@@ -191,17 +191,12 @@ impl ResponseLayer {
                     }
                     row[..j0].fill(0.0);
                     row[j1 + 1..].fill(0.0);
-                    layer_row(
-                        ii,
+                    let sampling = Sampling {
                         size,
                         step,
-                        filter.norm,
-                        valid_cols,
-                        i,
-                        row,
-                        scratch,
-                        full,
-                    )
+                        norm: filter.norm,
+                    };
+                    layer_row(ii, sampling, valid_cols, i, row, scratch, full)
                 },
             );
         } else {
@@ -268,19 +263,36 @@ impl ResponseLayer {
     }
 }
 
+/// Which layer a row belongs to: filter size `L`, sampling step, and the normalisation of
+/// its responses.
+#[derive(Clone, Copy)]
+struct Sampling {
+    size: usize,
+    step: usize,
+    norm: f32,
+}
+
+/// A filter's lobe `l = L / 3`, half size `h = (L - 1) / 2` and middle-lobe half
+/// `m = (l - 1) / 2`, with the response's normalisation and `w^2` (see [`determinant`]).
+#[derive(Clone, Copy)]
+struct Lobes {
+    l: usize,
+    h: usize,
+    m: usize,
+    norm: f32,
+    w2: f32,
+}
+
 /// Determinants of grid row `i` of the layer of filter size `size` (step `step`) into `row`,
 /// over the valid columns; `scratch` holds three table-width rows. Compiled for several
 /// instruction sets and chosen at run time (`multiversion`: AVX2 on x86-64 where the CPU has
 /// it, NEON on aarch64, else the baseline); the arithmetic is the same element by element in
 /// every version (integer sums, then one f32 product and difference with no fused
 /// multiply-add), so the results are identical on every CPU.
-#[allow(clippy::too_many_arguments)]
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn layer_row(
     ii: &IntegralImage,
-    size: usize,
-    step: usize,
-    norm: f32,
+    Sampling { size, step, norm }: Sampling,
     (j0, j1): (usize, usize),
     i: usize,
     row: &mut [f32],
@@ -291,6 +303,7 @@ fn layer_row(
     let l = size / 3;
     let h = (size - 1) / 2;
     let m = (l - 1) / 2;
+    let lobes = Lobes { l, h, m, norm, w2 };
     let width = ii.stride();
     let (v, rest) = scratch.split_at_mut(width);
     let (c, d) = rest.split_at_mut(width);
@@ -303,14 +316,14 @@ fn layer_row(
         let (x0, x1) = (j0 * step, j1 * step);
         full.clear();
         full.resize(x1 + 1 - x0, 0.0);
-        full_row(v, c, d, (x0, x1), (l, h, m), norm, w2, full);
+        full_row([v, c, d], (x0, x1), lobes, full);
         for (out, &value) in row[j0..=j1].iter_mut().zip(full.iter().step_by(step)) {
             *out = value;
         }
         return;
     }
     if step == 1 {
-        full_row(v, c, d, (j0, j1), (l, h, m), norm, w2, &mut row[j0..=j1]);
+        full_row([v, c, d], (j0, j1), lobes, &mut row[j0..=j1]);
         return;
     }
     for (j, out) in row.iter_mut().enumerate().take(j1 + 1).skip(j0) {
@@ -342,16 +355,11 @@ fn determinant(dxx: u32, dyy: u32, dxy: u32, norm: f32, w2: f32) -> f32 {
 /// The determinants at every column `x` in `x0..=x1` of one row from its factor rows (see
 /// [`row_factors`]) into `out` (`x1 + 1 - x0` values): ten plain slices, which the compiler
 /// vectorises. `(l, h, m)` are the lobe, half size and middle-lobe half of the filter.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn full_row(
-    v: &[u32],
-    c: &[u32],
-    d: &[u32],
+    [v, c, d]: [&[u32]; 3],
     (x0, x1): (usize, usize),
-    (l, h, m): (usize, usize, usize),
-    norm: f32,
-    w2: f32,
+    Lobes { l, h, m, norm, w2 }: Lobes,
     out: &mut [f32],
 ) {
     let n = x1 + 1 - x0;

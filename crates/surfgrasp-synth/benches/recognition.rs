@@ -1,4 +1,5 @@
-//! Matching and RANSAC for about 300 target and 1500 scene features (the sizes): a
+//! Matching and RANSAC for about 300 target and 1500 scene features (a target model and a VGA
+//! scene at the default threshold): a
 //! textured target pasted into a cluttered scene under a perspective view.
 
 use criterion::{criterion_group, criterion_main, Criterion};

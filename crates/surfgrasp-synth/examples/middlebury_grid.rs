@@ -2,7 +2,7 @@
 //! ground truth at each crop's centre.
 //!
 //! ```text
-//! cargo run --release -p surfgrasp --example middlebury_grid -- [--stride 48] [--crops-csv OUT.csv]
+//! cargo run --release -p surfgrasp-synth --example middlebury_grid -- [--stride 48] [--crops-csv OUT.csv]
 //! ```
 //!
 //! Prints, per scene and centre mode, how many crops were found, how many land within 1 % of
@@ -13,7 +13,7 @@
 use std::io::Write;
 
 use surfgrasp::features;
-use surfgrasp::localisation::{locate, Centre, LocateParams};
+use surfgrasp::localisation::{localise, Centre, LocateParams};
 use surfgrasp::model::TargetModel;
 use surfgrasp_synth::dataset;
 use surfgrasp_synth::eval::middlebury::Scene;
@@ -67,7 +67,7 @@ fn main() -> anyhow::Result<()> {
                     centre,
                     ..LocateParams::default()
                 };
-                let l = locate(&model, &lf, &rf, &scene.rig, &p);
+                let l = localise(&model, &lf, &rf, &scene.rig, &p);
                 zs[k] = l.found().map(|f| f.camera_xyz.z);
             }
             rows.push((z, rms, cover, zs[0], zs[1]));

@@ -2,7 +2,7 @@
 //! crate's SURF and, optionally, for keypoints another detector wrote as CSV (the peers'
 //! `peer_features.py --out DIR/<seq>_img<N>.csv`), scored by the same code.
 //!
-//!     cargo run --release --example repeatability -- [--threshold T] [--csv-dir DIR]
+//!     cargo run --release -p surfgrasp-synth --example repeatability -- [--threshold T] [--csv-dir DIR]
 
 use std::path::{Path, PathBuf};
 

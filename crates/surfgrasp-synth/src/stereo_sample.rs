@@ -3,8 +3,8 @@
 //!
 //! 640x480 cameras, f = 800 px, a rectified 6 cm baseline, a 12 x 9 cm textured target face
 //! about 38 cm from the left camera, turned 25 degrees about the vertical and 10 degrees in
-//! its plane, over a cluttered background; the robot transform of the paper's Tables 1-2
-//! (issue 5): `robot = R cam + t`, `R = [[0,0,-1],[1,0,0],[0,-1,0]]`, `t = (0.379, 0.035,
+//! its plane, over a cluttered background; the robot transform that reproduces the paper's
+//! Tables 1-2 in optical camera frames: `robot = R cam + t`, `R = [[0,0,-1],[1,0,0],[0,-1,0]]`, `t = (0.379, 0.035,
 //! -0.325)` m. Each view is an exact homography of the target plane (no affine shortcut),
 //! supersampled 3x3.
 

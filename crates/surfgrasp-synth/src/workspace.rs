@@ -147,7 +147,8 @@ pub fn set_rig(p: &SynthParams) -> StereoRig {
     rig
 }
 
-/// The paper's camera-to-robot transform (issue 5): `robot = R cam + t`,
+/// The paper's camera-to-robot transform, for optical camera frames (the paper's own camera
+/// frame has y up): `robot = R cam + t`,
 /// `R = [[0,0,-1],[1,0,0],[0,-1,0]]`, `t = (0.379, 0.035, -0.325)` m.
 pub fn preset_robot() -> Rigid {
     rigid(

@@ -20,8 +20,25 @@
 //! ```
 //!
 //! With files: [`TargetModel::load_or_build`], [`calib_io::load_rig`] (OpenCV, ROS, Middlebury
-//! or the project's YAML) and [`image_io::load_gray`]; for a stream of pairs,
-//! [`Locator::stream`]. A target that is not found is a result, [`Outcome::NotFound`], whose
+//! or the project's YAML) and [`image_io::load_gray`]:
+//!
+//! ```no_run
+//! # fn main() -> surfgrasp::Result<()> {
+//! use surfgrasp::{calib_io, image_io, LocateParams, Locator, Outcome, TargetModel};
+//!
+//! let (model, _) = TargetModel::load_or_build("target.png".as_ref(), &Default::default())?;
+//! let rig = calib_io::load_rig(&["rig.yaml".into()])?; // OpenCV, ROS, Middlebury or our YAML
+//! let locator = Locator::new(model, rig, LocateParams::default())?;
+//! let (left, right) = (image_io::load_gray("l.png".as_ref())?, image_io::load_gray("r.png".as_ref())?);
+//! match locator.locate(&left, &right)?.outcome() {
+//!     Outcome::Found(f) => println!("robot frame {:?} m, pose {:?}", f.robot_xyz, f.pose),
+//!     Outcome::NotFound(why) => println!("not found: {why}"),
+//! }
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! For a stream of pairs, [`Locator::stream`]. A target that is not found is a result, [`Outcome::NotFound`], whose
 //! reason ([`localisation::NotFound`]) says why; errors ([`Error`]) are for inputs that
 //! cannot be used.
 //!

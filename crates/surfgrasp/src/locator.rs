@@ -4,7 +4,7 @@
 //! [`Locator::stream_list`] for a list of image files).
 //!
 //! Each pair runs stages 1-4: the features of both views (in parallel), then
-//! [`localisation::locate`]; when the target is not found, a second look at twice the
+//! [`localisation::localise`]; when the target is not found, a second look at twice the
 //! resolution.
 //!
 //! Why the second look: a far target covers few pixels, and its texture's fine detail falls
@@ -14,7 +14,7 @@
 //! those features back. It costs about four times the features' time, so it is spent only on
 //! frames where the native resolution found nothing: a frame where the target is found is
 //! exactly what it was without the retry. A retry's result passes every check of
-//! [`localisation::locate`] on its own, so "found" means the same in both passes.
+//! [`localisation::localise`] on its own, so "found" means the same in both passes.
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -323,7 +323,7 @@ impl Locator {
         let (lf, rf) = (l?, r?);
         let features_ms = ms(t0);
         let t1 = Instant::now();
-        let mut loc = localisation::locate(&self.model, &lf, &rf, &rig, &self.params);
+        let mut loc = localisation::localise(&self.model, &lf, &rf, &rig, &self.params);
         let mut timing = PairTiming {
             features: features_ms,
             recognition_and_triangulation: ms(t1),
@@ -350,7 +350,7 @@ impl Locator {
                 // layers take about 20 MB, and two at once would take `locate` over 50 MB
                 // resident.
                 let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
-                let retry = localisation::locate(&self.model, &ul, &ur, &rig, p);
+                let retry = localisation::localise(&self.model, &ul, &ur, &rig, p);
                 timing.upsampled_retry = Some(ms(t2));
                 match retry.outcome {
                     Outcome::Found(_) => {

@@ -1,6 +1,7 @@
 //! Evaluation of `locate` on a synthetic set against its manifest's exact truth: per-scene
 //! errors in the camera and the robot frame, detection rate, false positives, and error
-//! statistics, overall and on the subsets the issues name.
+//! statistics, overall and on the subsets of the targets that matter for grasping (tilts up
+//! to 50 degrees, distances up to 0.6 m).
 
 use std::path::Path;
 
@@ -152,7 +153,8 @@ impl Summary {
     }
 }
 
-/// The summary subsets reported beside the whole set: the limits the issues' targets name.
+/// The summary subsets reported beside the whole set: tilts up to 50 degrees, distances up
+/// to 0.6 m, and both.
 pub fn subsets(rows: &[SceneResult]) -> Vec<(String, Summary)> {
     let absent = |r: &&SceneResult| !r.present;
     vec![

@@ -218,7 +218,7 @@ impl Localisation {
     }
 }
 
-/// What the steps of [`locate`] share: the target, both views' features, the rig and the
+/// What the steps of [`localise`] share: the target, both views' features, the rig and the
 /// settings.
 #[derive(Clone, Copy)]
 struct Context<'a> {
@@ -231,7 +231,7 @@ struct Context<'a> {
 /// Recognises the target in both views (in parallel), corroborates weak views, carries an
 /// outline over to a view that lacks one, and localises; the robot frame is the rig's
 /// ([`StereoRig::robot`]).
-pub fn locate(
+pub fn localise(
     model: &TargetModel,
     left: &Features,
     right: &Features,
@@ -259,7 +259,7 @@ pub fn locate(
         Ok(note) => (note, None),
         Err(failure) => (None, Some(failure)),
     };
-    let loc = localise(&cx, dl, dr, transferred, failure);
+    let loc = localise_detections(&cx, dl, dr, transferred, failure);
     settle_disagreement(&cx, &loc).unwrap_or(loc)
 }
 
@@ -380,7 +380,7 @@ fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisat
     let weak = cx.params.weak_min_inliers;
     let (l, r, mut note) = carry_over(cx, found.clone(), from, (&ev.left, &ev.right), weak).ok()?;
     note.replaced = Some((homographies_px, surface_px));
-    let retry = localise(cx, l, r, Some(note), None);
+    let retry = localise_detections(cx, l, r, Some(note), None);
     let settles = retry
         .evidence
         .point
@@ -389,10 +389,10 @@ fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisat
     (retry.found().is_some() && settles).then_some(retry)
 }
 
-/// Localises from the two detections (see [`locate`]); `transferred` notes a view whose
+/// Localises from the two detections (see [`localise`]); `transferred` notes a view whose
 /// outline was carried over from the other, `transfer_failure` a view whose outline could
 /// not be.
-fn localise(
+fn localise_detections(
     cx: &Context<'_>,
     left: Detection,
     right: Detection,

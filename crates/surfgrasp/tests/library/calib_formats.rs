@@ -1,6 +1,6 @@
 //! Every rig format parses a real or faithfully written example, and every bad value is an
 //! error naming the file and the key. The OpenCV and ROS fixtures were written by OpenCV from
-//! one known rig (`tests/fixtures/calib/make_fixtures.py`); their expected 3D points come from
+//! one known rig (`fixtures/calib/make_fixtures.py`); their expected 3D points come from
 //! OpenCV's `projectPoints`, independently of this crate.
 
 use std::path::{Path, PathBuf};
@@ -13,10 +13,11 @@ use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::stereo::triangulation::triangulate;
 use surfgrasp_synth::dataset;
 
+use crate::common::{temp_dir, write};
+
+/// A calibration fixture (`fixtures/calib/`).
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/calib")
-        .join(name)
+    crate::common::fixture("calib").join(name)
 }
 
 struct Expected {
@@ -41,23 +42,27 @@ fn expected() -> Expected {
     }
 }
 
-/// Triangulates OpenCV's projections through `rig`; the worst distance to the true points.
+/// Triangulates OpenCV's projections through `rig`; the worst distance to the true points
+/// (NaN if any distance is NaN: `f64::max` alone would skip it and let the test pass).
 fn worst_error(rig: &StereoRig) -> f64 {
     let e = expected();
-    assert!((rig.baseline_m() - e.baseline).abs() < 1e-9);
+    assert!(
+        (rig.baseline_m() - e.baseline).abs() < 1e-9,
+        "baseline {} vs {}",
+        rig.baseline_m(),
+        e.baseline
+    );
     e.points
         .iter()
         .zip(e.left.iter().zip(&e.right))
         .map(|(p, (l, r))| (triangulate(rig, *l, *r).unwrap().camera_xyz - p).norm())
-        .fold(0.0, f64::max)
-}
-
-fn tmp(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("surfgrasp-calib-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+        .fold(0.0, |w: f64, d: f64| {
+            if w.is_nan() || d.is_nan() {
+                f64::NAN
+            } else {
+                w.max(d)
+            }
+        })
 }
 
 #[test]
@@ -85,7 +90,7 @@ fn opencv_xml_flavour() {
 fn ros_camera_info_pair() {
     let rig = load_rig(&[fixture("left.yaml"), fixture("right.yaml")]).unwrap();
     // camera_info holds 12 significant digits; the rig is rebuilt from the rectification.
-    let e = worst_error_loose(&rig);
+    let e = worst_error(&rig);
     assert!(e < 1e-6, "worst error {e} m");
     let swapped = load_rig(&[fixture("right.yaml"), fixture("left.yaml")]).unwrap_err();
     assert!(
@@ -96,22 +101,10 @@ fn ros_camera_info_pair() {
     assert!(one.contains("one camera"), "{one}");
 }
 
-fn worst_error_loose(rig: &StereoRig) -> f64 {
-    let e = expected();
-    assert!(
-        (rig.baseline_m() - e.baseline).abs() < 1e-9,
-        "{}",
-        rig.baseline_m()
-    );
-    e.points
-        .iter()
-        .zip(e.left.iter().zip(&e.right))
-        .map(|(p, (l, r))| (triangulate(rig, *l, *r).unwrap().camera_xyz - p).norm())
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn real_opencv_calibration_file_and_yaml_1_0_header() {
+    let scratch = temp_dir();
+    let tmp = |name: &str, text: &str| write(scratch.path(), name, text);
     // OpenCV's own calibration sample output (single camera), `%YAML:1.0`.
     let Some(dir) = dataset::require("opencv-stereo-chessboard") else {
         return;
@@ -164,6 +157,8 @@ fn middlebury_calib_txt() {
 
 #[test]
 fn own_yaml_round_trip_and_documented_example() {
+    let dir = temp_dir();
+    let tmp = |name: &str, text: &str| write(dir.path(), name, text);
     let rig = load_rig(&[fixture("intrinsics.yml"), fixture("extrinsics.yml")]).unwrap();
     let mut rig = rig;
     for c in [&mut rig.left, &mut rig.right] {
@@ -199,6 +194,8 @@ fn own_yaml_round_trip_and_documented_example() {
 
 #[test]
 fn robot_rotation_forms_agree() {
+    let dir = temp_dir();
+    let tmp = |name: &str, text: &str| write(dir.path(), name, text);
     let forms = [
         "matrix: [[0.8137976813493738, -0.44096961052988237, 0.37852230636979245], [0.46984631039295427, 0.8825641192593856, 0.01802831123629725], [-0.3420201433256687, 0.16317591116653482, 0.9254165783983234]]",
         "rpy_deg: [10, 20, 30]",
@@ -228,15 +225,17 @@ fn robot_rotation_forms_agree() {
     assert!((r.apply(&Vector3::z()) + Vector3::x()).norm() < 1e-12);
 }
 
-/// The error of loading `text` as a robot file.
-fn robot_err(text: &str) -> String {
-    load_robot(&tmp("bad_robot.yaml", text))
+/// The error of loading `text`, written to `dir/bad_robot.yaml`, as a robot file.
+fn robot_err(dir: &Path, text: &str) -> String {
+    load_robot(&write(dir, "bad_robot.yaml", text))
         .unwrap_err()
         .to_string()
 }
 
 #[test]
 fn bad_robot_files_name_the_key() {
+    let dir = temp_dir();
+    let robot_err = |text: &str| robot_err(dir.path(), text);
     let e = robot_err("rotation:\n  rpy_deg: [0, 0, 0]\n");
     assert!(
         e.contains("bad_robot.yaml") && e.contains("translation_m"),
@@ -266,12 +265,16 @@ fn bad_robot_files_name_the_key() {
 
 const OWN: &str = "surfgrasp_rig: 1\nleft:\n  fx: 800.0\n  fy: 801.0\n  cx: 319.5\n  cy: 239.5\n  image_size: [640, 480]\nright:\n  fx: 799.0\n  fy: 800.0\n  cx: 320.5\n  cy: 238.5\n  image_size: [640, 480]\nextrinsics:\n  rotation: {rpy_deg: [0, 1, 0]}\n  translation_m: [-0.06, 0, 0]\n";
 
-fn rig_err(name: &str, text: &str) -> String {
-    load_rig(&[tmp(name, text)]).unwrap_err().to_string()
+/// The error of loading `text`, written to `dir/name`, as a rig file.
+fn rig_err(dir: &Path, name: &str, text: &str) -> String {
+    load_rig(&[write(dir, name, text)]).unwrap_err().to_string()
 }
 
 #[test]
 fn bad_own_rig_files_name_the_key() {
+    let dir = temp_dir();
+    let tmp = |name: &str, text: &str| write(dir.path(), name, text);
+    let rig_err = |name: &str, text: &str| rig_err(dir.path(), name, text);
     assert!(load_rig(&[tmp("good.yaml", OWN)]).is_ok());
     for key in ["fx", "fy", "cx", "cy", "image_size"] {
         for side in ["left", "right"] {
@@ -323,6 +326,9 @@ fn bad_own_rig_files_name_the_key() {
 
 #[test]
 fn bad_opencv_files_name_the_key() {
+    let dir = temp_dir();
+    let tmp = |name: &str, text: &str| write(dir.path(), name, text);
+    let rig_err = |name: &str, text: &str| rig_err(dir.path(), name, text);
     let intr = std::fs::read_to_string(fixture("intrinsics.yml")).unwrap();
     let extr = std::fs::read_to_string(fixture("extrinsics.yml")).unwrap();
     let both = format!("{intr}\n{}", extr.split_once("---\n").unwrap().1);
@@ -356,6 +362,9 @@ fn bad_opencv_files_name_the_key() {
 
 #[test]
 fn bad_ros_and_middlebury_files_name_the_key() {
+    let dir = temp_dir();
+    let tmp = |name: &str, text: &str| write(dir.path(), name, text);
+    let rig_err = |name: &str, text: &str| rig_err(dir.path(), name, text);
     let left = std::fs::read_to_string(fixture("left.yaml")).unwrap();
     let right = fixture("right.yaml");
     let e = load_rig(&[

@@ -2,27 +2,14 @@
 //! outliers flagged, the written file read back by `locate --robot`'s reader, mirrored frames
 //! reported, and bad CSVs rejected with a clear message.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
-
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
 use surfgrasp::calib_io::load_robot;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use crate::common::{run, temp_dir};
 
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("surfgrasp-calib-robot-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// The paper's camera-to-robot transform (issue 5), written out independently.
+/// The paper's camera-to-robot transform (for optical camera frames), written out
+/// independently.
 fn truth(c: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(-c.z + 0.379, c.x + 0.035, -c.y - 0.325)
 }
@@ -64,7 +51,8 @@ fn pairs() -> Vec<(Vector3<f64>, Vector3<f64>)> {
 
 #[test]
 fn known_transform_recovered_and_outliers_flagged() {
-    let d = dir();
+    let tmp = temp_dir();
+    let d = tmp.path();
     let (p, out) = (d.join("pairs.csv"), d.join("robot.yaml"));
     std::fs::write(&p, csv(&pairs())).unwrap();
     let o = run(&[
@@ -109,7 +97,8 @@ fn known_transform_recovered_and_outliers_flagged() {
 
 #[test]
 fn mirrored_frames_are_reported_and_nothing_is_written() {
-    let d = dir();
+    let tmp = temp_dir();
+    let d = tmp.path();
     let (p, out) = (d.join("mirror.csv"), d.join("mirror.yaml"));
     let rows: Vec<_> = pairs()
         .into_iter()
@@ -140,7 +129,8 @@ fn mirrored_frames_are_reported_and_nothing_is_written() {
 
 #[test]
 fn a_spreadsheet_byte_order_mark_is_accepted() {
-    let d = dir();
+    let tmp = temp_dir();
+    let d = tmp.path();
     let (p, out) = (d.join("bom.csv"), d.join("bom.yaml"));
     std::fs::write(&p, format!("\u{feff}{}", csv(&pairs()))).unwrap();
     let o = run(&[
@@ -156,7 +146,8 @@ fn a_spreadsheet_byte_order_mark_is_accepted() {
 
 #[test]
 fn bad_pair_files_are_clear_errors() {
-    let d = dir();
+    let tmp = temp_dir();
+    let d = tmp.path();
     let out = d.join("never.yaml");
     for (name, text, say) in [
         (

@@ -2,8 +2,6 @@
 //! sequences against their ground truth and against OpenCV's SIFT, and scenes without the
 //! target.
 
-use std::path::Path;
-
 use surfgrasp::detection::{detect_target, DetectParams};
 use surfgrasp::homography::Homography;
 use surfgrasp::model::TargetModel;
@@ -15,6 +13,8 @@ use surfgrasp_synth::eval::mapping_error::mean_mapping_error;
 use surfgrasp_synth::texture::texture_f32;
 use surfgrasp_synth::warp::{paste, Plane};
 
+use crate::common::fixture_json;
+
 fn model_of(img: &GrayImage) -> TargetModel {
     TargetModel::build(img, &SurfParams::default(), "target").unwrap()
 }
@@ -25,22 +25,27 @@ fn scene_features(img: &GrayImage) -> surfgrasp_surf::Features {
         .0
 }
 
-/// Target -> scene homography of a planar target of size `tw x th`, centred in a `sw x sh`
-/// scene: scaled by `s`, turned in-plane by `rot`, then tilted by `tilt` about the axis at
-/// angle `axis` (in the image plane) and seen in perspective by a camera of focal length `f`
-/// pixels at the distance where the unscaled target appears at scale `s`.
-#[allow(clippy::too_many_arguments)] // a test helper mirroring the camera model's parameters
-fn view(
-    tw: usize,
-    th: usize,
-    sw: usize,
-    sh: usize,
+/// How a planar target is seen: scaled by `s`, turned in-plane by `rot`, then tilted by
+/// `tilt` about the axis at angle `axis` (in the image plane), in perspective by a camera of
+/// focal length `f` pixels at the distance where the unscaled target appears at scale `s`.
+struct View {
     s: f64,
     rot: f64,
     tilt: f64,
     axis: f64,
     f: f64,
-) -> Homography {
+}
+
+/// Target -> scene homography of a target of size `tw x th` centred in a `sw x sh` scene,
+/// seen as `v` says.
+fn view((tw, th): (usize, usize), (sw, sh): (usize, usize), v: View) -> Homography {
+    let View {
+        s,
+        rot,
+        tilt,
+        axis,
+        f,
+    } = v;
     use nalgebra::{Matrix3, Rotation3, Vector3};
     let to_centre = Matrix3::new(
         1.0,
@@ -128,7 +133,14 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
     let centre = [(tw as f64 - 1.0) / 2.0, (th as f64 - 1.0) / 2.0];
     let mut worst: f64 = 0.0;
     for (s, rot, tilt, axis) in cases {
-        let h = view(tw, th, sw, sh, s, rot, tilt, axis, 700.0);
+        let seen = View {
+            s,
+            rot,
+            tilt,
+            axis,
+            f: 700.0,
+        };
+        let h = view((tw, th), (sw, sh), seen);
         let scene = GrayImage::from_u8(
             sw,
             sh,
@@ -203,7 +215,7 @@ fn opencv_box_pair() {
 /// img1 -> imgN with the whole img1 as the target. `ACCURATE`: the mean interior mapping
 /// error is within 1.5 px of the ground truth. `COMPETITIVE`: also no more than a quarter worse
 /// than OpenCV's SIFT + RANSAC on the same pair (its matrices are in
-/// tests/fixtures/opencv_sift_oxford.json). graf 1->2 and boat 1->4 are accurate (0.36 and 0.50
+/// fixtures/opencv_sift_oxford.json). graf 1->2 and boat 1->4 are accurate (0.36 and 0.50
 /// px) but more than a quarter behind SIFT's 0.25 and 0.35 px; boat 1->6 (4.6 px, SIFT 4.4) and
 /// graf 1->5 / 1->6 (SIFT finds 6 and 5 inliers) are not supported; all are printed.
 const ACCURATE: &[(&str, &[usize])] = &[
@@ -219,13 +231,7 @@ fn oxford_homographies_against_ground_truth_and_opencv() {
     let Some(root) = dataset::require("oxford") else {
         return;
     };
-    let fixture: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/opencv_sift_oxford.json"),
-        )
-        .unwrap(),
-    )
-    .unwrap();
+    let fixture = fixture_json("opencv_sift_oxford.json");
     let mut failures = Vec::new();
     for seq in ["graf", "boat", "bikes", "leuven"] {
         let img1 = image_io::load_gray(&root.join(seq).join("img1.png")).unwrap();

@@ -1,38 +1,9 @@
-//! The command line: JSON contracts and bad input (a clear message, a non-zero exit, no panic).
+//! `detect` and `match`: JSON contracts and bad input (a clear message, a non-zero exit, no
+//! panic).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("surfgrasp-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn assert_clean_failure(out: &Output, must_name: &str, must_say: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "expected failure, got success; stderr: {err}"
-    );
-    assert!(!err.contains("panicked"), "panic: {err}");
-    assert!(
-        err.contains(must_name),
-        "error does not name {must_name}: {err}"
-    );
-    assert!(
-        err.to_lowercase().contains(must_say),
-        "error does not say {must_say}: {err}"
-    );
-}
+use crate::common::{failure, run, temp_dir};
 
 fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> u8) -> Vec<u8> {
     let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([f(x, y)]));
@@ -76,13 +47,27 @@ fn detect_json_contract_on_the_built_in_sample() {
         let o = k["orientation"].as_f64().unwrap();
         assert!((0.0..std::f64::consts::TAU).contains(&o));
     }
-    for t in ["integral", "detect", "describe", "total"] {
-        assert!(v["timing_ms"][t].as_f64().unwrap() >= 0.0);
-    }
+    // The steps are timed one after another inside `total`: each finite, and their sum no
+    // more than the total (1e-9 ms of slack for the rounding of the sum).
+    let time = |t: &str| v["timing_ms"][t].as_f64().unwrap_or(f64::NAN);
+    let steps = ["integral", "detect", "describe"].map(time);
+    let total = time("total");
+    assert!(
+        steps.iter().chain([&total]).all(|t| t.is_finite()),
+        "{}",
+        v["timing_ms"]
+    );
+    assert!(
+        steps.iter().sum::<f64>() <= total + 1e-9,
+        "{}",
+        v["timing_ms"]
+    );
 }
 
 #[test]
 fn options_reach_the_detector_and_outputs_are_written() {
+    let dir = temp_dir();
+    let tmp = |name: &str| dir.path().join(name);
     let img = tmp("tex.png");
     let tex = surfgrasp_synth::texture::texture_u8(300, 200, 4);
     surfgrasp::image_io::save_gray_png(&img, 300, 200, &tex).unwrap();
@@ -129,9 +114,11 @@ fn options_reach_the_detector_and_outputs_are_written() {
 
 #[test]
 fn bad_images_fail_cleanly() {
+    let dir = temp_dir();
+    let tmp = |name: &str| dir.path().join(name);
     let empty = tmp("empty.png");
     std::fs::write(&empty, b"").unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", empty.to_str().unwrap()]),
         "empty.png",
         "empty",
@@ -139,7 +126,7 @@ fn bad_images_fail_cleanly() {
 
     let text = tmp("text.png");
     std::fs::write(&text, b"this is not an image\n").unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", text.to_str().unwrap()]),
         "text.png",
         "not a recognised image",
@@ -148,7 +135,7 @@ fn bad_images_fail_cleanly() {
     let good = png(64, 48, |x, y| ((x * 7 + y * 13) % 256) as u8);
     let trunc = tmp("trunc.png");
     std::fs::write(&trunc, &good[..good.len() * 2 / 3]).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", trunc.to_str().unwrap()]),
         "trunc.png",
         "decode",
@@ -165,7 +152,7 @@ fn bad_images_fail_cleanly() {
     .unwrap();
     let tj = tmp("trunc.jpg");
     std::fs::write(&tj, &jpeg[..jpeg.len() / 2]).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", tj.to_str().unwrap()]),
         "trunc.jpg",
         "decode",
@@ -173,7 +160,7 @@ fn bad_images_fail_cleanly() {
 
     let one = tmp("one.png");
     std::fs::write(&one, png(1, 1, |_, _| 7)).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", one.to_str().unwrap()]),
         "one.png",
         "smaller than the smallest surf filter",
@@ -181,14 +168,14 @@ fn bad_images_fail_cleanly() {
 
     let small = tmp("small.png");
     std::fs::write(&small, png(8, 40, |x, _| (x * 30) as u8)).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", small.to_str().unwrap()]),
         "small.png",
         "smaller than the smallest surf filter",
     );
 
     let missing = tmp("missing.png");
-    assert_clean_failure(
+    failure(
         &run(&["detect", missing.to_str().unwrap()]),
         "missing.png",
         "no such file",
@@ -196,12 +183,12 @@ fn bad_images_fail_cleanly() {
 
     let ok = tmp("ok.png");
     std::fs::write(&ok, png(40, 30, |_, _| 9)).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["detect", ok.to_str().unwrap(), "--octaves", "0"]),
         "octaves",
         "must be",
     );
-    assert_clean_failure(
+    failure(
         &run(&["detect", ok.to_str().unwrap(), "--threshold", "NaN"]),
         "threshold",
         "finite",
@@ -210,6 +197,8 @@ fn bad_images_fail_cleanly() {
 
 #[test]
 fn constant_image_gives_zero_keypoints() {
+    let dir = temp_dir();
+    let tmp = |name: &str| dir.path().join(name);
     let flat = tmp("flat.png");
     std::fs::write(&flat, png(120, 90, |_, _| 200)).unwrap();
     let out = run(&[
@@ -249,6 +238,8 @@ fn match_json_contract_and_saved_model() {
     let Some((target, scene)) = box_pair() else {
         return;
     };
+    let dir = temp_dir();
+    let tmp = |name: &str| dir.path().join(name);
     let out = run(&["match", &target, &scene, "--json"]);
     assert!(
         out.status.success(),
@@ -270,9 +261,24 @@ fn match_json_contract_and_saved_model() {
     assert_eq!(v["corners"].as_array().unwrap().len(), 4);
     assert_eq!(v["center"].as_array().unwrap().len(), 2);
     assert_eq!(v["corner_mean"].as_array().unwrap().len(), 2);
-    for t in ["features", "match", "ransac", "total"] {
-        assert!(v["timing_ms"][t].as_f64().unwrap() >= 0.0);
-    }
+    // `total` is the per-scene work, features + matching + RANSAC, each a finite number;
+    // building the model (`target`) is outside it.
+    let time = |t: &str| v["timing_ms"][t].as_f64().unwrap_or(f64::NAN);
+    let steps = ["features", "match", "ransac"].map(time);
+    let total = time("total");
+    assert!(
+        steps
+            .iter()
+            .chain([&total, &time("target")])
+            .all(|t| t.is_finite()),
+        "{}",
+        v["timing_ms"]
+    );
+    assert!(
+        (steps.iter().sum::<f64>() - total).abs() <= 1e-9 * total.max(1.0),
+        "{}",
+        v["timing_ms"]
+    );
     // A saved model gives the same recognition as the image it was built from.
     let model = tmp("box.model");
     let b = run(&[
@@ -313,9 +319,11 @@ fn match_bad_inputs() {
     let Some((target, scene)) = box_pair() else {
         return;
     };
+    let dir = temp_dir();
+    let tmp = |name: &str| dir.path().join(name);
     let blank = tmp("blank.png");
     std::fs::write(&blank, png(120, 90, |_, _| 128)).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["match", blank.to_str().unwrap(), &scene]),
         "blank.png",
         "target has no features",
@@ -326,13 +334,13 @@ fn match_bad_inputs() {
     assert!(b.status.success());
     let bytes = std::fs::read(&model).unwrap();
     std::fs::write(&model, &bytes[..bytes.len() / 3]).unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["match", model.to_str().unwrap(), &scene]),
         "corrupt.model",
         "corrupt model",
     );
     std::fs::write(&model, b"surfgrasp-model 1\n{\"width\": 3}").unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["match", model.to_str().unwrap(), &scene]),
         "corrupt.model",
         "corrupt model",
@@ -340,12 +348,12 @@ fn match_bad_inputs() {
 
     let text = tmp("scene.png");
     std::fs::write(&text, b"not an image").unwrap();
-    assert_clean_failure(
+    failure(
         &run(&["match", &target, text.to_str().unwrap()]),
         "scene.png",
         "not a recognised image",
     );
-    assert_clean_failure(
+    failure(
         &run(&[
             "model",
             "build",

@@ -1,13 +1,15 @@
 //! Stereo localisation on real data: Middlebury 2014-Q crops as targets, scored against the
 //! ground-truth depth at each crop's centre, and beside OpenCV (SIFT and SURF +
 //! findHomography + the same triangulation, `scripts/middlebury_opencv.py`, results in
-//! `tests/fixtures/middlebury_opencv_*.json`) on the same crops.
+//! `fixtures/middlebury_opencv_*.json`) on the same crops.
 
 use surfgrasp::features;
-use surfgrasp::localisation::{locate, LocateParams};
+use surfgrasp::localisation::{localise, LocateParams};
 use surfgrasp::model::TargetModel;
 use surfgrasp_synth::dataset;
 use surfgrasp_synth::eval::middlebury::{Crop, Scene};
+
+use crate::common::fixture_json;
 
 const STRIDE: usize = 48;
 const SIZE: usize = 128;
@@ -25,18 +27,14 @@ fn grid(scene: &Scene) -> Vec<(Crop, Option<f64>)> {
             let Ok(model) = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop") else {
                 return Some((c, None));
             };
-            let l = locate(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+            let l = localise(&model, &lf, &rf, &scene.rig, &LocateParams::default());
             Some((c, l.found().map(|f| (f.camera_xyz.z - z).abs() / z * 100.0)))
         })
         .collect()
 }
 
 fn opencv(method: &str) -> serde_json::Value {
-    let p = format!(
-        "{}/../../fixtures/middlebury_opencv_{method}.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    fixture_json(&format!("middlebury_opencv_{method}.json"))
 }
 
 #[test]
@@ -108,6 +106,9 @@ fn middlebury_depth_within_one_percent_on_planar_crops_and_beside_opencv() {
             planar.len(),
             found.len()
         );
+        // Without planar crops the checks below would pass vacuously (Adirondack has 10,
+        // Motorcycle 7).
+        assert!(!planar.is_empty(), "{name}: no planar crops");
         assert!(
             found.len() * 2 >= planar.len(),
             "{name}: too few planar crops found"
@@ -141,7 +142,7 @@ fn middlebury_known_crop_through_the_library_matches_ground_truth_disparity() {
     let model = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop").unwrap();
     let (lf, _) = features::extract(&scene.left, &params, None).unwrap();
     let (rf, _) = features::extract(&scene.right, &params, None).unwrap();
-    let l = locate(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+    let l = localise(&model, &lf, &rf, &scene.rig, &LocateParams::default());
     assert!(l.found().is_some(), "{:?}", l.not_found());
     let [pl, pr] = l.evidence.image_points.unwrap();
     let [x, y] = c.centre();

@@ -1,9 +1,6 @@
 //! `surfgrasp synth` and `surfgrasp eval`: the renderer's ground truth checked independently
-//! (the projected 3D edges of the front face against the rendered edges), the figures of the
-//! evaluation issue on small generated sets, determinism, and bad input.
-
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+//! (the projected 3D edges of the front face against the rendered edges), detection and accuracy
+//! on small generated sets, determinism, and bad input.
 
 use nalgebra::{Rotation3, Vector3};
 use serde_json::Value;
@@ -11,32 +8,7 @@ use surfgrasp::geometry::camera::Camera;
 use surfgrasp::geometry::rotation::{rot_x, rot_y};
 use surfgrasp_synth::render::{render, BoxObject, Texture, World};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("surfgrasp-synth-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::common::{ok, run, s, temp_dir};
 
 fn flat(v: f32) -> Texture {
     Texture {
@@ -151,7 +123,8 @@ fn summary(report: &Value, subset: &str) -> (u64, u64, u64, f64, f64, f64) {
 
 #[test]
 fn paper_preset_all_nine_found_within_two_millimetres() {
-    let d = dir("paper");
+    let tmp = temp_dir();
+    let d = tmp.path().join("paper");
     ok(&["synth", "--out", s(&d), "--preset", "paper"]);
     let m: Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap();
@@ -208,8 +181,16 @@ fn paper_preset_all_nine_found_within_two_millimetres() {
     ]))
     .unwrap();
     assert_eq!(p["method"], "paper");
+    let default_median = median;
     let (found, _, _, median, _, max) = summary(&p, "all");
     println!("paper preset, paper method: {found}/9, median {median:.3} mm, max {max:.3} mm");
+    // The paper's method finds the same nine, less accurately: its corner mean is not the
+    // face's centre under perspective (as `locate --method paper` shows on the sample).
+    assert_eq!(found, 9);
+    assert!(
+        median > default_median,
+        "paper {median} mm vs default {default_median} mm"
+    );
     let text = ok(&["eval", s(&d.join("manifest.json"))]);
     assert!(
         text.contains("Table 1") && text.contains("Table 2") && text.contains("L09"),
@@ -219,7 +200,8 @@ fn paper_preset_all_nine_found_within_two_millimetres() {
 
 #[test]
 fn random_preset_small_set_meets_the_targets() {
-    let d = dir("random");
+    let tmp = temp_dir();
+    let d = tmp.path().join("random");
     ok(&[
         "synth",
         "--out",
@@ -241,10 +223,12 @@ fn random_preset_small_set_meets_the_targets() {
         v["summary"]["absent"].as_u64().unwrap() >= 1,
         "the set should hold target-absent scenes"
     );
+    // The subset must hold scenes for the ratio to mean anything (17 of these 20 do).
+    assert!(present >= 10, "only {present} scenes in the subset");
     assert!(found as f64 >= 0.98 * present as f64, "{found}/{present}");
     assert_eq!(fp, 0);
     assert!(median < 1.0 && p95 < 3.0, "{median} {p95}");
-    // Orientation of the face's pose (the pose issue's targets).
+    // Orientation of the face's pose: a median under 1 degree, p95 under 3.
     let o = &v["subsets"]["tilt_le_50deg"]["orientation_error_deg"];
     let (om, op) = (o["median"].as_f64().unwrap(), o["p95"].as_f64().unwrap());
     println!("random, 20 scenes: orientation median {om:.3} p95 {op:.3} deg");
@@ -257,7 +241,8 @@ fn random_preset_small_set_meets_the_targets() {
 /// no target-absent scene is found.
 #[test]
 fn stereo_transfer_finds_one_view_targets_accurately() {
-    let d = dir("transfer");
+    let tmp = temp_dir();
+    let d = tmp.path().join("transfer");
     ok(&["synth", "--out", s(&d), "--count", "40", "--seed", "1"]);
     let v: Value =
         serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
@@ -284,7 +269,8 @@ fn stereo_transfer_finds_one_view_targets_accurately() {
 /// native pass found is reported exactly as without the retry.
 #[test]
 fn upsampled_retry_finds_far_targets_and_changes_nothing_found() {
-    let d = dir("far");
+    let tmp = temp_dir();
+    let d = tmp.path().join("far");
     ok(&[
         "synth",
         "--out",
@@ -310,6 +296,11 @@ fn upsampled_retry_finds_far_targets_and_changes_nothing_found() {
     let (a, b) = (
         with["scenes"].as_array().unwrap(),
         without["scenes"].as_array().unwrap(),
+    );
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "the same scenes with and without the retry"
     );
     assert!(a.iter().any(|s| !s["present"].as_bool().unwrap()));
     let mut recovered = 0;
@@ -344,7 +335,8 @@ fn upsampled_retry_finds_far_targets_and_changes_nothing_found() {
 
 #[test]
 fn synth_is_deterministic_at_any_thread_count() {
-    let (a, b) = (dir("det1"), dir("det2"));
+    let tmp = temp_dir();
+    let (a, b) = (tmp.path().join("det1"), tmp.path().join("det2"));
     ok(&[
         "--threads",
         "1",
@@ -381,7 +373,7 @@ fn synth_is_deterministic_at_any_thread_count() {
             "{f} differs"
         );
     }
-    let c = dir("det3");
+    let c = tmp.path().join("det3");
     ok(&["synth", "--out", s(&c), "--count", "2", "--seed", "10"]);
     assert_ne!(
         std::fs::read(a.join("scenes/S0001_left.png")).unwrap(),
@@ -399,11 +391,10 @@ fn bad_input_is_a_clear_error() {
             "{args:?}: {err}"
         );
     };
-    fail(
-        &["eval", "/nonexistent/manifest.json"],
-        "/nonexistent/manifest.json",
-    );
-    let d = dir("bad");
+    let tmp = temp_dir();
+    let missing = tmp.path().join("nonexistent/manifest.json");
+    fail(&["eval", s(&missing)], s(&missing));
+    let d = tmp.path().join("bad");
     fail(
         &["synth", "--out", s(&d), "--distance", "1.0,0.5"],
         "--distance",

@@ -4,49 +4,7 @@ use std::f64::consts::PI;
 
 use surfgrasp_surf::{detect_and_describe, Features, SurfParams};
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
-/// A cluttered test image: a few hundred Gaussian blobs and rectangles of random size,
-/// contrast and position, as floats in [0, 255].
-fn texture(w: usize, h: usize, seed: u64) -> Vec<f64> {
-    let mut rng = Rng(seed);
-    let mut img = vec![128.0f64; w * h];
-    for _ in 0..350 {
-        let (cx, cy) = (rng.next() * w as f64, rng.next() * h as f64);
-        let s = 1.5 + 7.0 * rng.next().powi(2);
-        let a = (rng.next() - 0.5) * 160.0;
-        let r = (4.0 * s) as i64;
-        for y in (cy as i64 - r).max(0)..(cy as i64 + r).min(h as i64) {
-            for x in (cx as i64 - r).max(0)..(cx as i64 + r).min(w as i64) {
-                let d2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
-                img[y as usize * w + x as usize] += a * (-d2 / (2.0 * s * s)).exp();
-            }
-        }
-    }
-    for _ in 0..40 {
-        let (x0, y0) = (rng.next() * w as f64, rng.next() * h as f64);
-        let (rw, rh) = (5.0 + 30.0 * rng.next(), 5.0 + 30.0 * rng.next());
-        let a = (rng.next() - 0.5) * 80.0;
-        for y in y0 as usize..((y0 + rh) as usize).min(h) {
-            for x in x0 as usize..((x0 + rw) as usize).min(w) {
-                img[y * w + x] += a;
-            }
-        }
-    }
-    img.iter().map(|v| v.clamp(0.0, 255.0)).collect()
-}
-
-fn to_u8(img: &[f64]) -> Vec<u8> {
-    img.iter().map(|v| v.round() as u8).collect()
-}
+use crate::common::{descriptor_bits, texture, to_u8};
 
 /// `out(p') = in(R^-1 (p' - c) + c)`: rotation by `alpha` about the image centre (x right,
 /// y down), bilinear.
@@ -230,13 +188,7 @@ fn same_output_at_one_and_two_threads() {
         let (one, two) = (run(1), run(2));
         assert!(!one.is_empty());
         assert_eq!(one, two);
-        let bits = |f: &Features| {
-            f.descriptors
-                .iter()
-                .map(|v| v.to_bits())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&one), bits(&two));
+        assert_eq!(descriptor_bits(&one), descriptor_bits(&two));
     }
 }
 
@@ -261,13 +213,7 @@ fn earlier_calls_on_the_thread_change_nothing() {
     let again = detect_and_describe(w, h, &img, &p, None).unwrap();
     assert!(!fresh.is_empty());
     assert_eq!(fresh, again);
-    let bits = |f: &Features| {
-        f.descriptors
-            .iter()
-            .map(|v| v.to_bits())
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(bits(&fresh), bits(&again));
+    assert_eq!(descriptor_bits(&fresh), descriptor_bits(&again));
 }
 
 /// `detect` takes each octave's first two layers from the previous octave (every second

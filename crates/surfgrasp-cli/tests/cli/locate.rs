@@ -3,57 +3,9 @@
 //! and bad input (a clear message naming the file, a non-zero exit, no panic; or `found:
 //! false` with the reason where the input is valid but the answer is not trustworthy).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
 use serde_json::Value;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = run(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{args:?} failed: {err}");
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("surfgrasp-locate-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn xyz(v: &Value) -> [f64; 3] {
-    let a = v.as_array().expect("an [x, y, z] array");
-    [0, 1, 2].map(|i| a[i].as_f64().unwrap())
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn failure(out: &Output, must_name: &str, must_say: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "expected failure; stderr: {err}");
-    assert!(!err.contains("panicked"), "panic: {err}");
-    assert!(
-        err.contains(must_name),
-        "error does not name {must_name}: {err}"
-    );
-    assert!(
-        err.to_lowercase().contains(must_say),
-        "error does not say {must_say}: {err}"
-    );
-}
+use crate::common::{bin, dist, failure, fixture, json, ok, run, s, temp_dir, xyz};
 
 #[test]
 fn built_in_sample_meets_the_contract_and_its_truth() {
@@ -147,8 +99,9 @@ fn same_json_at_any_thread_count() {
 
 #[test]
 fn saved_sample_files_give_the_same_answer() {
-    let d = dir("sample");
-    let builtin = json(&["locate", "--json", "--save-sample", s(&d)]);
+    let tmp = temp_dir();
+    let d = tmp.path();
+    let builtin = json(&["locate", "--json", "--save-sample", s(d)]);
     let (t, l, r, rig, robot) = (
         d.join("target.png"),
         d.join("left.png"),
@@ -222,8 +175,9 @@ fn saved_sample_files_give_the_same_answer() {
 
 #[test]
 fn untrustworthy_results_are_not_found_with_a_reason() {
-    let d = dir("bad");
-    run(&["locate", "--save-sample", s(&d)]);
+    let tmp = temp_dir();
+    let d = tmp.path();
+    ok(&["locate", "--save-sample", s(d)]);
     let (t, l, r, rig) = (
         d.join("target.png"),
         d.join("left.png"),
@@ -296,8 +250,9 @@ fn untrustworthy_results_are_not_found_with_a_reason() {
 
 #[test]
 fn bad_input_is_a_clear_error() {
-    let d = dir("err");
-    run(&["locate", "--save-sample", s(&d)]);
+    let tmp = temp_dir();
+    let d = tmp.path();
+    ok(&["locate", "--save-sample", s(d)]);
     let (t, l, r, rig) = (
         d.join("target.png"),
         d.join("left.png"),
@@ -323,8 +278,10 @@ fn bad_input_is_a_clear_error() {
     failure(&out, "small.png", "calibrates");
     // A rig file without image sizes (OpenCV's stereo_calib.cpp writes none) adopts the
     // images' size, but left and right must still agree.
-    let fx = |n: &str| format!("{}/../../fixtures/calib/{n}", env!("CARGO_MANIFEST_DIR"));
-    let (intr, extr) = (fx("intrinsics.yml"), fx("extrinsics.yml"));
+    let (intr, extr) = (
+        fixture("calib/intrinsics.yml"),
+        fixture("calib/extrinsics.yml"),
+    );
     let out = run(&[
         "locate",
         "--target",
@@ -334,9 +291,9 @@ fn bad_input_is_a_clear_error() {
         "--right",
         s(&small),
         "--rig",
-        &intr,
+        s(&intr),
         "--rig",
-        &extr,
+        s(&extr),
     ]);
     failure(&out, "small.png", "differ in size");
     // Missing rig key, NaN and negative focal length.
@@ -389,7 +346,7 @@ fn bad_input_is_a_clear_error() {
         "--rig",
         s(&rig),
     ]);
-    failure(&out, "nope.png", "");
+    failure(&out, "nope.png", "no such file");
     let trunc = d.join("trunc.png");
     let bytes = std::fs::read(&l).unwrap();
     std::fs::write(&trunc, &bytes[..bytes.len() / 2]).unwrap();
@@ -404,7 +361,7 @@ fn bad_input_is_a_clear_error() {
         "--rig",
         s(&rig),
     ]);
-    failure(&out, "trunc.png", "");
+    failure(&out, "trunc.png", "cannot decode");
     let out = run(&["locate", "--target", s(&t), "--left", s(&l)]);
     failure(&out, "--rig", "together");
     let out = run(&["locate", "--max-epipolar-px=-1"]);
@@ -416,7 +373,8 @@ fn middlebury_crop_end_to_end_through_calib_txt() {
     let Some(scene) = surfgrasp_synth::dataset::require("middlebury/2014-Q/Adirondack") else {
         return;
     };
-    let d = dir("mb");
+    let tmp = temp_dir();
+    let d = tmp.path();
     let left = image::open(scene.join("im0.png")).unwrap().to_luma8();
     let (x0, y0) = (72u32, 168u32);
     let crop = image::imageops::crop_imm(&left, x0, y0, 128, 128).to_image();
@@ -450,8 +408,9 @@ fn middlebury_crop_end_to_end_through_calib_txt() {
 #[test]
 fn pair_lists_locate_each_frame_as_single_calls_do() {
     use std::io::Write;
-    let d = dir("pairs");
-    run(&["locate", "--save-sample", s(&d)]);
+    let tmp = temp_dir();
+    let d = tmp.path();
+    ok(&["locate", "--save-sample", s(d)]);
     let (model, rig) = (d.join("target.model"), d.join("rig.yaml"));
     let out = run(&["model", "build", s(&d.join("target.png")), "-o", s(&model)]);
     assert!(
@@ -515,9 +474,9 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
     let out = run(&[&args[..], &[s(&bad)]].concat());
     failure(&out, "bad.txt line 2", "expected two image paths");
     // From standard input, with paths relative to the working directory.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
+    let mut child = bin()
         .args([&args[..], &["-"]].concat())
-        .current_dir(&d)
+        .current_dir(d)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .spawn()

@@ -1,11 +1,9 @@
 //! `calibrate stereo` against independent references: OpenCV 5.1's own corners, calibration
-//! and rectification of OpenCV's stereo chessboard set (`tests/fixtures/chessboard_opencv.json`,
+//! and rectification of OpenCV's stereo chessboard set (`fixtures/chessboard_opencv.json`,
 //! written by `scripts/calib_opencv.py`), and rendered chessboard views of a known rig
 //! (distortion, a rotated right camera), closing the loop through `eval`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use surfgrasp::geometry::rigid;
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
@@ -15,38 +13,23 @@ use surfgrasp::calibration::chessboard::{find_chessboard, BoardSize};
 use surfgrasp::calibration::rectify::stereo_rectify;
 use surfgrasp::calibration::stereo_fit::calibrate_stereo;
 use surfgrasp::geometry::camera::Camera;
-use surfgrasp::geometry::Point;
+use surfgrasp::geometry::{rigid, Point};
 use surfgrasp::image_io::load_gray;
 use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp_synth::dataset::require;
 
+use crate::common::{fixture as fixture_path, run, temp_dir};
+
 const PAIRS: [&str; 13] = [
     "01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14",
 ];
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_surfgrasp"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("surfgrasp-calib-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn fixture() -> Value {
     fixture_named("chessboard_opencv.json")
 }
 
 fn fixture_named(name: &str) -> Value {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures")
-        .join(name);
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    serde_json::from_str(&std::fs::read_to_string(fixture_path(name)).unwrap()).unwrap()
 }
 
 fn f(v: &Value) -> f64 {
@@ -136,14 +119,15 @@ fn reproduces_opencv(
         close(ours.camera.cx, f(&cv["cx"]), 0.02, "cx");
         close(ours.camera.cy, f(&cv["cy"]), 0.02, "cy");
         let d = cv["distortion"].as_array().unwrap();
+        // Equal lengths, so that the comparisons below (`zip` stops at the shorter) miss
+        // no coefficient and no view.
+        assert_eq!(ours.camera.distortion.len(), d.len());
         for (a, b) in ours.camera.distortion.iter().zip(d) {
             close(*a, f(b), 1e-3, "distortion");
         }
-        for (a, b) in ours
-            .per_view_rms_px
-            .iter()
-            .zip(cv["per_view_rms_px"].as_array().unwrap())
-        {
+        let per_view = cv["per_view_rms_px"].as_array().unwrap();
+        assert_eq!(ours.per_view_rms_px.len(), per_view.len());
+        for (a, b) in ours.per_view_rms_px.iter().zip(per_view) {
             close(*a, f(b), 1e-3, "per-view RMS");
         }
     }
@@ -266,7 +250,8 @@ fn calibrate_stereo_on_the_opencv_set() {
     let Some(dir) = require("opencv-stereo-chessboard") else {
         return;
     };
-    let out = tmp("opencv");
+    let tmp = temp_dir();
+    let out = tmp.path();
     let rig_path = out.join("rig.yml");
     let report = out.join("report");
     let (l, r) = (images(&dir, "left"), images(&dir, "right"));
@@ -376,7 +361,8 @@ fn calibrate_stereo_on_the_opencv_set() {
 }
 
 /// The maximum, over a grid covering the image, of the pixel distance between where the true
-/// and the estimated camera put the same ray (the undistortion maps compared).
+/// and the estimated camera put the same ray (the undistortion maps compared); NaN if any
+/// distance is NaN (which `f64::max` alone would skip, letting the caller's bound pass).
 fn map_difference(truth: &Camera, est: &Camera) -> f64 {
     let mut worst = 0.0f64;
     for j in 0..=24 {
@@ -384,18 +370,24 @@ fn map_difference(truth: &Camera, est: &Camera) -> f64 {
             let px = [i as f64 * 639.0 / 32.0, j as f64 * 479.0 / 24.0];
             let n = truth.undistort(px).unwrap();
             let back = est.pixel_of_normalised(n);
-            worst = worst.max((back[0] - px[0]).hypot(back[1] - px[1]));
+            let d = (back[0] - px[0]).hypot(back[1] - px[1]);
+            if d.is_nan() {
+                return f64::NAN;
+            }
+            worst = worst.max(d);
         }
     }
     worst
 }
 
 /// Rendered chessboard views of a known rig (barrel distortion, right camera turned 1.5
-/// degrees): the rig recovered to the tolerances, and `eval` with the calibrated rig
+/// degrees): the rig recovered within 0.3 % in focal length and baseline, 2 px in principal
+/// point, 0.5 px in the undistortion maps and 0.1 degree in rotation, and `eval` with the calibrated rig
 /// as accurate as with the true one.
 #[test]
 fn synthetic_rig_recovered_and_the_loop_closes_through_eval() {
-    let out = tmp("synth");
+    let tmp = temp_dir();
+    let out = tmp.path();
     let set = out.join("set");
     let o = run(&[
         "synth",
@@ -536,6 +528,7 @@ fn rendered_board_corners_land_on_their_true_projection() {
         for (pixels, right) in [(&v.left, false), (&v.right, true)] {
             let img = surfgrasp::GrayImage::from_u8(v.width, v.height, pixels.clone()).unwrap();
             let found = find_chessboard(&img, BOARD).unwrap();
+            assert_eq!(found.len(), obj.len(), "view {i}: every corner found");
             for (o, c) in obj.iter().zip(&found) {
                 let xl = v.rotation * Vector3::new(o[0], o[1], o[2]) + v.translation;
                 let px = if right {
@@ -555,7 +548,8 @@ fn rendered_board_corners_land_on_their_true_projection() {
 
 #[test]
 fn bad_calibration_input_is_a_clear_error() {
-    let out = tmp("bad");
+    let tmp = temp_dir();
+    let out = tmp.path();
     let img = |name: &str, w: u32, h: u32| -> PathBuf {
         let p = out.join(name);
         image::GrayImage::from_fn(w, h, |x, y| image::Luma([((x * 7 + y * 3) % 251) as u8]))
@@ -636,7 +630,8 @@ fn fewer_than_three_usable_views_is_an_error() {
     let Some(dir) = require("opencv-stereo-chessboard") else {
         return;
     };
-    let out = tmp("few");
+    let tmp = temp_dir();
+    let out = tmp.path();
     let blank = out.join("blank.png");
     image::GrayImage::from_pixel(640, 480, image::Luma([128]))
         .save(&blank)
@@ -680,7 +675,8 @@ fn calibration_is_the_same_at_any_thread_count() {
     let Some(dir) = require("opencv-stereo-chessboard") else {
         return;
     };
-    let out = tmp("threads");
+    let tmp = temp_dir();
+    let out = tmp.path();
     let run_with = |threads: &str| -> (Vec<u8>, String) {
         let rig = out.join(format!("rig-{threads}.yml"));
         let mut args: Vec<String> = vec!["--threads".into(), threads.into()];

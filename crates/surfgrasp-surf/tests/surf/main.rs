@@ -1,0 +1,7 @@
+//! SURF's integration tests, one binary (each test binary is a long link): behaviour on
+//! images with analytic ground truth, rotation invariance and determinism.
+
+mod common;
+
+mod invariance;
+mod synthetic;

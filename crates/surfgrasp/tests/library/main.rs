@@ -1,0 +1,9 @@
+//! The library's integration tests, one binary (each test binary is a long link):
+//! calibration file formats, the pipeline through its entry point, and property-based round
+//! trips of the geometry, homographies and rig files.
+
+mod common;
+
+mod calib_formats;
+mod pipeline;
+mod properties;
