@@ -9,6 +9,7 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
+use surfgrasp::geometry::interpolate;
 
 use surfgrasp::geometry::camera::Camera;
 
@@ -36,12 +37,7 @@ impl Texture {
     }
 
     fn at(&self, x: f64, y: f64) -> f32 {
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-        let p = |i: usize, j: usize| self.pixels[j * self.width + i];
-        (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
-            + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1))
+        interpolate(&self.pixels, self.width, self.height, x, y)
     }
 }
 

@@ -1,7 +1,7 @@
 //! Pasting a target image into a background through an exact homography, anti-aliased by
 //! supersampling: test scenes whose ground truth is the homography itself.
 
-use surfgrasp::geometry::bilinear;
+use surfgrasp::geometry::interpolate;
 use surfgrasp::homography::Homography;
 
 /// Bilinear sample of a `w x h` float image at `(x, y)` (pixel centres at integers); `None`
@@ -11,13 +11,13 @@ pub fn sample_to_edges(img: &[f32], w: usize, h: usize, x: f64, y: f64) -> Optio
     if x < -0.5 || y < -0.5 || x > w as f64 - 0.5 || y > h as f64 - 0.5 {
         return None;
     }
-    bilinear(
+    Some(interpolate(
         img,
         w,
         h,
         x.clamp(0.0, (w - 1) as f64),
         y.clamp(0.0, (h - 1) as f64),
-    )
+    ))
 }
 
 /// A borrowed float image, row-major, values in `[0, 255]`.

@@ -10,6 +10,7 @@
 /// in `f32` (the neighbours beyond the last row or column are the last ones, which weigh 0
 /// there). `None` outside the pixel centres' extent `[0, width - 1] x [0, height - 1]` and
 /// for NaN coordinates.
+#[inline]
 pub fn bilinear<T: Copy + Into<f32>>(
     pixels: &[T],
     width: usize,
@@ -18,18 +19,30 @@ pub fn bilinear<T: Copy + Into<f32>>(
     y: f64,
 ) -> Option<f32> {
     let inside = x >= 0.0 && y >= 0.0 && x <= (width - 1) as f64 && y <= (height - 1) as f64;
-    if !inside {
-        return None;
-    }
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    inside.then(|| interpolate(pixels, width, height, x, y))
+}
+
+/// The interpolation of [`bilinear`] without its range check, for callers whose points lie
+/// inside by construction (clamped or wrapped coordinates) and sample in a hot loop. Outside,
+/// it extrapolates from the nearest cell (never reading out of bounds); NaN reads pixel 0.
+#[inline]
+pub fn interpolate<T: Copy + Into<f32>>(
+    pixels: &[T],
+    width: usize,
+    height: usize,
+    x: f64,
+    y: f64,
+) -> f32 {
+    let (x0, y0) = (
+        (x.floor() as usize).min(width - 1),
+        (y.floor() as usize).min(height - 1),
+    );
     let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
     // Exact: the fractional part of a float is representable, and it is below 1.
     let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
     let p = |i: usize, j: usize| -> f32 { pixels[j * width + i].into() };
-    Some(
-        (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
-            + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)),
-    )
+    (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
+        + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1))
 }
 
 #[cfg(test)]

@@ -169,6 +169,7 @@ impl Camera {
     }
 
     /// The radial factor at `r2 = r^2` and its derivative with respect to `r2`.
+    #[inline]
     fn radial(&self, r2: f64) -> (f64, f64) {
         let [k1, k2, _, _, k3] = self.distortion;
         let [k4, k5, k6] = self.rational;
@@ -180,6 +181,7 @@ impl Camera {
     }
 
     /// Applies the lens distortion to normalised ideal coordinates.
+    #[inline]
     pub fn distort(&self, p: [f64; 2]) -> [f64; 2] {
         let [_, _, p1, p2, _] = self.distortion;
         let (x, y) = (p[0], p[1]);
@@ -192,6 +194,7 @@ impl Camera {
     }
 
     /// Jacobian of [`Camera::distort`] at `p`, row-major.
+    #[inline]
     fn distort_jacobian(&self, p: [f64; 2]) -> [[f64; 2]; 2] {
         let [_, _, p1, p2, _] = self.distortion;
         let (x, y) = (p[0], p[1]);
@@ -212,6 +215,7 @@ impl Camera {
     }
 
     /// Pixel of normalised ideal coordinates (distortion applied).
+    #[inline]
     pub fn pixel_of_normalised(&self, p: [f64; 2]) -> Point {
         let d = self.distort(p);
         [
@@ -222,6 +226,7 @@ impl Camera {
 
     /// Projects a point in this camera's frame (metres) to a pixel; `None` when it is not in
     /// front of the camera.
+    #[inline]
     pub fn project(&self, p: &Vector3<f64>) -> Option<Point> {
         (p.z > 0.0).then(|| self.pixel_of_normalised([p.x / p.z, p.y / p.z]))
     }
@@ -230,6 +235,7 @@ impl Camera {
     /// `n = (x/z, y/z)`, the chain `K D N` of the intrinsic matrix's upper 2 x 2 block
     /// `K = [[fx, skew], [0, fy]]`, the distortion's Jacobian `D` at `n`
     /// ([`Camera::distort`]) and `N = d n / d p = [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]`.
+    #[inline]
     pub fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<(Point, [[f64; 3]; 2])> {
         if p.z <= 0.0 || p.z.is_nan() {
             return None;
@@ -288,6 +294,7 @@ impl Camera {
     }
 
     /// Direction of the ray through a pixel in this camera's frame (z = 1).
+    #[inline]
     pub fn ray(&self, px: Point) -> Option<Vector3<f64>> {
         self.undistort(px).map(|p| Vector3::new(p[0], p[1], 1.0))
     }

@@ -14,7 +14,7 @@ pub mod camera;
 pub mod rigid;
 pub mod rotation;
 
-pub use bilinear::bilinear;
+pub use bilinear::{bilinear, interpolate};
 pub use camera::Camera;
 pub use rigid::{rigid, Rigid, RigidExt};
 

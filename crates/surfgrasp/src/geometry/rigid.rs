@@ -26,6 +26,7 @@ pub trait RigidExt {
 }
 
 impl RigidExt for Rigid {
+    #[inline]
     fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
         self.transform_point(&Point3::from(*p)).coords
     }

@@ -45,12 +45,14 @@ impl Homography {
 
     /// The third homogeneous coordinate of `H p~`: positive for points in front of the line at
     /// infinity (with `h33 > 0` orientation), zero on it.
+    #[inline]
     pub fn w(&self, p: Point) -> f64 {
         let m = &self.0;
         m[(2, 0)] * p[0] + m[(2, 1)] * p[1] + m[(2, 2)]
     }
 
     /// `H(p)`, or `None` on the line at infinity.
+    #[inline]
     pub fn apply(&self, p: Point) -> Option<Point> {
         let v = self.0 * Vector3::new(p[0], p[1], 1.0);
         if v.z.abs() < 1e-12 {
@@ -65,6 +67,7 @@ impl Homography {
     }
 
     /// The 2x2 Jacobian of the mapping at `p` (its local affine approximation).
+    #[inline]
     pub fn jacobian(&self, p: Point) -> [[f64; 2]; 2] {
         let m = &self.0;
         let w = self.w(p);
@@ -85,6 +88,7 @@ impl Homography {
 
     /// Determinant of the Jacobian at `p` (the local area scale; negative where the mapping
     /// mirrors).
+    #[inline]
     pub fn jacobian_det(&self, p: Point) -> f64 {
         let j = self.jacobian(p);
         j[0][0] * j[1][1] - j[0][1] * j[1][0]

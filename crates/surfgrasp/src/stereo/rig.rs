@@ -24,6 +24,7 @@ pub struct Rectifier<'a> {
 
 impl Rectifier<'_> {
     /// A left pixel in the rectified frame; `None` where undistortion fails or behind.
+    #[inline]
     pub fn left(&self, px: Point) -> Option<[f64; 2]> {
         let v = self.rect * self.rig.left.ray(px)?;
         let f = self.rig.left.fx;
@@ -31,6 +32,7 @@ impl Rectifier<'_> {
     }
 
     /// A pixel of `view` in the rectified frame ([`Rectifier::left`] or [`Rectifier::right`]).
+    #[inline]
     pub fn of(&self, view: View, px: Point) -> Option<[f64; 2]> {
         match view {
             View::Left => self.left(px),
@@ -39,6 +41,7 @@ impl Rectifier<'_> {
     }
 
     /// A right pixel in the same rectified frame as [`Rectifier::left`].
+    #[inline]
     pub fn right(&self, px: Point) -> Option<[f64; 2]> {
         let v = self.rect * (self.right_to_left * self.rig.right.ray(px)?);
         let f = self.rig.left.fx;
@@ -131,6 +134,7 @@ impl StereoRig {
     }
 
     /// A point in the left frame expressed in the right frame.
+    #[inline]
     pub fn to_right(&self, p_left: &Vector3<f64>) -> Vector3<f64> {
         self.extrinsics.apply(p_left)
     }
