@@ -46,6 +46,13 @@ pub enum Error {
         line: usize,
         problem: String,
     },
+    /// A line of a list of stereo pairs could not be read.
+    #[error("{list}: cannot read line {line}: {err}")]
+    PairListRead {
+        list: String,
+        line: usize,
+        err: std::io::Error,
+    },
     /// A line of a list of stereo pairs is not `LEFT RIGHT`.
     #[error("{list} line {line}: {problem}")]
     PairList {

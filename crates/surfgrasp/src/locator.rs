@@ -168,10 +168,11 @@ impl<R: BufRead> Iterator for PairList<R> {
                 Ok(l) => l,
                 Err(err) => {
                     self.failed = true;
-                    return Some(Err(Error::io(
-                        format!("{}: cannot read line {}", self.name, self.line),
+                    return Some(Err(Error::PairListRead {
+                        list: self.name.clone(),
+                        line: self.line,
                         err,
-                    )));
+                    }));
                 }
             };
             let line = line.trim();
