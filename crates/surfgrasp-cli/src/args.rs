@@ -83,10 +83,21 @@ pub struct DetectArgs {
 }
 
 impl DetectArgs {
-    pub fn params(&self) -> DetectParams {
+    /// The parameters, checked: a ratio and a RANSAC threshold no recognition can work with
+    /// are errors naming the flag.
+    pub fn params(&self) -> anyhow::Result<DetectParams> {
+        if let Some(r) = self.ratio.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            anyhow::bail!("--ratio must be a positive number, got {r}");
+        }
+        if let Some(t) = self
+            .ransac_threshold
+            .filter(|t| !(t.is_finite() && *t > 0.0))
+        {
+            anyhow::bail!("--ransac-threshold must be a positive number of pixels, got {t}");
+        }
         let d = DetectParams::default();
         let (m, r) = (MatchParams::default(), RansacParams::default());
-        DetectParams {
+        Ok(DetectParams {
             matching: MatchParams {
                 ratio: self.ratio.unwrap_or(m.ratio),
                 cross_check: self.cross_check,
@@ -101,6 +112,6 @@ impl DetectArgs {
             },
             min_inliers: self.min_inliers.unwrap_or(d.min_inliers),
             ..d
-        }
+        })
     }
 }

@@ -8,7 +8,7 @@ use clap::{Args, Subcommand};
 use surfgrasp::calib_io::robot::robot_yaml;
 use surfgrasp::calibration::camera_fit::FitOptions;
 use surfgrasp::calibration::chessboard::BoardSize;
-use surfgrasp::calibration::rig::{calibrate_rig, RigCalibration, MIN_VIEWS};
+use surfgrasp::calibration::rig::{calibrate_rig, RigCalibration};
 use surfgrasp::calibration::robot::{fit, read_pairs};
 use surfgrasp::calibration::views;
 use surfgrasp::report::{RobotCalibrationReport, StereoCalibrationReport};
@@ -87,7 +87,7 @@ fn robot(a: RobotArgs) -> Result<()> {
     let f = fit(&pairs, thr).map_err(|e| anyhow::anyhow!("{}: {e}", a.pairs.display()))?;
     let report = RobotCalibrationReport::new(&f, pairs.len(), &lines);
     if a.json {
-        crate::locate::print_json(&report)?;
+        crate::print_json(&report)?;
     } else {
         println!(
             "{} pairs, {} inliers, outliers (file lines) {:?}; RMS {:.2} mm, max {:.2} mm",
@@ -147,13 +147,11 @@ fn stereo(a: StereoArgs) -> Result<()> {
             r.reason
         );
     }
-    let enough = found.used.len() >= MIN_VIEWS;
     let opts = FitOptions { fix_k3: a.fix_k3 };
     let cal = calibrate_rig(found, board, a.square, opts, a.alpha).map_err(|e| {
-        let see = if enough {
-            ""
-        } else {
-            " (see the warnings above for each view)"
+        let see = match e {
+            surfgrasp::Error::TooFewViews { .. } => " (see the warnings above for each view)",
+            _ => "",
         };
         anyhow::anyhow!("{e}{see}; {} was not written", a.output.display())
     })?;
@@ -167,7 +165,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         surfgrasp_viz::calibration::write_report(dir, &cal, &report)?;
     }
     if a.json {
-        crate::locate::print_json(&report)?;
+        crate::print_json(&report)?;
     } else {
         print_stereo(&cal, &a.output);
     }

@@ -93,7 +93,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
             height: image.height(),
             bit_depth: image.bit_depth(),
         };
-        crate::locate::print_json(&DetectReport::new(described, &params, &f, timing))?;
+        crate::print_json(&DetectReport::new(described, &params, &f, timing))?;
     } else {
         let pos = f.keypoints.iter().filter(|k| k.laplacian_sign < 0).count();
         println!(

@@ -39,7 +39,7 @@ pub struct EvalArgs {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
+    let params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
     let t0 = std::time::Instant::now();
     let n = surfgrasp_synth::manifest::Manifest::load(&a.manifest)?
         .scenes
@@ -61,7 +61,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         report.write(dir)?;
     }
     if a.json {
-        crate::locate::print_json(&report)?;
+        crate::print_json(&report)?;
     } else {
         let rows = &report.scenes;
         print_tables(rows);

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use surfgrasp::util::elapsed_ms;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
@@ -101,13 +102,13 @@ pub fn locate_params(
     centre: CentreArg,
     recognise: &RecogniseArgs,
     no_upsampled_retry: bool,
-) -> LocateParams {
-    let mut detect = recognise.params();
+) -> Result<LocateParams> {
+    let mut detect = recognise.params()?;
     if recognise.min_inliers.is_none() {
         detect.min_inliers = surfgrasp::localisation::STEREO_MIN_INLIERS;
     }
     detect.min_inlier_ratio = surfgrasp::localisation::STEREO_MIN_INLIER_RATIO;
-    LocateParams {
+    Ok(LocateParams {
         detect,
         method: match method {
             MethodArg::Default => Method::Default,
@@ -119,18 +120,7 @@ pub fn locate_params(
         },
         upsampled_retry: !no_upsampled_retry,
         ..LocateParams::default()
-    }
-}
-
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
-/// Prints a report as one line of JSON (keys in sorted order, as a `serde_json::Value` keeps
-/// them).
-pub fn print_json(report: &impl Serialize) -> Result<()> {
-    println!("{}", serde_json::to_value(report)?);
-    Ok(())
+    })
 }
 
 /// The inputs, from files or from the built-in sample.
@@ -177,7 +167,7 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     }
     let t0 = Instant::now();
     let (model, _) = TargetModel::load_or_build(tp, &params)?;
-    let target_ms = ms(t0);
+    let target_ms = elapsed_ms(t0);
     let pair = match (a.left.as_deref(), a.right.as_deref()) {
         (Some(lp), Some(rp)) => Some(StereoPair::load(lp, rp)?),
         _ => None,
@@ -197,11 +187,11 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
 fn sample_inputs(a: &LocateArgs, params: &surfgrasp_surf::SurfParams) -> Result<Inputs> {
     let t0 = Instant::now();
     let sample = paper_sample()?;
-    let render_ms = ms(t0);
+    let render_ms = elapsed_ms(t0);
     let t1 = Instant::now();
     let mut model = TargetModel::build(&sample.target, params, "<built-in sample target>")?;
     model.target_size_m = Some(sample.target_size_m);
-    let target_ms = ms(t1);
+    let target_ms = elapsed_ms(t1);
     let mut rig = sample.rig.clone();
     if let Some(p) = &a.robot {
         rig.robot = Some(calib_io::load_robot(p)?);
@@ -262,7 +252,6 @@ pub fn run(a: LocateArgs) -> Result<()> {
     let (params, box_depth) = settings(&a, &mut inp)?;
     let report_inputs = LocateInputs {
         target: inp.target_name.clone(),
-        rig: inp.rig_name.clone(),
         target_ms: inp.target_ms,
         images_ms: inp.pair.as_ref().map_or(0.0, |p| p.decode_ms),
         rendered: inp.sample.is_some(),
@@ -297,7 +286,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
                 &frame,
             ));
         }
-        print_json(&report)?;
+        crate::print_json(&report)?;
     } else {
         print_human(&frame, inp.sample.as_ref());
         if frame.upsampled {
@@ -320,7 +309,7 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
         }
     }
     let box_depth = a.box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
-    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry);
+    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
     if let Some(e) = a.max_epipolar_px {
         if !(e.is_finite() && e > 0.0) {
             bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
@@ -337,27 +326,11 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
 /// loading time on frame 0 and 0 after it.
 fn run_pairs(list: &Path, locator: &Locator, mut inputs: LocateInputs) -> Result<()> {
     use std::io::Write;
-    let stdin = list.as_os_str() == "-";
-    let name = if stdin {
-        "<stdin>".to_string()
-    } else {
-        list.display().to_string()
-    };
-    let reader: Box<dyn std::io::BufRead> = if stdin {
-        Box::new(std::io::stdin().lock())
-    } else {
-        let f = std::fs::File::open(list)
-            .with_context(|| format!("{name}: cannot open the pair list"))?;
-        Box::new(std::io::BufReader::new(f))
-    };
-    let base = if stdin {
-        PathBuf::new()
-    } else {
-        list.parent().map(Path::to_path_buf).unwrap_or_default()
-    };
+    let pairs = PairList::open(list)?;
+    let name = pairs.name().to_string();
     let mut out = std::io::stdout().lock();
     let (mut frame, mut failed) = (0usize, 0usize);
-    for item in locator.stream_list(PairList::new(reader, base, name.clone())) {
+    for item in locator.stream_list(pairs) {
         let item = item?;
         inputs.images_ms = item.decode_ms;
         let line = match &item.frame {

@@ -53,6 +53,13 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// Prints a report as one line of JSON (keys in sorted order, as a `serde_json::Value` keeps
+/// them).
+pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_value(report)?);
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     if let Some(n) = cli.threads {

@@ -2,11 +2,11 @@
 
 use std::path::PathBuf;
 use std::time::Instant;
+use surfgrasp::util::elapsed_ms;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use surfgrasp::detection::verify;
-use surfgrasp::matching::match_features_preferring;
+use surfgrasp::detection::{match_model, verify};
 use surfgrasp::model::TargetModel;
 use surfgrasp::report::{
     DetectionReport, ImageReport, MatchParamsReport, MatchReport, MatchTiming,
@@ -33,28 +33,23 @@ pub struct MatchArgs {
     pub overlay: Option<PathBuf>,
 }
 
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
 pub fn run(a: MatchArgs) -> Result<()> {
     let t0 = Instant::now();
     let params = a.surf.params();
     let (model, target_image) = TargetModel::load_or_build(&a.target, &params)?;
-    let target_ms = ms(t0);
+    let target_ms = elapsed_ms(t0);
     let scene = image_io::load_gray(&a.scene)?;
     let t1 = Instant::now();
     let (sf, _) = features::extract(&scene, &model.params, None)
         .with_context(|| a.scene.display().to_string())?;
-    let features_ms = ms(t1);
-    let dp = a.recognise.params();
+    let features_ms = elapsed_ms(t1);
+    let dp = a.recognise.params()?;
     let t2 = Instant::now();
-    let preferred = model.plain_features.unwrap_or(model.features.len());
-    let matches = match_features_preferring(&model.features, &sf, &dp.matching, preferred);
-    let match_ms = ms(t2);
+    let matches = match_model(&model, &sf, &dp.matching);
+    let match_ms = elapsed_ms(t2);
     let t3 = Instant::now();
     let det = verify(&model, &sf, matches, &dp);
-    let ransac_ms = ms(t3);
+    let ransac_ms = elapsed_ms(t3);
     if let Some(out) = &a.overlay {
         surfgrasp_viz::draw::detection_overlay(target_image.as_ref(), &model, &scene, &sf, &det)
             .save(out)
@@ -83,9 +78,9 @@ pub fn run(a: MatchArgs) -> Result<()> {
                 total: features_ms + match_ms + ransac_ms,
             },
         };
-        crate::locate::print_json(&report)?;
+        crate::print_json(&report)?;
     } else {
-        match &det.outline {
+        match &det.outcome {
             Ok(o) => println!(
                 "found: {} inliers of {} matches (RMS {:.2} px); centre ({:.1}, {:.1}) px",
                 det.inliers.len(),

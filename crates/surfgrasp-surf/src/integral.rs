@@ -233,7 +233,7 @@ impl IntegralImage {
     }
 }
 
-/// Hands the table to this thread's spare (see [`spare_table`]) for the next image.
+/// Hands the table to this thread's spare (see `spare_table`) for the next image.
 impl Drop for IntegralImage {
     fn drop(&mut self) {
         let table = std::mem::take(&mut self.data);

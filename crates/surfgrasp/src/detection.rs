@@ -7,6 +7,8 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
+pub use crate::geometry::polygon::OutlineProblem;
+use crate::geometry::polygon::{outline_problem, signed_area, target_corners};
 use crate::geometry::Point;
 use crate::homography::{ransac_within, Homography, RansacParams};
 use crate::matching::{match_features_preferring, Match, MatchParams};
@@ -75,29 +77,6 @@ impl Outline {
                 corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
                 corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
             ],
-        }
-    }
-}
-
-/// Why an outline is unusable (see [`outline_problem`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum OutlineProblem {
-    /// Not strictly convex with the target's orientation, or folded over itself.
-    NotConvex,
-    /// A corner sharper than the smallest accepted angle.
-    SharpCorner { angle_deg: f64, min_deg: f64 },
-}
-
-impl fmt::Display for OutlineProblem {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            OutlineProblem::NotConvex => {
-                write!(f, "the mapped outline is not convex or folds over")
-            }
-            OutlineProblem::SharpCorner { angle_deg, min_deg } => write!(
-                f,
-                "the mapped outline has a {angle_deg:.1} degree corner (minimum {min_deg})"
-            ),
         }
     }
 }
@@ -206,7 +185,7 @@ pub struct Detection {
     /// RMS reprojection error of the inliers in the scene, pixels.
     pub inlier_rms_px: Option<f64>,
     /// The outline, or why the target was not found.
-    pub outline: Result<Outline, Miss>,
+    pub outcome: Result<Outline, Miss>,
 }
 
 impl Detection {
@@ -215,23 +194,23 @@ impl Detection {
             matches,
             inliers,
             inlier_rms_px: rms,
-            outline: Err(miss),
+            outcome: Err(miss),
         }
     }
 
     /// Whether the view found the target.
-    pub fn found(&self) -> bool {
-        self.outline.is_ok()
+    pub fn is_found(&self) -> bool {
+        self.outcome.is_ok()
     }
 
     /// The outline, when found.
     pub fn outline(&self) -> Option<&Outline> {
-        self.outline.as_ref().ok()
+        self.outcome.as_ref().ok()
     }
 
     /// Why the target was not found (`None` when found).
     pub fn miss(&self) -> Option<&Miss> {
-        self.outline.as_ref().err()
+        self.outcome.as_ref().err()
     }
 
     /// The homography, when found.
@@ -255,11 +234,9 @@ impl Detection {
     }
 
     /// The same evidence, not found for `miss`.
-    pub fn demoted(&self, miss: Miss) -> Detection {
-        Detection {
-            outline: Err(miss),
-            ..self.clone()
-        }
+    pub fn demoted(mut self, miss: Miss) -> Detection {
+        self.outcome = Err(miss);
+        self
     }
 
     /// The inlier correspondences as (target point, scene point) pairs.
@@ -275,61 +252,27 @@ impl Detection {
     }
 }
 
-/// The outer corners of a `w x h` image, clockwise from the top-left (pixel edges, not
-/// centres).
-pub fn target_corners(w: usize, h: usize) -> [Point; 4] {
-    let (w, h) = (w as f64, h as f64);
-    [
-        [-0.5, -0.5],
-        [w - 0.5, -0.5],
-        [w - 0.5, h - 0.5],
-        [-0.5, h - 0.5],
-    ]
-}
-
-/// Signed area of a polygon (positive when clockwise on screen, y down).
-pub fn signed_area(p: &[Point]) -> f64 {
-    let n = p.len();
-    (0..n)
-        .map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1])
-        .sum::<f64>()
-        / 2.0
-}
-
-/// Why an outline is unusable, if it is: not strictly convex with the target's orientation
-/// (which also rules out a folded, self-intersecting quadrilateral), or with a too sharp angle.
-pub fn outline_problem(c: &[Point; 4], min_angle_deg: f64) -> Option<OutlineProblem> {
-    for i in 0..4 {
-        let (a, b, d) = (c[(i + 3) % 4], c[i], c[(i + 1) % 4]);
-        let (e1, e2) = ([a[0] - b[0], a[1] - b[1]], [d[0] - b[0], d[1] - b[1]]);
-        // Corners run clockwise on screen (y down): the turn at each must be a right turn,
-        // i.e. cross(b - a, d - b) > 0.
-        let turn = (b[0] - a[0]) * (d[1] - b[1]) - (b[1] - a[1]) * (d[0] - b[0]);
-        if turn <= 0.0 {
-            return Some(OutlineProblem::NotConvex);
-        }
-        let cosang = (e1[0] * e2[0] + e1[1] * e2[1]) / (e1[0].hypot(e1[1]) * e2[0].hypot(e2[1]));
-        let ang = cosang.clamp(-1.0, 1.0).acos().to_degrees();
-        if ang < min_angle_deg {
-            return Some(OutlineProblem::SharpCorner {
-                angle_deg: ang,
-                min_deg: min_angle_deg,
-            });
-        }
-    }
-    None
-}
-
-/// Recognises the target described by `model` among the scene's features:
-/// [`crate::matching::match_features_preferring`] then [`verify`].
+/// Recognises the target described by `model` among the scene's features: [`match_model`]
+/// then [`verify`].
 pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParams) -> Detection {
+    verify(
+        model,
+        scene,
+        match_model(model, scene, &params.matching),
+        params,
+    )
+}
+
+/// The model's ratio-test matches among the scene's features, the model's own features
+/// preferred over its simulated tilted views' ([`match_features_preferring`]).
+pub fn match_model(model: &TargetModel, scene: &Features, params: &MatchParams) -> Vec<Match> {
     let preferred = model.plain_features.unwrap_or(model.features.len());
-    let matches = match_features_preferring(&model.features, scene, &params.matching, preferred);
-    verify(model, scene, matches, params)
+    match_features_preferring(&model.features, scene, params, preferred)
 }
 
 /// Geometric verification of putative matches: RANSAC homography and the checks that make a
-/// doubtful result "not found" with its reason ([`check_consensus`], [`check_outline`]).
+/// doubtful result "not found" with its reason: enough inliers and a large enough share of
+/// the matches, [`check_outline`], inliers spread over the target.
 pub fn verify(
     model: &TargetModel,
     scene: &Features,
@@ -371,7 +314,7 @@ pub fn verify(
         matches,
         inliers: inl,
         inlier_rms_px: rms,
-        outline: checked,
+        outcome: checked,
     }
 }
 
@@ -459,28 +402,6 @@ fn check_spread(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn outline_checks() {
-        let sq = target_corners(100, 80);
-        assert!(outline_problem(&sq, 12.0).is_none());
-        let folded = [sq[0], sq[2], sq[1], sq[3]];
-        assert_eq!(
-            outline_problem(&folded, 12.0),
-            Some(OutlineProblem::NotConvex)
-        );
-        let mirrored = [sq[1], sq[0], sq[3], sq[2]];
-        assert_eq!(
-            outline_problem(&mirrored, 12.0),
-            Some(OutlineProblem::NotConvex)
-        );
-        let sliver = [[0.0, 0.0], [100.0, 0.0], [100.0, 5.0], [95.0, 3.0]];
-        assert!(matches!(
-            outline_problem(&sliver, 12.0),
-            Some(OutlineProblem::SharpCorner { .. })
-        ));
-        assert!(signed_area(&sq) > 0.0);
-    }
 
     #[test]
     fn reasons_read_as_sentences() {

@@ -103,8 +103,16 @@ pub enum Error {
         expected: &'static str,
         value: String,
     },
-    /// A calibration that could not be computed from its data (too few usable views, a fit
-    /// that does not converge); `problem` says what the data lacked.
+    /// Too few calibration views show the whole board (`cols x rows` inner corners) in both
+    /// images.
+    #[error("{}; calibration needs at least {needed}", if *used == 0 { format!("the {}x{} board was not found whole in both images of any view", board.0, board.1) } else { format!("only {used} view(s) show the whole {}x{} board in both images", board.0, board.1) })]
+    TooFewViews {
+        used: usize,
+        needed: usize,
+        board: (usize, usize),
+    },
+    /// A calibration that could not be computed from its data (a fit that does not converge,
+    /// too few equations for the unknowns); `problem` says what the data lacked.
     #[error("{problem}")]
     Calibration { problem: String },
 }

@@ -1,5 +1,6 @@
 //! Stage 1 of the pipeline: SURF features of a grey image, with the time of each step.
 
+use crate::util::elapsed_ms;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -17,10 +18,6 @@ pub struct FeatureTiming {
     pub total: f64,
 }
 
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
 /// Integral image, detection and description of `image`, timed.
 pub fn extract(
     image: &GrayImage,
@@ -29,20 +26,20 @@ pub fn extract(
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let ii = image.integral()?;
-    let integral = ms(t0);
+    let integral = elapsed_ms(t0);
     let t1 = Instant::now();
     let kps = surfgrasp_surf::detect(&ii, params, mask)?;
-    let detect = ms(t1);
+    let detect = elapsed_ms(t1);
     let t2 = Instant::now();
     let features = surfgrasp_surf::describe(&ii, kps, params);
-    let describe = ms(t2);
+    let describe = elapsed_ms(t2);
     Ok((
         features,
         FeatureTiming {
             integral,
             detect,
             describe,
-            total: ms(t0),
+            total: elapsed_ms(t0),
         },
     ))
 }
@@ -55,7 +52,7 @@ pub fn extract(
 /// upsampled pixels covers the same patch as `S / 2` original ones.
 ///
 /// The smallest filter then sees structures of scale 0.6 px instead of 1.2, at four times the
-/// detector's cost. Used by [`crate::pipeline`] as a second look at scenes where the target
+/// detector's cost. Used by [`crate::locator`] as a second look at scenes where the target
 /// was not found at the native resolution.
 pub fn extract_upsampled(
     image: &GrayImage,
@@ -68,7 +65,7 @@ pub fn extract_upsampled(
         k.y = (k.y + 0.5) / 2.0 - 0.5;
         k.scale /= 2.0;
     }
-    timing.total = ms(t0);
+    timing.total = elapsed_ms(t0);
     Ok((features, timing))
 }
 

@@ -239,7 +239,8 @@ impl GrayImage {
 /// Reads and decodes an image file. The format is taken from the content, not the name, so a
 /// text file called `.png` is reported as "not a recognised image format". Empty files,
 /// truncated data and zero-sized images are errors naming the file.
-pub fn load_gray(path: &Path) -> Result<GrayImage> {
+pub fn load_gray(path: impl AsRef<Path>) -> Result<GrayImage> {
+    let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|err| Error::Io {
         path: path.to_path_buf(),
         err,

@@ -26,10 +26,10 @@
 //! # fn main() -> surfgrasp::Result<()> {
 //! use surfgrasp::{calib_io, image_io, LocateParams, Locator, Outcome, TargetModel};
 //!
-//! let (model, _) = TargetModel::load_or_build("target.png".as_ref(), &Default::default())?;
-//! let rig = calib_io::load_rig(&["rig.yaml".into()])?; // OpenCV, ROS, Middlebury or our YAML
+//! let (model, _) = TargetModel::load_or_build("target.png", &Default::default())?;
+//! let rig = calib_io::load_rig(&["rig.yaml"])?; // OpenCV, ROS, Middlebury or our YAML
 //! let locator = Locator::new(model, rig, LocateParams::default())?;
-//! let (left, right) = (image_io::load_gray("l.png".as_ref())?, image_io::load_gray("r.png".as_ref())?);
+//! let (left, right) = (image_io::load_gray("left.png")?, image_io::load_gray("right.png")?);
 //! match locator.locate(&left, &right)?.outcome() {
 //!     Outcome::Found(f) => println!("robot frame {:?} m, pose {:?}", f.robot_xyz, f.pose),
 //!     Outcome::NotFound(why) => println!("not found: {why}"),

@@ -16,6 +16,7 @@
 //! exactly what it was without the retry. A retry's result passes every check of
 //! [`localisation::localise`] on its own, so "found" means the same in both passes.
 
+use crate::util::elapsed_ms;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -111,7 +112,7 @@ impl StereoPair {
             left: l,
             right: r,
             names: [left.display().to_string(), right.display().to_string()],
-            decode_ms: ms(t),
+            decode_ms: elapsed_ms(t),
         })
     }
 }
@@ -128,16 +129,26 @@ pub struct PairList<R> {
     failed: bool,
 }
 
-impl PairList<std::io::BufReader<std::fs::File>> {
-    /// The list in a file; its paths are relative to the file's folder.
-    pub fn open(path: &Path) -> Result<Self> {
-        let f = std::fs::File::open(path).map_err(|err| Error::io(path, err))?;
+impl PairList<Box<dyn BufRead>> {
+    /// The list in a file, its paths relative to the file's folder; `-` is standard input,
+    /// read as lines arrive, its paths relative to the working directory.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        if path.as_os_str() == "-" {
+            let stdin: Box<dyn BufRead> = Box::new(std::io::stdin().lock());
+            return Ok(PairList::new(stdin, PathBuf::new(), "<stdin>".into()));
+        }
+        let name = path.display().to_string();
+        let f = std::fs::File::open(path)
+            .map_err(|e| Error::file(&name, format!("cannot open the pair list: {e}")))?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Ok(PairList::new(
-            std::io::BufReader::new(f),
-            base,
-            path.display().to_string(),
-        ))
+        let reader: Box<dyn BufRead> = Box::new(std::io::BufReader::new(f));
+        Ok(PairList::new(reader, base, name))
+    }
+
+    /// The name the list is reported by.
+    pub fn name(&self) -> &str {
+        &self.name
     }
 }
 
@@ -197,6 +208,7 @@ impl<R: BufRead> Iterator for PairList<R> {
 }
 
 /// One pair of a [`PairList`], located or not.
+#[derive(Debug)]
 pub struct ListedFrame {
     /// The pair's image files.
     pub paths: [PathBuf; 2],
@@ -261,6 +273,11 @@ impl Locator {
         &self.params
     }
 
+    /// The name the rig is reported by ([`Locator::with_rig_name`]).
+    pub fn rig_name(&self) -> &str {
+        &self.rig_name
+    }
+
     /// Locates the target in one stereo pair.
     pub fn locate(&self, left: &GrayImage, right: &GrayImage) -> Result<Frame> {
         self.locate_named([left, right], ["left image", "right image"])
@@ -283,8 +300,9 @@ impl Locator {
     }
 
     /// Locates the target in every pair of a list of image files, lazily, in order. An item
-    /// is an error when the list itself cannot be read (which ends it); a pair whose files
-    /// cannot be read or located is a [`ListedFrame`] whose `frame` is the error.
+    /// is an error when the list cannot be read or a line is not two paths (either ends the
+    /// list); a pair whose files cannot be read or located is a [`ListedFrame`] whose `frame`
+    /// is the error.
     pub fn stream_list<'a, R: BufRead + 'a>(
         &'a self,
         list: PairList<R>,
@@ -322,12 +340,12 @@ impl Locator {
         let t0 = Instant::now();
         let (l, r) = rayon::join(|| features_of(0, false), || features_of(1, false));
         let (lf, rf) = (l?, r?);
-        let features_ms = ms(t0);
+        let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
         let mut loc = localisation::localise(&self.model, &lf, &rf, &rig, &self.params);
         let mut timing = PairTiming {
             features: features_ms,
-            recognition_and_triangulation: ms(t1),
+            recognition_and_triangulation: elapsed_ms(t1),
             upsampled_retry: None,
             total: 0.0,
         };
@@ -352,7 +370,7 @@ impl Locator {
                 // resident.
                 let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
                 let retry = localisation::localise(&self.model, &ul, &ur, &rig, p);
-                timing.upsampled_retry = Some(ms(t2));
+                timing.upsampled_retry = Some(elapsed_ms(t2));
                 match retry.outcome {
                     Outcome::Found(_) => {
                         loc = retry;
@@ -368,7 +386,7 @@ impl Locator {
                 }
             }
         }
-        timing.total = ms(t0);
+        timing.total = elapsed_ms(t0);
         let info = |i: usize| ImageInfo {
             name: names[i].to_string(),
             width: images[i].width(),
@@ -412,8 +430,4 @@ fn check_params(p: &LocateParams) -> Result<()> {
         p.detect.matching.ratio as f64,
         "a positive number",
     )
-}
-
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
 }

@@ -235,7 +235,7 @@ fn random_preset_small_set_meets_the_targets() {
     assert!(om < 1.0 && op < 3.0, "{om} {op}");
 }
 
-/// Stereo transfer (`transfer.rs`): on the first 40 scenes of the 300-scene set (seed 1),
+/// Stereo transfer (`surfgrasp::stereo::transfer`): on the first 40 scenes of the 300-scene set (seed 1),
 /// where several far or tilted targets give one camera no usable homography, every target
 /// found by carrying the outline over from the other view lies within 3 mm of the truth, and
 /// no target-absent scene is found.
@@ -263,7 +263,7 @@ fn stereo_transfer_finds_one_view_targets_accurately() {
         .all(|s| s["present"].as_bool().unwrap() || !s["found"].as_bool().unwrap()));
 }
 
-/// The second look at 2x (`pipeline.rs`): on far (0.9-1.0 m), tilted scenes, where several
+/// The second look at 2x (`surfgrasp::locator`): on far (0.9-1.0 m), tilted scenes, where several
 /// targets keep too few features at the native resolution, the retry finds at least three
 /// more, each within 3 mm of the truth; it finds no target-absent scene; and every scene the
 /// native pass found is reported exactly as without the retry.

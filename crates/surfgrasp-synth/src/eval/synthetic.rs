@@ -48,7 +48,7 @@ pub struct SceneResult {
     pub transferred: Option<String>,
     pub inliers: [usize; 2],
     /// Whether the result is that of the second look at the images upsampled 2x
-    /// ([`surfgrasp::pipeline`]).
+    /// ([`surfgrasp::locator`]).
     pub upsampled: bool,
     /// Features + recognition + triangulation, decoding excluded.
     pub time_ms: f64,
@@ -205,8 +205,8 @@ pub fn evaluate(
         None => load_rig(&[base.join(&m.rig)])?,
     };
     let mut rig = rig;
-    rig.robot = Some(load_robot(&base.join(&m.robot))?);
-    let (mut model, _) = TargetModel::load_or_build(&base.join(&m.target), surf)?;
+    rig.robot = Some(load_robot(base.join(&m.robot))?);
+    let (mut model, _) = TargetModel::load_or_build(base.join(&m.target), surf)?;
     model.target_size_m = Some(m.target_size_m);
     let locator = Locator::new(model, rig, params.clone())?.with_rig_name("the manifest's rig");
     let rows = m
@@ -259,7 +259,7 @@ fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult>
             _ => None,
         },
         pose_reason: found.and_then(|f| f.pose.as_ref().err().map(|e| e.to_string())),
-        transferred: ev.transferred.map(|n| n.to_string()),
+        transferred: ev.transferred().map(|n| n.to_string()),
         inliers: [ev.left.inliers.len(), ev.right.inliers.len()],
         upsampled: run.upsampled,
         time_ms,

@@ -106,7 +106,7 @@ fn view((tw, th): (usize, usize), (sw, sh): (usize, usize), v: View) -> Homograp
 /// full turn in 30-degree steps, scales 0.5-2 and out-of-plane tilts up to 50 degrees: the
 /// estimated centre is within 1 px of the true image of the target's centre every time. (At 60
 /// degrees this 240x180 target keeps only 4-5 consistent matches: SURF is not affine
-/// invariant, and the README states the supported range.)
+/// invariant; the target model's simulated tilted views extend its range, docs/method.md.)
 #[test]
 fn synthetic_views_full_rotation_scale_and_tilt() {
     let (tw, th, sw, sh) = (240usize, 180usize, 640usize, 480usize);
@@ -166,7 +166,7 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
             rot.to_degrees(),
             tilt.to_degrees()
         );
-        assert!(det.found(), "{what}: {:?}", det.miss());
+        assert!(det.is_found(), "{what}: {:?}", det.miss());
         let (c, t) = (det.center().unwrap(), h.apply(centre).unwrap());
         let e = (c[0] - t[0]).hypot(c[1] - t[1]);
         eprintln!(
@@ -188,10 +188,10 @@ fn opencv_box_pair() {
     let Some(dir) = dataset::require("opencv-box") else {
         return;
     };
-    let t = image_io::load_gray(&dir.join("box.png")).unwrap();
-    let s = image_io::load_gray(&dir.join("box_in_scene.png")).unwrap();
+    let t = image_io::load_gray(dir.join("box.png")).unwrap();
+    let s = image_io::load_gray(dir.join("box_in_scene.png")).unwrap();
     let det = detect_target(&model_of(&t), &scene_features(&s), &DetectParams::default());
-    assert!(det.found(), "{:?}", det.miss());
+    assert!(det.is_found(), "{:?}", det.miss());
     // OpenCV maps (0,0), (w,0), (w,h), (0,h) and (w/2, h/2).
     let opencv = [
         [118.84, 160.92],
@@ -234,10 +234,10 @@ fn oxford_homographies_against_ground_truth_and_opencv() {
     let fixture = fixture_json("opencv_sift_oxford.json");
     let mut failures = Vec::new();
     for seq in ["graf", "boat", "bikes", "leuven"] {
-        let img1 = image_io::load_gray(&root.join(seq).join("img1.png")).unwrap();
+        let img1 = image_io::load_gray(root.join(seq).join("img1.png")).unwrap();
         let model = model_of(&img1);
         for n in 2..=6usize {
-            let imgn = image_io::load_gray(&root.join(seq).join(format!("img{n}.png"))).unwrap();
+            let imgn = image_io::load_gray(root.join(seq).join(format!("img{n}.png"))).unwrap();
             let truth = read_homography(&root.join(seq).join(format!("H1to{n}p"))).unwrap();
             let det = detect_target(&model, &scene_features(&imgn), &DetectParams::default());
             let rows: Vec<[f64; 3]> =
@@ -248,7 +248,7 @@ fn oxford_homographies_against_ground_truth_and_opencv() {
             let ours = det
                 .homography()
                 .map(|h| mean_mapping_error(&h, &truth, sizes.0, sizes.1, 10.0, 0.1).unwrap());
-            eprintln!("{seq} 1->{n}: found {} ({} inliers), mean error ours {:?} px, OpenCV SIFT {theirs:.3} px", det.found(), det.inliers.len(), ours.map(|e| (e * 1000.0).round() / 1000.0));
+            eprintln!("{seq} 1->{n}: found {} ({} inliers), mean error ours {:?} px, OpenCV SIFT {theirs:.3} px", det.is_found(), det.inliers.len(), ours.map(|e| (e * 1000.0).round() / 1000.0));
             let accurate = ACCURATE.iter().any(|&(s, ns)| s == seq && ns.contains(&n));
             if !accurate {
                 continue;
@@ -272,7 +272,7 @@ fn absent_targets_are_not_found() {
     let Some(data) = dataset::data_dir().or_else(|| dataset::require("opencv-box")) else {
         return;
     };
-    let load = |p: &str| image_io::load_gray(&data.join(p)).unwrap();
+    let load = |p: &str| image_io::load_gray(data.join(p)).unwrap();
     let targets = [
         "opencv-box/box.png",
         "oxford/graf/img1.png",
@@ -300,12 +300,12 @@ fn absent_targets_are_not_found() {
             let det = detect_target(&model, &scene_features(&load(s)), &DetectParams::default());
             eprintln!(
                 "{t} in {s}: found {} ({} matches, {} inliers; {:?})",
-                det.found(),
+                det.is_found(),
                 det.matches.len(),
                 det.inliers.len(),
                 det.miss()
             );
-            assert!(!det.found(), "false positive: {t} in {s}");
+            assert!(!det.is_found(), "false positive: {t} in {s}");
             pairs += 1;
         }
     }

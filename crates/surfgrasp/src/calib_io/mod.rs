@@ -17,7 +17,7 @@ pub mod robot;
 pub mod ros;
 pub mod yaml;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::stereo::rig::StereoRig;
@@ -64,7 +64,8 @@ pub fn detect_format(text: &str, path: &Path) -> Result<RigFormat> {
 
 /// Loads the stereo rig from one file, or from two: OpenCV intrinsics + extrinsics (either
 /// order), or ROS camera_info left then right.
-pub fn load_rig(paths: &[PathBuf]) -> Result<StereoRig> {
+pub fn load_rig<P: AsRef<Path>>(paths: &[P]) -> Result<StereoRig> {
+    let paths: Vec<&Path> = paths.iter().map(AsRef::as_ref).collect();
     let texts: Vec<(String, RigFormat)> = paths
         .iter()
         .map(|p| {
@@ -76,18 +77,18 @@ pub fn load_rig(paths: &[PathBuf]) -> Result<StereoRig> {
     let name = |i: usize| paths[i].display().to_string();
     match texts.as_slice() {
         [] => Err(Error::inconsistent("no rig file given")),
-        [(t, RigFormat::Own)] => own::parse_text(t, &paths[0]),
-        [(t, RigFormat::Middlebury)] => middlebury::parse(t, &paths[0]),
-        [(t, RigFormat::OpenCv)] => opencv::FileStorage::parse(t, &paths[0])?.rig(),
-        [(a, RigFormat::OpenCv), (b, RigFormat::OpenCv)] => opencv::FileStorage::parse(a, &paths[0])?
-            .merge(opencv::FileStorage::parse(b, &paths[1])?)?
+        [(t, RigFormat::Own)] => own::parse_text(t, paths[0]),
+        [(t, RigFormat::Middlebury)] => middlebury::parse(t, paths[0]),
+        [(t, RigFormat::OpenCv)] => opencv::FileStorage::parse(t, paths[0])?.rig(),
+        [(a, RigFormat::OpenCv), (b, RigFormat::OpenCv)] => opencv::FileStorage::parse(a, paths[0])?
+            .merge(opencv::FileStorage::parse(b, paths[1])?)?
             .rig(),
         [(_, RigFormat::RosCameraInfo)] => Err(Error::file(
             name(0),
             "a ROS camera_info file describes one camera; give --rig LEFT.yaml --rig RIGHT.yaml",
         )),
         [(a, RigFormat::RosCameraInfo), (b, RigFormat::RosCameraInfo)] => {
-            ros::rig(ros::parse(a, &paths[0])?, ros::parse(b, &paths[1])?)
+            ros::rig(ros::parse(a, paths[0])?, ros::parse(b, paths[1])?)
         }
         _ => Err(Error::inconsistent(format!(
             "cannot combine rig files {}: give one file, OpenCV intrinsics + extrinsics, or ROS left + right camera_info",

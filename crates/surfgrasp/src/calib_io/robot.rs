@@ -71,7 +71,8 @@ pub fn robot_from_node(node: &Node<'_>) -> Result<Rigid> {
 
 /// Loads a robot file. A rig file in the project's own format with a `robot:` section is
 /// accepted too.
-pub fn load_robot(path: &Path) -> Result<Rigid> {
+pub fn load_robot(path: impl AsRef<Path>) -> Result<Rigid> {
+    let path = path.as_ref();
     let text = std::fs::read_to_string(path).map_err(|err| Error::io(path, err))?;
     let doc = yaml::parse(&text, path)?;
     let file = path.display().to_string();

@@ -54,21 +54,10 @@ pub fn calibrate_rig(
         });
     }
     if views.used.len() < MIN_VIEWS {
-        let why = if views.used.is_empty() {
-            format!(
-                "the {}x{} board was not found whole in both images of any view",
-                board.cols, board.rows
-            )
-        } else {
-            format!(
-                "only {} view(s) show the whole {}x{} board in both images",
-                views.used.len(),
-                board.cols,
-                board.rows
-            )
-        };
-        return Err(Error::Calibration {
-            problem: format!("{why}; calibration needs at least {MIN_VIEWS}"),
+        return Err(Error::TooFewViews {
+            used: views.used.len(),
+            needed: MIN_VIEWS,
+            board: (board.cols, board.rows),
         });
     }
     let object = board.object_points(square_m);

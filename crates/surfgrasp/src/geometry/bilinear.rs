@@ -18,13 +18,19 @@ pub fn bilinear<T: Copy + Into<f32>>(
     x: f64,
     y: f64,
 ) -> Option<f32> {
-    let inside = x >= 0.0 && y >= 0.0 && x <= (width - 1) as f64 && y <= (height - 1) as f64;
+    let inside = width > 0
+        && height > 0
+        && x >= 0.0
+        && y >= 0.0
+        && x <= (width - 1) as f64
+        && y <= (height - 1) as f64;
     inside.then(|| interpolate(pixels, width, height, x, y))
 }
 
 /// The interpolation of [`bilinear`] without its range check, for callers whose points lie
-/// inside by construction (clamped or wrapped coordinates) and sample in a hot loop. Outside,
-/// it extrapolates from the nearest cell (never reading out of bounds); NaN reads pixel 0.
+/// inside by construction (clamped or wrapped coordinates) and sample in a hot loop. It never
+/// reads out of bounds: below 0 it extrapolates from the first cell, beyond the last row or
+/// column it takes the last pixels, NaN reads pixel 0; an empty image is 0.
 #[inline]
 pub fn interpolate<T: Copy + Into<f32>>(
     pixels: &[T],
@@ -33,6 +39,9 @@ pub fn interpolate<T: Copy + Into<f32>>(
     x: f64,
     y: f64,
 ) -> f32 {
+    if width == 0 || height == 0 {
+        return 0.0;
+    }
     let (x0, y0) = (
         (x.floor() as usize).min(width - 1),
         (y.floor() as usize).min(height - 1),

@@ -11,6 +11,7 @@ use serde::Serialize;
 
 pub mod bilinear;
 pub mod camera;
+pub mod polygon;
 pub mod rigid;
 pub mod rotation;
 

@@ -5,11 +5,11 @@
 use surfgrasp_surf::Features;
 
 use crate::detection::Detection;
+use crate::geometry::polygon::keypoints_inside;
 use crate::geometry::Point;
+use crate::geometry::View;
 use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
 use crate::stereo::rig::StereoRig;
-use crate::stereo::transfer::keypoints_inside;
-use crate::stereo::View;
 
 /// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
 /// inside the left outline matched along its epipolar line into the right image
@@ -105,7 +105,7 @@ pub enum LocalCentre {
 }
 
 /// Largest disagreement between the surface's and the homographies' disparity `d` at the
-/// centre: [`LOCAL_AGREEMENT_PX`] or [`LOCAL_AGREEMENT_SHARE`] of `d`, whichever is larger.
+/// centre: `LOCAL_AGREEMENT_PX` (1 px) or `LOCAL_AGREEMENT_SHARE` (1.5 %) of `d`, whichever is larger.
 /// A fixed 3 px (the band that admits the surface pairs) let a 1.1 px disagreement at 60 px
 /// of disparity (0.8 m) through as a 17 mm depth error; the share keeps the depth
 /// disagreement below about 1.5 % at every distance, while near targets, whose surface a

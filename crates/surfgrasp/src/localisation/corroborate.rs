@@ -20,7 +20,7 @@ pub fn corroborate(
     let strong_ratio = params.detect.min_inlier_ratio;
     let share = |d: &Detection| d.inliers.len() as f64 / d.matches.len().max(1) as f64;
     let is_strong =
-        |d: &Detection| d.found() && d.inliers.len() >= strong && share(d) >= strong_ratio;
+        |d: &Detection| d.is_found() && d.inliers.len() >= strong && share(d) >= strong_ratio;
     let (sl, sr) = (is_strong(&dl), is_strong(&dr));
     let outlines_agree = (sl || sr) && outlines_agree(rig, &dl, &dr, params.max_epipolar_px);
     let keep_l = sl || (sr && outlines_agree);
@@ -42,12 +42,12 @@ pub fn corroborate(
             other_strong,
         })
     };
-    let dl = if dl.found() && !keep_l {
+    let dl = if dl.is_found() && !keep_l {
         demote(dl, sr)
     } else {
         dl
     };
-    let dr = if dr.found() && !keep_r {
+    let dr = if dr.is_found() && !keep_r {
         demote(dr, sl)
     } else {
         dr

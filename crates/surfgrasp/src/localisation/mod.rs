@@ -25,14 +25,14 @@ use surfgrasp_surf::Features;
 pub use centre::{local_agreement_px, surface_pairs};
 pub use params::{Centre, LocateParams, Method, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO};
 
-use crate::detection::{detect_target, Detection, Miss};
-use crate::geometry::{Point, RigidExt};
+use crate::detection::{detect_target, Detection, Miss, Outline};
+use crate::geometry::View;
+use crate::geometry::{Point, Rigid, RigidExt};
 use crate::model::TargetModel;
 use crate::pose::{self, PoseEstimate, PoseUnavailable};
 use crate::stereo::rig::StereoRig;
 use crate::stereo::transfer::{self, Source, TransferFailure, TransferNote};
 use crate::stereo::triangulation::{triangulate, triangulate_paper, Rejection, StereoPoint};
-use crate::stereo::View;
 use centre::{local_right_centre, LocalCentre};
 use corroborate::corroborate;
 
@@ -45,6 +45,9 @@ pub struct Found {
     pub robot_xyz: Option<Vector3<f64>>,
     /// The face's 6-DoF pose, or why there is none.
     pub pose: Result<PoseEstimate, PoseUnavailable>,
+    /// The face's pose in the robot's frame (target frame to robot frame), when both the pose
+    /// and the robot transform are known: what a grasp planner takes.
+    pub robot_pose: Option<Rigid>,
 }
 
 /// Why a view of the pair has no outline: its detection's miss and, when the other view's
@@ -162,24 +165,31 @@ pub struct Evidence {
     /// Left-right keypoint pairs on the target's surface ([`surface_pairs`]), when both views
     /// found it: the local centre and the pose both use them.
     pub surface_pairs: Vec<(usize, usize)>,
-    /// When one view's outline was carried over from the other by stereo transfer
-    /// ([`crate::stereo::transfer`]), the evidence for it.
-    pub transferred: Option<TransferNote>,
-    /// When a view lacked an outline and the other's could not be carried over to it: that
-    /// view, and why not.
-    pub transfer_failure: Option<(View, TransferFailure)>,
+    /// When a view lacked an outline: the other's carried over to it by stereo transfer
+    /// ([`crate::stereo::transfer`]) with the evidence for it, or that view and why not.
+    pub transfer: Option<Transfer>,
 }
 
+/// A stereo transfer's result: the note of the evidence, or the view it was for and why it
+/// failed.
+pub type Transfer = Result<TransferNote, (View, TransferFailure)>;
+
 impl Evidence {
+    /// The evidence of an outline carried over from the other view, when one was.
+    pub fn transferred(&self) -> Option<&TransferNote> {
+        self.transfer.as_ref().and_then(|t| t.as_ref().ok())
+    }
+
     /// Why `view` has no outline (`None` when it has one).
     pub fn view_miss(&self, view: View) -> Option<ViewMiss> {
         let d = match view {
             View::Left => &self.left,
             View::Right => &self.right,
         };
-        let transfer = self
-            .transfer_failure
-            .and_then(|(v, t)| (v == view).then_some(t));
+        let transfer = match &self.transfer {
+            Some(Err((v, t))) if *v == view => Some(*t),
+            _ => None,
+        };
         d.miss().map(|m| ViewMiss {
             miss: m.clone(),
             transfer,
@@ -228,9 +238,19 @@ struct Context<'a> {
     params: &'a LocateParams,
 }
 
+/// Where the target is, before its pose.
+#[derive(Clone, Copy)]
+struct Position {
+    camera_xyz: Vector3<f64>,
+    robot_xyz: Option<Vector3<f64>>,
+}
+
+/// A candidate result: the position or why there is none, and the evidence.
+type Candidate = (Result<Position, Box<NotFound>>, Evidence);
+
 /// Recognises the target in both views (in parallel), corroborates weak views, carries an
-/// outline over to a view that lacks one, and localises; the robot frame is the rig's
-/// ([`StereoRig::robot`]).
+/// outline over to a view that lacks one, localises, and estimates the face's pose when its
+/// size is known; the robot frame is the rig's ([`StereoRig::robot`]).
 pub fn localise(
     model: &TargetModel,
     left: &Features,
@@ -249,41 +269,62 @@ pub fn localise(
         || detect_target(model, left, &weak),
         || detect_target(model, right, &weak),
     );
-    let pre = [dl.clone(), dr.clone()];
-    let (mut dl, mut dr) = corroborate(rig, dl, dr, params);
-    let mut transfer = Ok(None);
-    if params.method == Method::Default && !(dl.found() && dr.found()) {
-        (dl, dr, transfer) = transfer_to_missing_view(&cx, dl, dr, &pre);
-    }
-    let (transferred, failure) = match transfer {
-        Ok(note) => (note, None),
-        Err(failure) => (None, Some(failure)),
+    // Corroboration changes only the outcomes: they are all that is kept of the views before.
+    let pre = [dl.outcome.clone(), dr.outcome.clone()];
+    let (dl, dr) = corroborate(rig, dl, dr, params);
+    let (dl, dr, transfer) =
+        if params.method == Method::Default && !(dl.is_found() && dr.is_found()) {
+            transfer_to_missing_view(&cx, dl, dr, pre)
+        } else {
+            (dl, dr, None)
+        };
+    let candidate = localise_detections(&cx, dl, dr, transfer);
+    let (position, evidence) = settle_disagreement(&cx, &candidate).unwrap_or(candidate);
+    let outcome = match position {
+        Ok(p) => {
+            let pose = face_pose(&cx, &evidence);
+            let robot_pose = match (&rig.robot, &pose) {
+                (Some(r), Ok(e)) => Some(r * e.camera),
+                _ => None,
+            };
+            Outcome::Found(Box::new(Found {
+                camera_xyz: p.camera_xyz,
+                robot_xyz: p.robot_xyz,
+                pose,
+                robot_pose,
+            }))
+        }
+        Err(why) => Outcome::NotFound(*why),
     };
-    let loc = localise_detections(&cx, dl, dr, transferred, failure);
-    settle_disagreement(&cx, &loc).unwrap_or(loc)
+    Localisation {
+        outcome,
+        method: params.method,
+        evidence,
+    }
 }
 
-/// A view without an outline: the other's carried over ([`crate::stereo::transfer`]) with
-/// its note, or the view and why not. The source is a view found after corroboration or,
-/// failing that, a view that found the target with at least `transfer_min_inliers` inliers
-/// before it (`pre`) but was too weak to stand alone (the transfer then brings the other
-/// view's evidence). A firm view wins over a demoted one, then the one with more inliers.
+/// A view without an outline: the other's carried over ([`crate::stereo::transfer`]), or the
+/// view and why not. The source is a view found after corroboration or, failing that, a view
+/// that found the target (`pre`: the outcomes before corroboration) with at least
+/// `transfer_min_inliers` inliers but was too weak to stand alone (the transfer then brings
+/// the other view's evidence). A firm view wins over a demoted one, then the one with more
+/// inliers.
 fn transfer_to_missing_view(
     cx: &Context<'_>,
     dl: Detection,
     dr: Detection,
-    pre: &[Detection; 2],
-) -> (
-    Detection,
-    Detection,
-    Result<Option<TransferNote>, (View, transfer::TransferFailure)>,
-) {
+    pre: [Result<Outline, Miss>; 2],
+) -> (Detection, Detection, Option<Transfer>) {
     let params = cx.params;
-    let source = |post: &Detection, pre: &Detection| {
-        if post.found() {
+    let source = |post: &Detection, pre: &Result<Outline, Miss>| {
+        if post.is_found() {
             Some((post.clone(), true))
-        } else if pre.found() && pre.inliers.len() >= params.transfer_min_inliers {
-            Some((pre.clone(), false))
+        } else if pre.is_ok() && post.inliers.len() >= params.transfer_min_inliers {
+            let before = Detection {
+                outcome: pre.clone(),
+                ..post.clone()
+            };
+            Some((before, false))
         } else {
             None
         }
@@ -297,13 +338,13 @@ fn transfer_to_missing_view(
         (None, None) => None,
     };
     let Some((found, from)) = pick else {
-        return (dl, dr, Ok(None));
+        return (dl, dr, None);
     };
     // A source that could not stand alone needs the other view's full bar of agreeing
     // matches: its own few inliers may sit on clutter that both views see.
     let firm = match from {
-        View::Left => dl.found(),
-        View::Right => dr.found(),
+        View::Left => dl.is_found(),
+        View::Right => dr.is_found(),
     };
     let min_agree = if firm {
         params.weak_min_inliers
@@ -311,8 +352,8 @@ fn transfer_to_missing_view(
         params.detect.min_inliers.max(params.weak_min_inliers)
     };
     match carry_over(cx, found, from, (&dl, &dr), min_agree) {
-        Ok((l, r, note)) => (l, r, Ok(Some(note))),
-        Err(why) => (dl, dr, Err((from.other(), why))),
+        Ok((l, r, note)) => (l, r, Some(Ok(note))),
+        Err(why) => (dl, dr, Some(Err((from.other(), why)))),
     }
 }
 
@@ -326,7 +367,7 @@ fn carry_over(
     from: View,
     views: (&Detection, &Detection),
     min_agree: usize,
-) -> Result<(Detection, Detection, TransferNote), transfer::TransferFailure> {
+) -> Result<(Detection, Detection, TransferNote), TransferFailure> {
     let (left, right) = cx.features;
     let (other, features) = match from {
         View::Left => (views.1, (left, right)),
@@ -353,21 +394,21 @@ fn carry_over(
 
 /// Both views found the target but the surface's disparity contradicts the homographies:
 /// one homography is wrong. The view with more inliers keeps its outline and the other
-/// view's is carried over from it; the result replaces `loc` only if that passes every check
-/// of the transfer and of localisation, and its disparity at the centre agrees with the
-/// surface's.
-fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisation> {
-    let Outcome::NotFound(NotFound::SurfaceDisagrees {
+/// view's is carried over from it; the result replaces the candidate only if that passes
+/// every check of the transfer and of localisation, and its disparity at the centre agrees
+/// with the surface's. (A candidate whose outline was carried over never gets here: the
+/// surface check runs only on two views' own outlines.)
+fn settle_disagreement(cx: &Context<'_>, candidate: &Candidate) -> Option<Candidate> {
+    let (Err(why), ev) = candidate else {
+        return None;
+    };
+    let NotFound::SurfaceDisagrees {
         surface_px,
         homographies_px,
-    }) = loc.outcome
+    } = **why
     else {
         return None;
     };
-    let ev = &loc.evidence;
-    if ev.transferred.is_some() {
-        return None;
-    }
     let from = if ev.left.inliers.len() >= ev.right.inliers.len() {
         View::Left
     } else {
@@ -380,62 +421,56 @@ fn settle_disagreement(cx: &Context<'_>, loc: &Localisation) -> Option<Localisat
     let weak = cx.params.weak_min_inliers;
     let (l, r, mut note) = carry_over(cx, found.clone(), from, (&ev.left, &ev.right), weak).ok()?;
     note.replaced = Some((homographies_px, surface_px));
-    let retry = localise_detections(cx, l, r, Some(note), None);
+    let retry = localise_detections(cx, l, r, Some(Ok(note)));
     let settles = retry
-        .evidence
+        .1
         .point
         .as_ref()
         .is_some_and(|p| (p.disparity_px - surface_px).abs() <= local_agreement_px(surface_px));
-    (retry.found().is_some() && settles).then_some(retry)
+    (retry.0.is_ok() && settles).then_some(retry)
 }
 
-/// Localises from the two detections (see [`localise`]); `transferred` notes a view whose
-/// outline was carried over from the other, `transfer_failure` a view whose outline could
-/// not be.
+/// Localises from the two detections (see [`localise`]); `transfer` notes a view whose
+/// outline was carried over from the other, or could not be.
 fn localise_detections(
     cx: &Context<'_>,
     left: Detection,
     right: Detection,
-    transferred: Option<TransferNote>,
-    transfer_failure: Option<(View, TransferFailure)>,
-) -> Localisation {
+    transfer: Option<Transfer>,
+) -> Candidate {
     let mut evidence = Evidence {
         left,
         right,
         image_points: None,
         point: None,
         surface_pairs: Vec::new(),
-        transferred,
-        transfer_failure,
+        transfer,
     };
-    let outcome = position(cx, &mut evidence);
-    Localisation {
-        outcome,
-        method: cx.params.method,
-        evidence,
-    }
+    let position = position(cx, &mut evidence);
+    (position, evidence)
 }
 
 /// The target's position from the two detections in `ev` (which gains the image points, the
-/// point and the surface pairs on the way), and its pose.
-fn position(cx: &Context<'_>, ev: &mut Evidence) -> Outcome {
+/// point and the surface pairs on the way).
+fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFound>> {
     let (rig, params) = (cx.rig, cx.params);
     let (cl, cr) = match (ev.left.outline(), ev.right.outline()) {
         (Some(l), Some(r)) => match params.method {
             Method::Paper => (l.corner_mean, r.corner_mean),
             Method::Default => (l.center, r.center),
         },
-        _ => return Outcome::NotFound(missing_view(ev).expect("a view without an outline")),
+        _ => {
+            return Err(Box::new(
+                missing_view(ev).expect("a view without an outline"),
+            ))
+        }
     };
     let tri = match params.method {
         Method::Paper => triangulate_paper(rig, cl, cr),
         Method::Default => triangulate(rig, cl, cr),
     };
     ev.image_points = Some([cl, cr]);
-    let mut p = match tri {
-        Ok(p) => p,
-        Err(why) => return Outcome::NotFound(NotFound::Triangulation(why)),
-    };
+    let mut p = tri.map_err(|why| Box::new(NotFound::Triangulation(why)))?;
     ev.surface_pairs = surface_pairs(
         rig,
         &ev.left,
@@ -450,7 +485,7 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Outcome {
     // centre could dominate its pairs.
     if params.method == Method::Default
         && params.centre == Centre::Local
-        && ev.transferred.is_none()
+        && ev.transferred().is_none()
     {
         let centre =
             local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl);
@@ -469,10 +504,10 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Outcome {
                 homographies,
             } => {
                 ev.point = Some(p);
-                return Outcome::NotFound(NotFound::SurfaceDisagrees {
+                return Err(Box::new(NotFound::SurfaceDisagrees {
                     surface_px: surface,
                     homographies_px: homographies,
-                });
+                }));
             }
             LocalCentre::TooFew => {}
         }
@@ -481,16 +516,15 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Outcome {
     let camera_xyz = p.camera_xyz;
     ev.point = Some(p);
     if epipolar > params.max_epipolar_px {
-        return Outcome::NotFound(NotFound::EpipolarError {
+        return Err(Box::new(NotFound::EpipolarError {
             error_px: epipolar,
             max_px: params.max_epipolar_px,
-        });
+        }));
     }
-    Outcome::Found(Box::new(Found {
+    Ok(Position {
         camera_xyz,
         robot_xyz: rig.robot.map(|r| r.apply(&camera_xyz)),
-        pose: face_pose(cx, ev),
-    }))
+    })
 }
 
 /// Why the views do not both have an outline (`None` when they do).

@@ -37,7 +37,8 @@ pub enum Centre {
     /// keypoints matched in both views, weighted by their nearness to the centre (robust to a
     /// target that is not quite planar, where one homography is only a compromise). Falls back
     /// to [`Centre::Homography`] with fewer than 6 such keypoints. The default: on planar
-    /// Middlebury crops it is within 1 % where the homography centre is not (README).
+    /// Middlebury crops it is within 1 % where the homography centre is not
+    /// (docs/measurements.md).
     #[default]
     Local,
 }

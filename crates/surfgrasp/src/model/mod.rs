@@ -216,7 +216,8 @@ impl TargetModel {
     }
 
     /// Loads a model file.
-    pub fn load(path: &Path) -> Result<Self> {
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|err| Error::Io {
             path: path.to_path_buf(),
             err,
@@ -227,7 +228,11 @@ impl TargetModel {
     /// A model from a file that is either a saved model or an image (built with `params`);
     /// the decoded image comes back too when the file was one, so callers that draw it need
     /// not read the file again.
-    pub fn load_or_build(path: &Path, params: &SurfParams) -> Result<(Self, Option<GrayImage>)> {
+    pub fn load_or_build(
+        path: impl AsRef<Path>,
+        params: &SurfParams,
+    ) -> Result<(Self, Option<GrayImage>)> {
+        let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|err| Error::Io {
             path: path.to_path_buf(),
             err,

@@ -180,8 +180,8 @@ impl fmt::Display for PoseUnavailable {
 }
 
 /// The stereo pose of the face from its points (see the module documentation): a rigid
-/// start from RANSAC over triples of triangulated face points ([`rigid_start`]), then the
-/// robust refinement ([`robust_refinement`]).
+/// start from RANSAC over triples of triangulated face points (`rigid_start`), then the
+/// robust refinement (`robust_refinement`).
 pub fn estimate(
     rig: &StereoRig,
     pts: &[FacePoint],

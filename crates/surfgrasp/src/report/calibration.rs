@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use super::xyz;
+use super::{rows, xyz};
 use crate::calibration::rig::RigCalibration;
 use crate::calibration::robot::RobotFit;
 use crate::geometry::camera::Camera;
@@ -122,7 +122,6 @@ impl StereoCalibrationReport {
         let cal = &c.calibration;
         let rig = &cal.rig;
         let text = |p: &std::path::Path| p.display().to_string();
-        let m = rig.extrinsics.rotation.matrix();
         StereoCalibrationReport {
             views_used: c.views.used.len(),
             views_rejected: c
@@ -145,7 +144,7 @@ impl StereoCalibrationReport {
             baseline_m: rig.baseline_m(),
             baseline_std_m: cal.std_baseline_m,
             rotation_deg: rig.extrinsics.rotation.angle().to_degrees(),
-            r: (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect(),
+            r: rows(&rig.extrinsics.rotation),
             t: xyz(&rig.extrinsics.translation.vector),
             image_size: [c.views.width, c.views.height],
             fix_k3,
@@ -206,7 +205,6 @@ pub struct RobotCalibrationReport {
 impl RobotCalibrationReport {
     /// The report of `fit` over `pairs` pairs read from the lines `lines` of the file.
     pub fn new(fit: &RobotFit, pairs: usize, lines: &[usize]) -> Self {
-        let m = fit.transform.rotation.matrix();
         RobotCalibrationReport {
             pairs,
             inliers: fit.inliers.len(),
@@ -217,7 +215,7 @@ impl RobotCalibrationReport {
             reflection_rms_m: fit.reflection_rms_m,
             translation_m: xyz(&fit.transform.translation.vector),
             rotation: RotationReport {
-                matrix: (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect(),
+                matrix: rows(&fit.transform.rotation),
             },
             residuals_m: fit.residuals_m.clone(),
             coplanar: fit.coplanar,

@@ -90,10 +90,11 @@ pub struct PoseReport {
 }
 
 impl PoseReport {
-    pub fn new(p: &PoseEstimate, robot: Option<&Rigid>) -> Self {
+    /// The report of `p`, with the same pose in the robot frame when known.
+    pub fn new(p: &PoseEstimate, in_robot: Option<&Rigid>) -> Self {
         PoseReport {
             camera: PoseSide::new(&p.camera),
-            robot: robot.map(|r| PoseSide::new(&(r * p.camera))),
+            robot: in_robot.map(PoseSide::new),
             std_position_m: p.std_position_m,
             std_rotation_deg: p.std_rotation_deg,
             reprojection_rms_px: p.reprojection_rms_px,
@@ -143,9 +144,11 @@ pub struct GraspReport {
 }
 
 impl GraspReport {
-    pub fn new(p: &PoseEstimate, size_m: [f64; 2], depth_m: f64, robot: Option<&Rigid>) -> Self {
-        let (pose, frame) = match robot {
-            Some(r) => (r * p.camera, "robot"),
+    /// The grasp of a box of face `size_m` and depth `depth_m` at the face's pose in the
+    /// robot frame when known (`in_robot`), else in the camera frame (`p.camera`).
+    pub fn new(p: &PoseEstimate, in_robot: Option<&Rigid>, size_m: [f64; 2], depth_m: f64) -> Self {
+        let (pose, frame) = match in_robot {
+            Some(r) => (*r, "robot"),
             None => (p.camera, "camera"),
         };
         let g = grasp(&pose, size_m, depth_m);
@@ -209,8 +212,6 @@ impl SampleTruth {
 pub struct LocateInputs {
     /// The target's file (or the name it is reported by).
     pub target: String,
-    /// The rig's files, joined by ` + `.
-    pub rig: String,
     /// Building or loading the target model, milliseconds.
     pub target_ms: f64,
     /// Getting the images, milliseconds, and whether they were rendered (the built-in
@@ -265,11 +266,7 @@ impl LocateReport {
         let found = loc.found();
         let point = ev.point.as_ref();
         let side = |i: usize, view: View, d, info: &ImageInfo| SideReport {
-            detection: DetectionReport {
-                // A view's reason includes why the other's outline was not carried over.
-                reason: ev.view_miss(view).map(|m| m.to_string()),
-                ..DetectionReport::new(d)
-            },
+            detection: DetectionReport::with_reason(d, ev.view_miss(view).map(|m| m.to_string())),
             image_point: ev.image_points.map(|p| p[i]),
             image: ImageReport {
                 path: info.name.clone(),
@@ -280,6 +277,7 @@ impl LocateReport {
         };
         let t = &frame.timing;
         let pose = loc.pose();
+        let in_robot = found.and_then(|f| f.robot_pose.as_ref());
         LocateReport {
             found: found.is_some(),
             reason: loc.not_found().map(|n| n.to_string()),
@@ -287,7 +285,7 @@ impl LocateReport {
             centre: params.centre,
             left: side(0, View::Left, &ev.left, &frame.images[0]),
             right: side(1, View::Right, &ev.right, &frame.images[1]),
-            transferred: ev.transferred.map(|n| n.to_string()),
+            transferred: ev.transferred().map(|n| n.to_string()),
             disparity_px: point.map(|p| p.disparity_px),
             epipolar_error_px: point.map(|p| p.epipolar_error_px),
             reprojection_px: point.map(|p| p.reprojection_px),
@@ -295,7 +293,7 @@ impl LocateReport {
             robot_xyz_m: found.and_then(|f| f.robot_xyz.as_ref().map(xyz)),
             target: ImageReport::of_model(&inputs.target, model),
             rig: RigReport {
-                path: inputs.rig.clone(),
+                path: locator.rig_name().to_string(),
                 baseline_m: rig.baseline_m(),
                 left_fx: rig.left.fx,
                 right_fx: rig.right.fx,
@@ -314,11 +312,11 @@ impl LocateReport {
                 total: t.total,
             },
             upsampled: frame.upsampled,
-            pose: pose.map(|p| PoseReport::new(p, rig.robot.as_ref())),
+            pose: pose.map(|p| PoseReport::new(p, in_robot)),
             pose_reason: found.and_then(|f| f.pose.as_ref().err().map(|e| e.to_string())),
             grasp: inputs.box_depth_m.map(|depth| {
                 let size = model.target_size_m?;
-                pose.map(|p| GraspReport::new(p, size, depth, rig.robot.as_ref()))
+                pose.map(|p| GraspReport::new(p, in_robot, size, depth))
             }),
             sample_truth: None,
             frame: None,

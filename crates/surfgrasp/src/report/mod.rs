@@ -10,12 +10,13 @@ mod calibration;
 mod locate;
 
 pub use calibration::{
-    CameraReport, CameraStdReport, RectificationReport, RobotCalibrationReport,
-    StereoCalibrationReport, ViewErrorReport, ViewReport, ViewRmsReport,
+    CameraReport, CameraStdReport, RectificationReport, RmsReport, RobotCalibrationReport,
+    RotationReport, StereoCalibrationReport, ViewErrorReport, ViewReport, ViewRmsReport,
 };
 pub use locate::{
-    FrameError, GraspReport, LocateInputs, LocateReport, LocateTiming, PoseReport, PoseSide,
-    SampleTruth, SideReport,
+    Axes, FrameError, GraspReport, LocateInputs, LocateParamsReport, LocateReport, LocateTiming,
+    MonocularReport, ParallelGrasp, PathOnly, PathReport, PoseReport, PoseSide, RigReport,
+    SampleTruth, SideReport, ThreeFingerGrasp,
 };
 
 use serde::Serialize;
@@ -29,6 +30,12 @@ use crate::model::TargetModel;
 /// A vector as the three numbers JSON holds.
 pub(crate) fn xyz(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
+}
+
+/// A rotation matrix as JSON's rows.
+pub(crate) fn rows(r: &nalgebra::Rotation3<f64>) -> Vec<[f64; 3]> {
+    let m = r.matrix();
+    (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect()
 }
 
 /// An image: its path (or the name it is reported by), size and keypoint count.
@@ -74,9 +81,15 @@ pub struct DetectionReport {
 
 impl DetectionReport {
     pub fn new(d: &Detection) -> Self {
+        DetectionReport::with_reason(d, d.miss().map(|m| m.to_string()))
+    }
+
+    /// The report of `d` with the reason its view gives (a stereo view's includes why the
+    /// other view's outline could not be carried over).
+    pub fn with_reason(d: &Detection, reason: Option<String>) -> Self {
         DetectionReport {
-            found: d.found(),
-            reason: d.miss().map(|m| m.to_string()),
+            found: d.is_found(),
+            reason,
             matches: d.matches.len(),
             inliers: d.inliers.len(),
             inlier_rms_px: d.inlier_rms_px,

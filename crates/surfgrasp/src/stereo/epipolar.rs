@@ -7,9 +7,9 @@
 use rayon::prelude::*;
 use surfgrasp_surf::Features;
 
+use crate::geometry::View;
 use crate::matching::two_nearest_among;
 use crate::stereo::rig::StereoRig;
-use crate::stereo::View;
 
 /// Settings of epipolar matching, every default documented.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,5 +7,3 @@ pub mod epipolar;
 pub mod rig;
 pub mod transfer;
 pub mod triangulation;
-
-pub use crate::geometry::View;

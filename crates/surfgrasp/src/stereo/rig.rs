@@ -11,8 +11,8 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use crate::error::{Error, Result};
 use crate::geometry::camera::Camera;
 use crate::geometry::Point;
+use crate::geometry::View;
 use crate::geometry::{rigid, Rigid, RigidExt};
-use crate::stereo::View;
 
 /// Pixels of either camera in the rig's common rectified frame, in pixels of the left focal
 /// length (undistorted, rotated by [`StereoRig::rectifying_rotation`], principal point at 0).
@@ -38,6 +38,23 @@ impl Rectifier<'_> {
             View::Left => self.left(px),
             View::Right => self.right(px),
         }
+    }
+
+    /// The left image pixel of a rectified-frame point (the inverse of [`Rectifier::left`]).
+    pub fn unrectify_left(&self, p: [f64; 2]) -> Option<Point> {
+        let f = self.rig.left.fx;
+        let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
+        let d = self.rect.inverse() * v;
+        (d.z > 0.0).then(|| self.rig.left.pixel_of_normalised([d.x / d.z, d.y / d.z]))
+    }
+
+    /// The right image pixel of a rectified-frame point (the inverse of
+    /// [`Rectifier::right`]).
+    pub fn unrectify_right(&self, p: [f64; 2]) -> Option<Point> {
+        let f = self.rig.left.fx;
+        let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
+        let d = self.rig.extrinsics.rotation * (self.rect.inverse() * v);
+        (d.z > 0.0).then(|| self.rig.right.pixel_of_normalised([d.x / d.z, d.y / d.z]))
     }
 
     /// A right pixel in the same rectified frame as [`Rectifier::left`].
@@ -178,19 +195,13 @@ impl StereoRig {
     /// The right image pixel of a rectified-frame point (the inverse of
     /// [`StereoRig::rectify_right`]).
     pub fn unrectify_right(&self, p: [f64; 2]) -> Option<Point> {
-        let f = self.left.fx;
-        let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
-        let d = self.extrinsics.rotation * (self.rectifying_rotation().inverse() * v);
-        (d.z > 0.0).then(|| self.right.pixel_of_normalised([d.x / d.z, d.y / d.z]))
+        self.rectifier().unrectify_right(p)
     }
 
     /// The left image pixel of a rectified-frame point (the inverse of
     /// [`StereoRig::rectify_left`]).
     pub fn unrectify_left(&self, p: [f64; 2]) -> Option<Point> {
-        let f = self.left.fx;
-        let v = Vector3::new(p[0] / f, p[1] / f, 1.0);
-        let d = self.rectifying_rotation().inverse() * v;
-        (d.z > 0.0).then(|| self.left.pixel_of_normalised([d.x / d.z, d.y / d.z]))
+        self.rectifier().unrectify_left(p)
     }
 
     /// The rig for images of these sizes: itself when it records the sizes and they match,

@@ -28,15 +28,16 @@ use std::fmt;
 
 use surfgrasp_surf::Features;
 
-use crate::detection::{
-    outline_problem, signed_area, target_corners, Detection, Outline, OutlineProblem,
+use crate::detection::{Detection, Outline};
+use crate::geometry::polygon::{
+    keypoints_inside, outline_problem, signed_area, target_corners, OutlineProblem,
 };
 use crate::geometry::Point;
+use crate::geometry::View;
 use crate::homography::{dlt, error2, Homography};
 use crate::model::TargetModel;
 use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
 use crate::stereo::rig::{Rectifier, StereoRig};
-use crate::stereo::View;
 
 /// Fewest epipolar pairs on the fitted plane.
 pub const MIN_PLANE_INLIERS: usize = 8;
@@ -74,7 +75,7 @@ pub struct TransferParams {
 /// How the epipolar pairs of the source view's outline support the fitted plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlaneSupport {
-    /// Pairs within [`PLANE_THRESHOLD_PX`] of the plane, and all pairs.
+    /// Pairs within `PLANE_THRESHOLD_PX` (1 px of disparity) of the plane, and all pairs.
     pub on_plane: usize,
     pub pairs: usize,
     /// The same for the pairs that start at the source view's homography inliers.
@@ -251,7 +252,6 @@ pub fn transfer(
         return Err(TransferFailure::NotASurface { slope: plane[0] });
     }
     let carrier = Carrier {
-        rig,
         rect: rig.rectifier(),
         homography: outline.homography,
         plane,
@@ -295,7 +295,7 @@ pub fn transfer(
         matches: other.matches.clone(),
         inliers: agree,
         inlier_rms_px: None,
-        outline: Ok(Outline::new(h_other, corners, centre)),
+        outcome: Ok(Outline::new(h_other, corners, centre)),
     };
     Ok((detection, note))
 }
@@ -375,7 +375,6 @@ fn supported_plane(
 /// Carries points of the target image into the other view: target -> source view (its
 /// homography) -> rectified -> shifted by the plane's disparity -> the other view's pixels.
 struct Carrier<'a> {
-    rig: &'a StereoRig,
     rect: Rectifier<'a>,
     homography: Homography,
     plane: [f64; 3],
@@ -391,8 +390,8 @@ impl Carrier<'_> {
             return None;
         }
         match self.from {
-            View::Left => self.rig.unrectify_right([p[0] - d, p[1]]),
-            View::Right => self.rig.unrectify_left([p[0] + d, p[1]]),
+            View::Left => self.rect.unrectify_right([p[0] - d, p[1]]),
+            View::Right => self.rect.unrectify_left([p[0] + d, p[1]]),
         }
     }
 }
@@ -522,23 +521,6 @@ fn least_squares_plane(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
     let s = ata.lu().solve(&atb)?;
     let plane = [s[0], s[1], s[2] - s[0] * mx - s[1] * my];
     plane.iter().all(|v| v.is_finite()).then_some(plane)
-}
-
-/// Indices of the keypoints of `f` inside the convex outline `corners`.
-pub fn keypoints_inside(f: &Features, corners: &[Point; 4]) -> Vec<usize> {
-    f.keypoints
-        .iter()
-        .enumerate()
-        .filter(|(_, k)| inside_convex(corners, [k.x as f64, k.y as f64]))
-        .map(|(i, _)| i)
-        .collect()
-}
-
-/// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
-fn inside_convex(q: &[Point; 4], p: Point) -> bool {
-    let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-    let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
-    s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
 }
 
 #[cfg(test)]

@@ -18,8 +18,8 @@ use nalgebra::{Matrix3, Vector3};
 use crate::geometry::Point;
 use std::fmt;
 
+use crate::geometry::View;
 use crate::stereo::rig::StereoRig;
-use crate::stereo::View;
 
 /// A triangulated point and the measures of how consistent the two observations were.
 #[derive(Clone, Debug, PartialEq)]

@@ -166,7 +166,7 @@ fn own_yaml_round_trip_and_documented_example() {
         c.height = 480;
     }
     rig.robot = Some(
-        load_robot(&tmp(
+        load_robot(tmp(
             "r.yaml",
             "translation_m: [0.1, 0.2, 0.3]\nrotation:\n  rpy_deg: [10, 20, 30]\n",
         ))
@@ -174,7 +174,7 @@ fn own_yaml_round_trip_and_documented_example() {
     );
     let back = load_rig(&[tmp("own.yaml", &own::to_yaml(&rig))]).unwrap();
     assert_eq!(back, rig);
-    // The README's example, a rectified pair with a robot section.
+    // The example of docs/cli.md, a rectified pair with a robot section.
     let text = "surfgrasp_rig: 1\nleft:\n  fx: 800.0\n  fy: 800.0\n  cx: 319.5\n  cy: 239.5\n  distortion: [0, 0, 0, 0, 0]\n  image_size: [640, 480]\nbaseline_m: 0.06\nrobot:\n  translation_m: [0.379, 0.035, -0.325]\n  rotation: {matrix: [[0, 0, -1], [1, 0, 0], [0, -1, 0]]}\n";
     let p = tmp("example.yaml", text);
     let rig = load_rig(std::slice::from_ref(&p)).unwrap();
@@ -204,7 +204,7 @@ fn robot_rotation_forms_agree() {
     let rots: Vec<_> = forms
         .iter()
         .map(|f| {
-            load_robot(&tmp(
+            load_robot(tmp(
                 "f.yaml",
                 &format!("translation_m: [0, 0, 0]\nrotation:\n  {f}\n"),
             ))
@@ -216,7 +216,7 @@ fn robot_rotation_forms_agree() {
         assert!((r.matrix() - rots[0].matrix()).abs().max() < 1e-6, "{r:?}");
     }
     // The paper's form: RotX(theta_x) RotY(theta_y).
-    let r = load_robot(&tmp(
+    let r = load_robot(tmp(
         "p.yaml",
         "translation_m: [0, 0, 0]\nrotation:\n  rot_x_y_deg: [90, -90]\n",
     ))
@@ -227,7 +227,7 @@ fn robot_rotation_forms_agree() {
 
 /// The error of loading `text`, written to `dir/bad_robot.yaml`, as a robot file.
 fn robot_err(dir: &Path, text: &str) -> String {
-    load_robot(&write(dir, "bad_robot.yaml", text))
+    load_robot(write(dir, "bad_robot.yaml", text))
         .unwrap_err()
         .to_string()
 }

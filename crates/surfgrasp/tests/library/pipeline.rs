@@ -92,3 +92,28 @@ fn settings_no_localisation_can_use_are_refused() {
         "{e}"
     );
 }
+
+/// A robot application shares one locator between threads (a camera thread per rig, a
+/// pool of workers): every type of the entry point is `Send + Sync`, and four threads that
+/// locate at once get what one thread gets.
+#[test]
+fn the_locator_is_shared_between_threads() {
+    fn shareable<T: Send + Sync>() {}
+    shareable::<Locator>();
+    shareable::<surfgrasp::Frame>();
+    shareable::<surfgrasp::Error>();
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let alone = locator.locate(&s.left, &s.right).unwrap();
+    let want = alone.found().expect("the sample is found").camera_xyz;
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = (0..4)
+            .map(|_| scope.spawn(|| locator.locate(&s.left, &s.right).unwrap()))
+            .collect();
+        for r in runs {
+            let got = r.join().unwrap();
+            assert_eq!(got.found().expect("found in every thread").camera_xyz, want);
+        }
+    });
+}
