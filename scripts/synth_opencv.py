@@ -2,7 +2,7 @@
 """OpenCV by hand on a `surfgrasp synth` set, as an outside check of the renderer's truth and a
 baseline for `surfgrasp eval`: SIFT (or SURF with the non-free build) on the target and on each
 image, 2-NN ratio test 0.8, cv2.findHomography (RANSAC 3 px) with at least 12 inliers in each
-view, the target centre ((w-1)/2, (h-1)/2) mapped into both images, cv2.undistortPoints with
+view (`--min-inliers`), the target centre ((w-1)/2, (h-1)/2) mapped into both images, cv2.undistortPoints with
 the manifest's rig.yml, cv2.triangulatePoints, compared with the manifest's camera_xyz_m.
 
     python scripts/synth_opencv.py DIR/manifest.json [--method sift|surf] [--out result.json]
@@ -21,6 +21,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("manifest")
 ap.add_argument("--method", default="sift", choices=["sift", "surf"])
 ap.add_argument("--out")
+ap.add_argument("--min-inliers", type=int, default=12, help="fewest RANSAC inliers per view")
 a = ap.parse_args()
 base = os.path.dirname(os.path.abspath(a.manifest))
 m = json.load(open(a.manifest))
@@ -60,12 +61,12 @@ def centre_in(img):
     if ds is None or len(ds) < 2:
         return None
     good = [p[0] for p in bf.knnMatch(dt, ds, k=2) if len(p) == 2 and p[0].distance < 0.8 * p[1].distance]
-    if len(good) < 12:
+    if len(good) < a.min_inliers:
         return None
     src = np.float32([kt[g.queryIdx].pt for g in good])
     dst = np.float32([ks[g.trainIdx].pt for g in good])
     H, mask = cv2.findHomography(src, dst, cv2.RANSAC, 3.0)
-    if H is None or mask.sum() < 12:
+    if H is None or mask.sum() < a.min_inliers:
         return None
     p = H @ c
     return p[:2] / p[2]

@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
 use surfgrasp::geometry::rotation::quaternion_xyzw;
-use surfgrasp::localisation::{Centre, Localisation, LocateParams, Method, Outcome};
+use surfgrasp::localisation::{Centre, CentreSource, Localisation, LocateParams, Method, Outcome};
 use surfgrasp::locator::{Frame, PairList, StereoPair};
 use surfgrasp::model::TargetModel;
 use surfgrasp::report::{FrameError, LocateInputs, LocateReport, SampleTruth};
@@ -391,6 +391,17 @@ fn print_human(frame: &Frame, sample: Option<&StereoSample>) {
         p.epipolar_error_px
     );
     println!("camera frame: {}", xyz(&c));
+    let from = match found.centre.source {
+        CentreSource::FacePlane => "the face's plane",
+        CentreSource::FacePlaneAndPose => "the face's plane and the pose",
+        CentreSource::Pose => "the pose",
+        CentreSource::Homographies => "the homographies",
+        CentreSource::Paper => "the outlines' corner means",
+    };
+    match found.centre.std_m {
+        Some(s) => println!("centre from {from}, +-{:.2} mm", s * 1e3),
+        None => println!("centre from {from}"),
+    }
     match &found.robot_xyz {
         Some(r) => println!("robot frame:  {}", xyz(r)),
         None => println!("robot frame:  (no --robot file)"),

@@ -49,6 +49,10 @@ pub struct SynthArgs {
     /// Largest occluded share of the face [default: 0.3]
     #[arg(long)]
     pub max_occlusion: Option<f64>,
+    /// Share of random scenes whose face has a nearer textured band across its centre,
+    /// hiding 30-50 % of it [default: 0]
+    #[arg(long, value_name = "F")]
+    pub occluder_centre_fraction: Option<f64>,
     /// Share of random scenes without the target [default: 0.1]
     #[arg(long)]
     pub absent_fraction: Option<f64>,
@@ -112,6 +116,9 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
         distance_m: a.distance.as_ref().map_or(d.distance_m, |v| [v[0], v[1]]),
         max_tilt_deg: a.max_tilt.unwrap_or(d.max_tilt_deg),
         max_occlusion: a.max_occlusion.unwrap_or(d.max_occlusion),
+        occluder_centre_fraction: a
+            .occluder_centre_fraction
+            .unwrap_or(d.occluder_centre_fraction),
         absent_fraction: a.absent_fraction.unwrap_or(d.absent_fraction),
         distortion: a
             .distortion
@@ -168,7 +175,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
     let generator = json!({
         "preset": match p.preset { Preset::Paper => "paper", Preset::Random => "random" },
         "seed": p.seed, "count": n, "distance_m": p.distance_m, "max_tilt_deg": p.max_tilt_deg,
-        "max_occlusion": p.max_occlusion, "absent_fraction": p.absent_fraction, "distortion": p.distortion,
+        "max_occlusion": p.max_occlusion, "occluder_centre_fraction": p.occluder_centre_fraction, "absent_fraction": p.absent_fraction, "distortion": p.distortion,
         "noise": p.noise, "blur": p.blur, "supersample": p.supersample,
         "right_rotation_deg": p.right_rotation_deg, "calibration_views": p.calibration_views,
         "texture": a.texture.as_ref().map(|t| t.display().to_string()),

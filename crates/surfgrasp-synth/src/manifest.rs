@@ -29,6 +29,9 @@ pub struct ManifestScene {
     pub tilt_deg: Option<f64>,
     pub spin_deg: Option<f64>,
     pub occlusion: f64,
+    /// Whether the face's centre is hidden from the left camera (by an occluder in front).
+    #[serde(default)]
+    pub centre_hidden: bool,
 }
 
 /// The whole manifest.
@@ -111,6 +114,7 @@ pub fn write_set(
             tilt_deg: t.tilt_deg,
             spin_deg: t.spin_deg,
             occlusion: t.occlusion,
+            centre_hidden: t.centre_hidden,
         });
     }
     let m = Manifest {

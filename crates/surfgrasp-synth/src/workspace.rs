@@ -48,6 +48,10 @@ pub struct SynthParams {
     pub max_tilt_deg: f64,
     /// Largest occluded share of the face (default 0.3); half the random scenes are occluded.
     pub max_occlusion: f64,
+    /// Share of random scenes in which a nearer textured band, 5-15 cm in front of the face,
+    /// hides 30-50 % of it across its centre (default 0: none; those scenes then have no
+    /// other occluder). The faces of bins, where boxes hide the middle of each other.
+    pub occluder_centre_fraction: f64,
     /// Share of random scenes without the target (a decoy box instead; default 0.1).
     pub absent_fraction: f64,
     /// Lens distortion of both cameras `(k1, k2, p1, p2, k3)` (default none).
@@ -78,6 +82,7 @@ impl Default for SynthParams {
             distance_m: [0.25, 1.0],
             max_tilt_deg: 60.0,
             max_occlusion: 0.3,
+            occluder_centre_fraction: 0.0,
             absent_fraction: 0.1,
             distortion: [0.0; 5],
             noise: 1.5,
@@ -107,6 +112,8 @@ pub struct SceneTruth {
     pub spin_deg: Option<f64>,
     /// Share of the face hidden from the left camera by clutter.
     pub occlusion: f64,
+    /// Whether the face's centre is hidden from the left camera.
+    pub centre_hidden: bool,
 }
 
 impl SceneTruth {
@@ -200,6 +207,12 @@ pub fn validate(p: &SynthParams) -> std::result::Result<(), InvalidSetting> {
     }
     if !(0.0..=0.9).contains(&p.max_occlusion) {
         return bad(format!("--max-occlusion {}: need 0-0.9", p.max_occlusion));
+    }
+    if !(0.0..=1.0).contains(&p.occluder_centre_fraction) {
+        return bad(format!(
+            "--occluder-centre-fraction {}: need 0-1",
+            p.occluder_centre_fraction
+        ));
     }
     if !(0.0..=1.0).contains(&p.absent_fraction) {
         return bad(format!("--absent-fraction {}: need 0-1", p.absent_fraction));
@@ -337,10 +350,17 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
     add_box_and_table(&mut world, (&centre, &axes, size), present, (gain, &light));
     add_wall_and_clutter(&mut world, &centre, gain, &mut rng);
     let mut occlusion = 0.0;
-    if p.preset == Preset::Random && p.max_occlusion > 0.0 && rng.uniform() < 0.5 {
+    let random = p.preset == Preset::Random;
+    // The centre band draws from the stream only when asked for, so that sets without it
+    // stay what they were.
+    if random && p.occluder_centre_fraction > 0.0 && rng.uniform() < p.occluder_centre_fraction {
+        let want = rng.range(0.3, 0.5);
+        occlusion = add_centre_band(&mut world, (&centre, &axes, [fw, fh]), want, &mut rng, gain);
+    } else if random && p.max_occlusion > 0.0 && rng.uniform() < 0.5 {
         let want = rng.range(0.02, p.max_occlusion);
         occlusion = add_occluder(&mut world, &centre, &axes, [fw, fh], want, &mut rng, gain);
     }
+    let centre_hidden = present && world.occluded_from_left(&centre);
     let mut left = render(
         &world,
         &rig.left,
@@ -372,6 +392,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             tilt_deg: present.then_some(tilt),
             spin_deg: present.then_some(spin),
             occlusion: if present { occlusion } else { 0.0 },
+            centre_hidden,
         },
         left: to_u8(left),
         right: to_u8(right),
@@ -603,6 +624,49 @@ fn add_occluder(
         }
     }
     world.surfaces[base] = panel(hi);
+    occluded_share(world, c, axes, size)
+}
+
+/// Adds a long textured band `depth` 5-15 cm in front of the face (centre `c`, axes, size),
+/// across the line of sight through the face's centre at a random angle, as wide as hides
+/// about `want` of the face (bisection on its width); returns the share hidden.
+fn add_centre_band(
+    world: &mut World,
+    (c, axes, size): (&Vector3<f64>, &Rotation3<f64>, [f64; 2]),
+    want: f64,
+    rng: &mut Rng,
+    gain: f64,
+) -> f64 {
+    let gap = rng.range(0.05, 0.15);
+    let pc = c * ((c.norm() - gap) / c.norm());
+    let ang = rng.range(0.0, std::f64::consts::PI);
+    let (ax, ay) = (
+        Vector3::new(ang.cos(), ang.sin(), 0.0),
+        Vector3::new(-ang.sin(), ang.cos(), 0.0),
+    );
+    let long = 2.0 * size[0].hypot(size[1]);
+    let band = |half_width: f64| Surface {
+        centre: pc,
+        ax,
+        ay,
+        half_size: Some([long, half_width]),
+        texture: 4,
+        px_per_m: 2500.0,
+        shade: (gain * 0.85) as f32,
+    };
+    let (mut lo, mut hi) = (0.0, size[0].max(size[1]));
+    let base = world.surfaces.len();
+    world.surfaces.push(band(hi));
+    for _ in 0..14 {
+        let mid = 0.5 * (lo + hi);
+        world.surfaces[base] = band(mid);
+        if occluded_share(world, c, axes, size) > want {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    world.surfaces[base] = band(hi);
     occluded_share(world, c, axes, size)
 }
 

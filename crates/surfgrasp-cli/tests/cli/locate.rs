@@ -148,8 +148,18 @@ fn saved_sample_files_give_the_same_answer() {
     assert!(image::open(&ov).is_ok());
     let out = run(&["locate", "--target-size", "0.12", "--json"]);
     failure(&out, "--target-size", "widthxheight");
-    assert!(dist(xyz(&v["camera_xyz_m"]), xyz(&builtin["camera_xyz_m"])) < 1e-12);
-    let mut with_robot = base.to_vec();
+    // With the sample's face size the saved files give the built-in run's centre exactly (the
+    // face plane's and the pose's, combined); without it, the face plane's alone, which must
+    // agree with it within three of the stated standard uncertainties.
+    assert_eq!(builtin["centre_from"], "face_plane_and_pose");
+    assert_eq!(p["centre_from"], "face_plane_and_pose");
+    assert!(dist(xyz(&p["camera_xyz_m"]), xyz(&builtin["camera_xyz_m"])) < 1e-12);
+    assert_eq!(v["centre_from"], "face_plane");
+    let std = v["centre_std_m"].as_f64().unwrap();
+    assert!(std > 0.0 && std < 0.002, "{std}");
+    let apart = dist(xyz(&v["camera_xyz_m"]), xyz(&builtin["camera_xyz_m"]));
+    assert!(apart < 3.0 * std, "{apart} m apart, std {std} m");
+    let mut with_robot = sized.to_vec();
     with_robot.extend(["--robot", s(&robot)]);
     let v = json(&with_robot);
     assert!(dist(xyz(&v["robot_xyz_m"]), xyz(&builtin["robot_xyz_m"])) < 1e-12);
@@ -169,6 +179,8 @@ fn saved_sample_files_give_the_same_answer() {
         s(&r),
         "--rig",
         s(&cv),
+        "--target-size",
+        "0.12x0.09",
     ]);
     assert!(dist(xyz(&v["camera_xyz_m"]), xyz(&builtin["camera_xyz_m"])) < 1e-12);
 }

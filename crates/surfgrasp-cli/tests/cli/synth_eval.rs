@@ -8,7 +8,7 @@ use surfgrasp::geometry::camera::Camera;
 use surfgrasp::geometry::rotation::{rot_x, rot_y};
 use surfgrasp_synth::render::{render, BoxObject, Texture, World};
 
-use crate::common::{ok, run, s, temp_dir};
+use crate::common::{dist, ok, run, s, temp_dir, xyz};
 
 fn flat(v: f32) -> Texture {
     Texture {
@@ -233,6 +233,86 @@ fn random_preset_small_set_meets_the_targets() {
     let (om, op) = (o["median"].as_f64().unwrap(), o["p95"].as_f64().unwrap());
     println!("random, 20 scenes: orientation median {om:.3} p95 {op:.3} deg");
     assert!(om < 1.0 && op < 3.0, "{om} {op}");
+}
+
+/// The centre from the whole visible face: on scenes where a nearer textured plane hides a band
+/// of 30-50 % of the face across its centre, every target is found and its centre lies within
+/// about a millimetre of the renderer's truth, with the face size (eval) and without it
+/// (`locate --pairs`), and the two answers agree within the stated uncertainty.
+#[test]
+fn a_hidden_centre_is_placed_from_the_face_around_it() {
+    let tmp = temp_dir();
+    let d = tmp.path().join("occluded");
+    ok(&[
+        "synth",
+        "--out",
+        s(&d),
+        "--count",
+        "8",
+        "--seed",
+        "11",
+        "--distance",
+        "0.3,0.6",
+        "--max-tilt",
+        "35",
+        "--occluder-centre-fraction",
+        "1",
+        "--absent-fraction",
+        "0",
+    ]);
+    let man = d.join("manifest.json");
+    let v: Value = serde_json::from_str(&ok(&["eval", s(&man), "--json"])).unwrap();
+    let (found, present, _, median, _, max) = summary(&v, "centre_hidden");
+    println!(
+        "hidden centre, 8 scenes: {found}/{present} found, median {median:.3} max {max:.3} mm"
+    );
+    assert_eq!((found, present), (8, 8));
+    assert!(median < 0.5 && max < 1.2, "{median} {max}");
+    // Without the face size: the face plane alone, from locate over the same pairs.
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(&man).unwrap()).unwrap();
+    let list = d.join("pairs.txt");
+    let scenes = m["scenes"].as_array().unwrap();
+    let lines: String = scenes
+        .iter()
+        .map(|sc| {
+            format!(
+                "{} {}\n",
+                sc["left"].as_str().unwrap(),
+                sc["right"].as_str().unwrap()
+            )
+        })
+        .collect();
+    std::fs::write(&list, lines).unwrap();
+    let (t, rig) = (d.join("target.png"), d.join("rig.yml"));
+    let out = ok(&[
+        "locate",
+        "--target",
+        s(&t),
+        "--rig",
+        s(&rig),
+        "--pairs",
+        s(&list),
+    ]);
+    let rows: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let evaluated = v["scenes"].as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    for ((r, sc), e) in rows.iter().zip(scenes).zip(evaluated) {
+        assert_eq!(sc["centre_hidden"], true);
+        assert_eq!(r["centre_from"], "face_plane", "{r}");
+        let err = dist(xyz(&r["camera_xyz_m"]), xyz(&sc["camera_xyz_m"]));
+        assert!(err < 0.0015, "{}: {err} m", sc["name"]);
+        let std = r["centre_std_m"].as_f64().unwrap();
+        let with_size = xyz(&e["camera_m"]);
+        let apart = dist(xyz(&r["camera_xyz_m"]), with_size);
+        assert!(
+            apart < 3.0 * std,
+            "{}: {apart} m apart, std {std}",
+            sc["name"]
+        );
+    }
 }
 
 /// Stereo transfer (`surfgrasp::stereo::transfer`): on the first 40 scenes of the 300-scene set (seed 1),

@@ -37,6 +37,8 @@ pub struct SceneResult {
     pub tilt_deg: Option<f64>,
     pub spin_deg: Option<f64>,
     pub occlusion: f64,
+    /// Whether the face's centre is hidden from the left camera.
+    pub centre_hidden: bool,
     pub epipolar_error_px: Option<f64>,
     /// Angle between the estimated and the true face orientation, degrees (present, found and
     /// with a pose).
@@ -154,7 +156,7 @@ impl Summary {
 }
 
 /// The summary subsets reported beside the whole set: tilts up to 50 degrees, distances up
-/// to 0.6 m, and both.
+/// to 0.6 m, both, and the scenes whose face centre is hidden.
 pub fn subsets(rows: &[SceneResult]) -> Vec<(String, Summary)> {
     let absent = |r: &&SceneResult| !r.present;
     vec![
@@ -180,6 +182,10 @@ pub fn subsets(rows: &[SceneResult]) -> Vec<(String, Summary)> {
                     || (r.tilt_deg.is_some_and(|t| t <= 50.0)
                         && r.distance_m.is_some_and(|d| d <= 0.6))
             })),
+        ),
+        (
+            "centre_hidden".into(),
+            Summary::of(rows.iter().filter(|r| absent(r) || r.centre_hidden)),
         ),
     ]
 }
@@ -251,6 +257,7 @@ fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult>
         tilt_deg: s.tilt_deg,
         spin_deg: s.spin_deg,
         occlusion: s.occlusion,
+        centre_hidden: s.centre_hidden,
         epipolar_error_px: ev.point.as_ref().map(|p| p.epipolar_error_px),
         orientation_error_deg: match (loc.pose(), s.camera_quaternion_xyzw) {
             (Some(p), Some(q)) if s.present => from_quaternion_xyzw(q)

@@ -22,7 +22,12 @@ use std::fmt;
 use nalgebra::Vector3;
 use surfgrasp_surf::Features;
 
-pub use centre::{local_agreement_px, surface_pairs};
+pub use centre::{
+    combine_with_pose, face_fit, local_agreement_px, plane_centre_std_m, surface_pairs, Agreement,
+    CentreEstimate, CentreSource, FaceFit, FitShortfall, PlaneCentre, CENTRE_SEEN_PAIRS,
+    EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_FACE_PAIRS, MIN_WINDOW_SUPPORT,
+    PLANAR_SPREAD_PX,
+};
 pub use params::{Centre, LocateParams, Method, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO};
 
 use crate::detection::{detect_target, Detection, Miss, Outline};
@@ -43,6 +48,8 @@ pub struct Found {
     pub camera_xyz: Vector3<f64>,
     /// The same in the robot's frame, when the rig carries a robot transform.
     pub robot_xyz: Option<Vector3<f64>>,
+    /// Which estimate `camera_xyz` is, how sure it is, and the face plane's centre beside it.
+    pub centre: CentreEstimate,
     /// The face's 6-DoF pose, or why there is none.
     pub pose: Result<PoseEstimate, PoseUnavailable>,
     /// The face's pose in the robot's frame (target frame to robot frame), when both the pose
@@ -239,10 +246,10 @@ struct Context<'a> {
 }
 
 /// Where the target is, before its pose.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 struct Position {
     camera_xyz: Vector3<f64>,
-    robot_xyz: Option<Vector3<f64>>,
+    centre: CentreEstimate,
 }
 
 /// A candidate result: the position or why there is none, and the evidence.
@@ -287,9 +294,11 @@ pub fn localise(
                 (Some(r), Ok(e)) => Some(r * e.camera),
                 _ => None,
             };
+            let (camera_xyz, centre) = whole_face_centre(params, p, &pose);
             Outcome::Found(Box::new(Found {
-                camera_xyz: p.camera_xyz,
-                robot_xyz: p.robot_xyz,
+                camera_xyz,
+                robot_xyz: rig.robot.map(|r| r.apply(&camera_xyz)),
+                centre,
                 pose,
                 robot_pose,
             }))
@@ -300,6 +309,43 @@ pub fn localise(
         outcome,
         method: params.method,
         evidence,
+    }
+}
+
+/// The centre to report, with the default method and `--centre local`: the face plane's
+/// centre, combined with the stereo pose's face centre where the two agree
+/// ([`centre::combine_with_pose`]); the pose's alone where the face could not be fitted; else
+/// the position's own.
+fn whole_face_centre(
+    params: &LocateParams,
+    p: Position,
+    pose: &Result<PoseEstimate, PoseUnavailable>,
+) -> (Vector3<f64>, CentreEstimate) {
+    let Ok(e) = pose else {
+        return (p.camera_xyz, p.centre);
+    };
+    if params.method != Method::Default || params.centre != Centre::Local {
+        return (p.camera_xyz, p.centre);
+    }
+    let s = e.std_position_m;
+    let pose_std = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    let pose_xyz = e.camera.translation.vector;
+    let mut centre = p.centre;
+    match &centre.face_plane {
+        Some(plane) => {
+            let (xyz, std, agreement) = centre::combine_with_pose(plane, &pose_xyz, pose_std);
+            if agreement.agrees() {
+                centre.source = CentreSource::FacePlaneAndPose;
+            }
+            centre.std_m = Some(std);
+            centre.pose_agreement = Some(agreement);
+            (xyz, centre)
+        }
+        None => {
+            centre.source = CentreSource::Pose;
+            centre.std_m = Some(pose_std);
+            (pose_xyz, centre)
+        }
     }
 }
 
@@ -478,38 +524,32 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFoun
         cx.features,
         params.max_epipolar_px,
     );
-    // The local centre lies on the epipolar line by construction, so the consistency of the
-    // two views is judged on the two independent homography centres above.
-    // A transferred outline's centre already comes from a fit of the surface's disparity over
-    // the whole face, so the local fit near the centre is not repeated: an occluder over the
-    // centre could dominate its pairs.
-    if params.method == Method::Default
-        && params.centre == Centre::Local
-        && ev.transferred().is_none()
-    {
-        let centre =
-            local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl);
-        match centre {
-            LocalCentre::Found(cr_local) => {
-                if let Ok(q) = triangulate(rig, cl, cr_local) {
-                    ev.image_points = Some([cl, cr_local]);
-                    p = StereoPoint {
-                        epipolar_error_px: p.epipolar_error_px,
-                        ..q
-                    };
+    let mut centre = CentreEstimate {
+        source: match params.method {
+            Method::Paper => CentreSource::Paper,
+            Method::Default => CentreSource::Homographies,
+        },
+        std_m: None,
+        face_plane: None,
+        shortfall: None,
+        pose_agreement: None,
+    };
+    if params.method == Method::Default && params.centre == Centre::Local {
+        match face_plane_centre(cx, ev, cl, &mut centre) {
+            // The plane's centre lies on the epipolar line by construction, so the
+            // consistency of the two views is judged on the two independent homography
+            // centres above.
+            Ok(Some(q)) => {
+                p = StereoPoint {
+                    epipolar_error_px: p.epipolar_error_px,
+                    ..q
                 }
             }
-            LocalCentre::Disagrees {
-                surface,
-                homographies,
-            } => {
+            Ok(None) => {}
+            Err(why) => {
                 ev.point = Some(p);
-                return Err(Box::new(NotFound::SurfaceDisagrees {
-                    surface_px: surface,
-                    homographies_px: homographies,
-                }));
+                return Err(why);
             }
-            LocalCentre::TooFew => {}
         }
     }
     let epipolar = p.epipolar_error_px;
@@ -521,10 +561,54 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFoun
             max_px: params.max_epipolar_px,
         }));
     }
-    Ok(Position {
-        camera_xyz,
-        robot_xyz: rig.robot.map(|r| r.apply(&camera_xyz)),
-    })
+    Ok(Position { camera_xyz, centre })
+}
+
+/// The face plane's centre ([`local_right_centre`]) triangulated with the left centre `cl`,
+/// recorded in `centre` (its source, uncertainty, or why there is none) and in `ev`'s image
+/// points; an error when the plane and the homographies disagree. A transferred outline's
+/// centre already comes from a fit of the surface's disparity over the whole face, so the
+/// fit is not repeated.
+fn face_plane_centre(
+    cx: &Context<'_>,
+    ev: &mut Evidence,
+    cl: Point,
+    centre: &mut CentreEstimate,
+) -> Result<Option<StereoPoint>, Box<NotFound>> {
+    if ev.transferred().is_some() {
+        centre.shortfall = Some(FitShortfall::Transferred);
+        return Ok(None);
+    }
+    let rig = cx.rig;
+    match local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl) {
+        LocalCentre::Found(cl, cr, fit) => {
+            let Ok(q) = triangulate(rig, cl, cr) else {
+                centre.shortfall = Some(FitShortfall::OutsideImage);
+                return Ok(None);
+            };
+            let std_m = plane_centre_std_m(&q.camera_xyz, &fit, &ev.left, rig.left.fx);
+            ev.image_points = Some([cl, cr]);
+            centre.source = CentreSource::FacePlane;
+            centre.std_m = Some(std_m);
+            centre.face_plane = Some(PlaneCentre {
+                camera_xyz: q.camera_xyz,
+                std_m,
+                fit,
+            });
+            Ok(Some(q))
+        }
+        LocalCentre::Disagrees {
+            surface,
+            homographies,
+        } => Err(Box::new(NotFound::SurfaceDisagrees {
+            surface_px: surface,
+            homographies_px: homographies,
+        })),
+        LocalCentre::TooFew(why) => {
+            centre.shortfall = Some(why);
+            Ok(None)
+        }
+    }
 }
 
 /// Why the views do not both have an outline (`None` when they do).

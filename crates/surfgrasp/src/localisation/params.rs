@@ -33,11 +33,14 @@ impl Method {
 pub enum Centre {
     /// The target centre mapped by each view's homography (exact for a planar target).
     Homography,
-    /// The left centre from the left homography; its right position from an affine fit to the
-    /// keypoints matched in both views, weighted by their nearness to the centre (robust to a
-    /// target that is not quite planar, where one homography is only a compromise). Falls back
-    /// to [`Centre::Homography`] with fewer than 6 such keypoints. The default: on planar
-    /// Middlebury crops it is within 1 % where the homography centre is not
+    /// The face's plane in disparity, fitted robustly to the keypoints matched in both views
+    /// (near the centre where the face is seen there, which follows a target that is not
+    /// quite planar, where one homography is only a compromise; over the whole face where an
+    /// occluder hides the centre), with the centre where both homographies put it on that
+    /// plane; with a target size, combined with the stereo pose's face centre where the two
+    /// agree. Falls back to [`Centre::Homography`] with fewer than 6 such keypoints. The
+    /// default: on planar Middlebury crops it is within 1 % where the homography centre is
+    /// not, and on rendered faces with a hidden centre within about a millimetre
     /// (docs/measurements.md).
     #[default]
     Local,

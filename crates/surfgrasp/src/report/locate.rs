@@ -6,7 +6,9 @@ use surfgrasp_surf::SurfParams;
 use super::{xyz, DetectionReport, ImageReport};
 use crate::geometry::rotation::{quaternion_xyzw, rotation_error_deg};
 use crate::geometry::{Point, Rigid, View};
-use crate::localisation::{Centre, LocateParams, Method};
+use crate::localisation::{
+    Agreement, Centre, Found, LocateParams, Method, PlaneCentre, MAX_AGREEMENT_SIGMA,
+};
 use crate::locator::{Frame, ImageInfo, Locator};
 use crate::pose::{grasp, PoseEstimate};
 
@@ -207,6 +209,60 @@ impl SampleTruth {
     }
 }
 
+/// The face plane's centre: the fit of the face's disparity that placed the right centre,
+/// and the point it gives.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaceFitReport {
+    /// The face's disparity at the centre and its standard deviation, pixels.
+    pub disparity_px: f64,
+    pub std_px: f64,
+    /// Face pairs the fit rests on.
+    pub points: usize,
+    /// The sigma of the fit's window around the centre, pixels; null for the whole face.
+    pub window_px: Option<f64>,
+    /// Whether the centre lies outside the face pairs' hull (hidden by an occluder), so that
+    /// the fit extrapolates there and its stated uncertainty is doubled.
+    pub extrapolated: bool,
+    /// The point, left camera frame, and its standard uncertainty, metres.
+    pub camera_xyz_m: [f64; 3],
+    pub std_m: f64,
+}
+
+impl FaceFitReport {
+    pub fn new(c: &PlaneCentre) -> Self {
+        let f = &c.fit;
+        FaceFitReport {
+            disparity_px: f.disparity_px,
+            std_px: f.std_px,
+            points: f.points,
+            window_px: f.window_px.is_finite().then_some(f.window_px),
+            extrapolated: f.extrapolated,
+            camera_xyz_m: xyz(&c.camera_xyz),
+            std_m: c.std_m,
+        }
+    }
+}
+
+/// How far the pose's face centre and the face plane's lie apart, in metres and in their
+/// combined standard uncertainty, and whether that is within the agreement limit (the pose
+/// then joins the reported centre).
+#[derive(Clone, Debug, Serialize)]
+pub struct CentreAgreement {
+    pub distance_m: f64,
+    pub sigma: f64,
+    pub agrees: bool,
+}
+
+impl CentreAgreement {
+    pub fn new(a: &Agreement) -> Self {
+        CentreAgreement {
+            distance_m: a.distance_m,
+            sigma: a.sigma,
+            agrees: a.agrees(),
+        }
+    }
+}
+
 /// What a frame's report says about its inputs besides the frame itself.
 #[derive(Clone, Debug)]
 pub struct LocateInputs {
@@ -252,6 +308,19 @@ pub struct LocateReport {
     /// Present for the built-in sample.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_truth: Option<SampleTruth>,
+    /// Which estimate `camera_xyz_m` is: "face_plane" (the face's disparity plane at the
+    /// centre), "face_plane_and_pose" (that and the stereo pose's face centre, averaged where
+    /// they agree), "pose" (the pose's alone, where the face could not be fitted),
+    /// "homographies" (each view's homography centre) or "paper".
+    pub centre_from: Option<&'static str>,
+    /// The standard uncertainty of `camera_xyz_m` (norm over the axes), metres, when known.
+    pub centre_std_m: Option<f64>,
+    /// Why the face's plane could not be fitted, or why the pose was left out of the centre.
+    pub centre_note: Option<String>,
+    /// The face plane's centre (`--centre local`), when the face could be fitted.
+    pub face_fit: Option<FaceFitReport>,
+    /// The pose's face centre against the face plane's, when both exist.
+    pub centre_agreement: Option<CentreAgreement>,
     /// The frame's number in a stream, from 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frame: Option<usize>,
@@ -319,9 +388,28 @@ impl LocateReport {
                 pose.map(|p| GraspReport::new(p, in_robot, size, depth))
             }),
             sample_truth: None,
+            centre_from: found.map(|f| f.centre.source.as_str()),
+            centre_std_m: found.and_then(|f| f.centre.std_m),
+            centre_note: found.and_then(centre_note),
+            face_fit: found.and_then(|f| f.centre.face_plane.as_ref().map(FaceFitReport::new)),
+            centre_agreement: found
+                .and_then(|f| f.centre.pose_agreement.as_ref().map(CentreAgreement::new)),
             frame: None,
         }
     }
+}
+
+/// Why the face could not be fitted, or why the pose's centre was left out of the reported one.
+fn centre_note(f: &Found) -> Option<String> {
+    if let Some(why) = f.centre.shortfall {
+        return Some(why.to_string());
+    }
+    let a = f.centre.pose_agreement.filter(|a| !a.agrees())?;
+    Some(format!(
+        "the pose's face centre lies {:.1} mm from the face plane's ({:.1} sigma, more than {MAX_AGREEMENT_SIGMA}): the centre is the face plane's alone (a --target-size that is not the face's, or too few points for the pose)",
+        a.distance_m * 1e3,
+        a.sigma
+    ))
 }
 
 /// A frame of a stream that could not be read or located.

@@ -14,9 +14,9 @@ pub use calibration::{
     RotationReport, StereoCalibrationReport, ViewErrorReport, ViewReport, ViewRmsReport,
 };
 pub use locate::{
-    Axes, FrameError, GraspReport, LocateInputs, LocateParamsReport, LocateReport, LocateTiming,
-    MonocularReport, ParallelGrasp, PathOnly, PathReport, PoseReport, PoseSide, RigReport,
-    SampleTruth, SideReport, ThreeFingerGrasp,
+    Axes, CentreAgreement, FaceFitReport, FrameError, GraspReport, LocateInputs,
+    LocateParamsReport, LocateReport, LocateTiming, MonocularReport, ParallelGrasp, PathOnly,
+    PathReport, PoseReport, PoseSide, RigReport, SampleTruth, SideReport, ThreeFingerGrasp,
 };
 
 use serde::Serialize;
