@@ -394,7 +394,6 @@ fn print_human(frame: &Frame, sample: Option<&StereoSample>) {
     let from = match found.centre.source {
         CentreSource::FacePlane => "the face's plane",
         CentreSource::FacePlaneAndPose => "the face's plane and the pose",
-        CentreSource::Pose => "the pose",
         CentreSource::Homographies => "the homographies",
         CentreSource::Paper => "the outlines' corner means",
     };

@@ -168,9 +168,8 @@ pub enum FitShortfall {
     Degenerate,
     /// A centre outside the rectified images.
     OutsideImage,
-    /// An outline carried over from the other view: its centre already comes from a fit of
-    /// the whole face's disparity.
-    Transferred,
+    /// The centre and the plane's disparity there give no point in front of both cameras.
+    Triangulation,
 }
 
 impl std::fmt::Display for FitShortfall {
@@ -182,12 +181,12 @@ impl std::fmt::Display for FitShortfall {
             ),
             FitShortfall::Degenerate => write!(
                 f,
-                "the face's keypoint pairs do not span its plane (too few, or on one line)"
+                "the face's keypoint pairs do not span its plane (on one line), or the plane has no positive disparity at the centre"
             ),
             FitShortfall::OutsideImage => write!(f, "the centre maps outside the rectified images"),
-            FitShortfall::Transferred => write!(
+            FitShortfall::Triangulation => write!(
                 f,
-                "the outline carried over from the other view already rests on the whole face's disparity"
+                "the centre and the plane's disparity there triangulate to no point in front of both cameras"
             ),
         }
     }
@@ -196,11 +195,8 @@ impl std::fmt::Display for FitShortfall {
 /// Which estimate the reported centre is: the whole face's wherever it can be.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CentreSource {
-    /// The face centre of the stereo pose: the rigid face fitted to every visible point of
-    /// it (the target's size is known).
-    Pose,
-    /// The left homography's centre and, in the right image, the disparity of the face's
-    /// plane there ([`face_fit`]).
+    /// Where both homographies put the face's centre (weighted by their inliers), on the face's
+    /// plane in disparity ([`face_fit`]).
     FacePlane,
     /// The face plane's centre and the pose's, averaged with the weights of their stated
     /// uncertainties, where they agree ([`combine_with_pose`]).
@@ -216,7 +212,6 @@ impl CentreSource {
     /// The name in reports.
     pub fn as_str(self) -> &'static str {
         match self {
-            CentreSource::Pose => "pose",
             CentreSource::FacePlane => "face_plane",
             CentreSource::FacePlaneAndPose => "face_plane_and_pose",
             CentreSource::Homographies => "homographies",
@@ -287,7 +282,8 @@ pub fn combine_with_pose(
         distance_m,
         sigma: distance_m / plane.std_m.hypot(pose_std_m),
     };
-    if !(agreement.agrees() && pose_std_m > 0.0 && plane.std_m > 0.0) {
+    let usable = |s: f64| s.is_finite() && s > 0.0;
+    if !(agreement.agrees() && usable(pose_std_m) && usable(plane.std_m)) {
         return (plane.camera_xyz, plane.std_m, agreement);
     }
     let (wa, wb) = (plane.std_m.powi(-2), pose_std_m.powi(-2));
@@ -442,6 +438,7 @@ pub fn face_fit(pts: &[[f64; 4]], surface: usize, c: [f64; 2], size: f64) -> Opt
     if pts.len() < MIN_FACE_PAIRS {
         return None;
     }
+    let surface = surface.min(pts.len());
     let first = (size / 8.0).max(4.0);
     let ones = vec![1.0; pts.len()];
     let whole = weighted_plane(pts, c, f64::INFINITY, &ones)?;
@@ -495,10 +492,13 @@ fn summarise(
     if !(d.is_finite() && d > 0.0) {
         return None;
     }
+    // The points that carry the fit: weights of at least a thousandth of the largest (a
+    // window's far tail, weighing next to nothing, must not make the points look spread).
+    let top = fit.weights.iter().copied().fold(0.0, f64::max);
     let held: Vec<[f64; 2]> = pts
         .iter()
         .zip(&fit.weights)
-        .filter(|(_, &w)| w > 0.0)
+        .filter(|(_, &w)| w > 1e-3 * top)
         .map(|(p, _)| [p[0], p[1]])
         .collect();
     if narrowest_spread(&held) < MIN_SPREAD * size {
@@ -545,7 +545,10 @@ fn widened_fit(
         .chain([f64::INFINITY]);
     let mut last = None;
     for sigma in windows {
-        let fit = weighted_plane(pts, c, sigma, prior)?;
+        // A window too narrow to determine the plane: a wider one may.
+        let Some(fit) = weighted_plane(pts, c, sigma, prior) else {
+            continue;
+        };
         let enough = fit.support() >= MIN_WINDOW_SUPPORT;
         last = Some((fit, sigma));
         if enough {
@@ -619,15 +622,19 @@ fn weighted_plane(pts: &[[f64; 4]], c: [f64; 2], sigma: f64, prior: &[f64]) -> O
         .collect();
     // Precision weights relative to the median disparity sigma, so that the window's support
     // counts pairs, not precisions.
-    let mut sigmas: Vec<f64> = pts.iter().map(|p| p[3]).collect();
-    sigmas.sort_by(f64::total_cmp);
-    let s0 = sigmas[sigmas.len() / 2];
-    let precision: Vec<f64> = pts.iter().map(|p| (s0 / p[3]).powi(2)).collect();
+    // (A sigma floor of 1e-3 px: a zero sigma must not weigh infinitely.)
+    let sd: Vec<f64> = pts.iter().map(|p| p[3].max(1e-3)).collect();
+    let mut sorted = sd.clone();
+    sorted.sort_by(f64::total_cmp);
+    let s0 = *sorted.get(sorted.len() / 2)?;
+    let precision: Vec<f64> = sd.iter().map(|s| (s0 / s).powi(2)).collect();
     let mut robust = vec![1.0; pts.len()];
     let mut sol = Vector3::zeros();
     let mut normal = Matrix3::zeros();
     let mut res = Vec::new();
-    for _ in 0..5 {
+    // Five reweightings, then the solve with the final weights, so that the solution, its
+    // normal matrix and the weights reported belong together.
+    for round in 0..=5 {
         let (mut ata, mut atb) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
         for (k, (a, p)) in rows.iter().zip(pts).enumerate() {
             let w = near[k] * robust[k] * precision[k];
@@ -641,8 +648,11 @@ fn weighted_plane(pts: &[[f64; 4]], c: [f64; 2], sigma: f64, prior: &[f64]) -> O
             .zip(pts)
             .map(|(a, p)| p[2] - sol.dot(a))
             .collect();
+        if round == 5 {
+            break;
+        }
         // Residuals in units of each pair's own sigma.
-        let z: Vec<f64> = res.iter().zip(pts).map(|(r, p)| r / p[3]).collect();
+        let z: Vec<f64> = res.iter().zip(&sd).map(|(r, s)| r / s).collect();
         let mut abs: Vec<f64> = z
             .iter()
             .zip(prior)

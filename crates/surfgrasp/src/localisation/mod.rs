@@ -314,8 +314,7 @@ pub fn localise(
 
 /// The centre to report, with the default method and `--centre local`: the face plane's
 /// centre, combined with the stereo pose's face centre where the two agree
-/// ([`centre::combine_with_pose`]); the pose's alone where the face could not be fitted; else
-/// the position's own.
+/// ([`centre::combine_with_pose`]); else the position's own.
 fn whole_face_centre(
     params: &LocateParams,
     p: Position,
@@ -331,22 +330,18 @@ fn whole_face_centre(
     let pose_std = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
     let pose_xyz = e.camera.translation.vector;
     let mut centre = p.centre;
-    match &centre.face_plane {
-        Some(plane) => {
-            let (xyz, std, agreement) = centre::combine_with_pose(plane, &pose_xyz, pose_std);
-            if agreement.agrees() {
-                centre.source = CentreSource::FacePlaneAndPose;
-            }
-            centre.std_m = Some(std);
-            centre.pose_agreement = Some(agreement);
-            (xyz, centre)
-        }
-        None => {
-            centre.source = CentreSource::Pose;
-            centre.std_m = Some(pose_std);
-            (pose_xyz, centre)
-        }
+    // Without the face's plane nothing independent checks the pose's centre: the position's
+    // own estimate stands, marked by its shortfall.
+    let Some(plane) = &centre.face_plane else {
+        return (p.camera_xyz, centre);
+    };
+    let (xyz, std, agreement) = centre::combine_with_pose(plane, &pose_xyz, pose_std);
+    if agreement.agrees() {
+        centre.source = CentreSource::FacePlaneAndPose;
     }
+    centre.std_m = Some(std);
+    centre.pose_agreement = Some(agreement);
+    (xyz, centre)
 }
 
 /// A view without an outline: the other's carried over ([`crate::stereo::transfer`]), or the
@@ -566,24 +561,19 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFoun
 
 /// The face plane's centre ([`local_right_centre`]) triangulated with the left centre `cl`,
 /// recorded in `centre` (its source, uncertainty, or why there is none) and in `ev`'s image
-/// points; an error when the plane and the homographies disagree. A transferred outline's
-/// centre already comes from a fit of the surface's disparity over the whole face, so the
-/// fit is not repeated.
+/// points; an error when the plane and the homographies disagree. A transferred
+/// outline is fitted like any other: the face's fit rejects an occluder's pairs.
 fn face_plane_centre(
     cx: &Context<'_>,
     ev: &mut Evidence,
     cl: Point,
     centre: &mut CentreEstimate,
 ) -> Result<Option<StereoPoint>, Box<NotFound>> {
-    if ev.transferred().is_some() {
-        centre.shortfall = Some(FitShortfall::Transferred);
-        return Ok(None);
-    }
     let rig = cx.rig;
     match local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl) {
         LocalCentre::Found(cl, cr, fit) => {
             let Ok(q) = triangulate(rig, cl, cr) else {
-                centre.shortfall = Some(FitShortfall::OutsideImage);
+                centre.shortfall = Some(FitShortfall::Triangulation);
                 return Ok(None);
             };
             let std_m = plane_centre_std_m(&q.camera_xyz, &fit, &ev.left, rig.left.fx);

@@ -310,8 +310,7 @@ pub struct LocateReport {
     pub sample_truth: Option<SampleTruth>,
     /// Which estimate `camera_xyz_m` is: "face_plane" (the face's disparity plane at the
     /// centre), "face_plane_and_pose" (that and the stereo pose's face centre, averaged where
-    /// they agree), "pose" (the pose's alone, where the face could not be fitted),
-    /// "homographies" (each view's homography centre) or "paper".
+    /// they agree), "homographies" (each view's homography centre) or "paper".
     pub centre_from: Option<&'static str>,
     /// The standard uncertainty of `camera_xyz_m` (norm over the axes), metres, when known.
     pub centre_std_m: Option<f64>,
