@@ -24,6 +24,10 @@ struct Cli {
     /// Worker threads (default: all cores). Results are identical at any count.
     #[arg(long, global = true)]
     threads: Option<usize>,
+    /// Largest image decoded, in megapixels per file (default 64), checked from the file's
+    /// header before any pixel is allocated: a small file declaring a huge image is refused.
+    #[arg(long, global = true, value_name = "MPX")]
+    max_image_mpx: Option<f64>,
     #[command(subcommand)]
     command: Command,
 }
@@ -74,6 +78,13 @@ fn main() {
             eprintln!("error: cannot start {n} threads: {e}");
             std::process::exit(1);
         }
+    }
+    if let Some(mpx) = cli.max_image_mpx {
+        if !(mpx.is_finite() && mpx > 0.0) {
+            eprintln!("error: --max-image-mpx must be a positive number of megapixels, not {mpx}");
+            std::process::exit(2);
+        }
+        surfgrasp::image_io::set_max_pixels((mpx * 1e6).min(u64::MAX as f64) as u64);
     }
     let result = match cli.command {
         Command::Detect(a) => detect::run(a),

@@ -5,9 +5,14 @@
 //! `Y = 0.299 R + 0.587 G + 0.114 B` (what OpenCV's `cvtColor(..., COLOR_RGB2GRAY)` and
 //! Pillow's `convert("L")` use, so features compare with those tools' on the same file), alpha
 //! is ignored, and float images are mapped to 16 bits.
+//!
+//! An image's size is checked from its header before any pixel is allocated: a small file
+//! can declare a huge image (a "decompression bomb"), and decoding it would take the
+//! machine's memory. The limit is [`DEFAULT_MAX_PIXELS`] unless raised ([`set_max_pixels`]).
 
 use std::io::Cursor;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use image::{DynamicImage, ImageReader};
 
@@ -236,6 +241,25 @@ impl GrayImage {
     }
 }
 
+/// The largest image decoded by default, in pixels per file: 64 Mpx, above every camera a
+/// robot cell uses for this (a 12 Mpx frame is common, 50 Mpx rare). A 16-bit grey image at the
+/// limit takes 128 MB, the detector's integral image 512 MB more.
+pub const DEFAULT_MAX_PIXELS: u64 = 64_000_000;
+
+/// The process-wide limit of [`decode_gray`]; the command line's `--max-image-mpx` sets it.
+static MAX_PIXELS: AtomicU64 = AtomicU64::new(DEFAULT_MAX_PIXELS);
+
+/// Sets the largest image, in pixels, that [`load_gray`] and [`decode_gray`] decode from now
+/// on, for the whole process (images are decoded in many places; one limit holds for all).
+pub fn set_max_pixels(n: u64) {
+    MAX_PIXELS.store(n, Ordering::Relaxed);
+}
+
+/// The largest image, in pixels, that [`decode_gray`] decodes.
+pub fn max_pixels() -> u64 {
+    MAX_PIXELS.load(Ordering::Relaxed)
+}
+
 /// Reads and decodes an image file. The format is taken from the content, not the name, so a
 /// text file called `.png` is reported as "not a recognised image format". Empty files,
 /// truncated data and zero-sized images are errors naming the file.
@@ -272,6 +296,24 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
             "cannot decode the image: truncated JPEG (no end-of-image marker)".into(),
         ));
     }
+    let format = reader.format().expect("checked above");
+    let (w, h) = ImageReader::with_format(Cursor::new(bytes), format)
+        .into_dimensions()
+        .map_err(|e| fail(format!("cannot read the image's header: {e}")))?;
+    let max = max_pixels();
+    if u64::from(w) * u64::from(h) > max {
+        return Err(fail(format!(
+            "the image declares {w}x{h} pixels ({:.1} Mpx), more than the limit of {} Mpx (raise it with --max-image-mpx)",
+            f64::from(w) * f64::from(h) / 1e6,
+            max as f64 / 1e6
+        )));
+    }
+    // The decoder's own allocations bounded too: the pixels at 16 bytes each (four 32-bit
+    // float channels, the widest the decoders produce) and 64 MB of slack.
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(max.saturating_mul(16).saturating_add(64 << 20));
+    let mut reader = reader;
+    reader.limits(limits);
     let img = reader
         .decode()
         .map_err(|e| fail(format!("cannot decode the image: {e}")))?;
@@ -312,6 +354,65 @@ pub fn save_gray_png(path: &Path, width: usize, height: usize, pixels: &[u8]) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A PNG that declares `w` x `h` 8-bit grey pixels and holds none: a signature, an IHDR
+    /// chunk with its CRC-32 (ISO 3309, as the PNG specification defines it), an empty IDAT
+    /// and IEND.
+    pub(crate) fn png_header_only(w: u32, h: u32) -> Vec<u8> {
+        fn crc32(data: &[u8]) -> u32 {
+            let mut c = 0xFFFF_FFFFu32;
+            for &b in data {
+                c ^= u32::from(b);
+                for _ in 0..8 {
+                    c = if c & 1 != 0 {
+                        0xEDB8_8320 ^ (c >> 1)
+                    } else {
+                        c >> 1
+                    };
+                }
+            }
+            !c
+        }
+        let chunk = |kind: &[u8], data: &[u8]| {
+            let mut v = (data.len() as u32).to_be_bytes().to_vec();
+            let body: Vec<u8> = kind.iter().chain(data).copied().collect();
+            v.extend(&body);
+            v.extend(crc32(&body).to_be_bytes());
+            v
+        };
+        let mut ihdr = w.to_be_bytes().to_vec();
+        ihdr.extend(h.to_be_bytes());
+        ihdr.extend([8, 0, 0, 0, 0]); // 8-bit grey, deflate, no filter method, no interlace
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        png.extend(chunk(b"IHDR", &ihdr));
+        // An empty zlib stream: the decoder reads the header up to the first IDAT.
+        png.extend(chunk(
+            b"IDAT",
+            &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01],
+        ));
+        png.extend(chunk(b"IEND", &[]));
+        png
+    }
+
+    #[test]
+    fn an_image_that_declares_too_many_pixels_is_refused_from_its_header() {
+        let p = Path::new("bomb.png");
+        let bomb = png_header_only(20_000, 20_000);
+        let t = std::time::Instant::now();
+        let m = decode_gray(&bomb, p).unwrap_err().to_string();
+        assert!(t.elapsed().as_secs_f64() < 1.0);
+        assert!(
+            m.starts_with("bomb.png:")
+                && m.contains("20000x20000")
+                && m.contains("--max-image-mpx"),
+            "{m}"
+        );
+        // Under the limit the same kind of file gets as far as its missing pixels.
+        let m = decode_gray(&png_header_only(100, 100), p)
+            .unwrap_err()
+            .to_string();
+        assert!(m.contains("cannot decode"), "{m}");
+    }
 
     fn png_bytes(img: DynamicImage) -> Vec<u8> {
         let mut out = Vec::new();

@@ -3,7 +3,7 @@
 
 use std::process::Output;
 
-use crate::common::{failure, run, temp_dir};
+use crate::common::{failure, fixture, run, temp_dir};
 
 fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> u8) -> Vec<u8> {
     let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([f(x, y)]));
@@ -110,6 +110,30 @@ fn options_reach_the_detector_and_outputs_are_written() {
         .contains("'shape': (25, 128)"));
     let overlay = image::open(&ov).unwrap();
     assert_eq!((overlay.width(), overlay.height()), (300, 200));
+}
+
+/// A 65-byte PNG that declares 20000 x 20000 pixels is refused from its header, with the
+/// limit and the flag that raises it; a lower limit refuses an ordinary image; a limit that
+/// is not a positive number is a usage error.
+#[test]
+fn an_image_bomb_is_refused_before_it_is_decoded() {
+    let bomb = fixture("hostile/bomb_20000x20000.png");
+    let out = run(&["detect", bomb.to_str().unwrap()]);
+    failure(&out, "bomb_20000x20000.png", "20000x20000");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("limit of 64 Mpx") && err.contains("--max-image-mpx"),
+        "{err}"
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let dir = temp_dir();
+    let small = dir.path().join("small.png");
+    std::fs::write(&small, png(200, 100, |x, y| ((x * 7 + y * 13) % 251) as u8)).unwrap();
+    assert!(run(&["detect", small.to_str().unwrap()]).status.success());
+    let out = run(&["--max-image-mpx", "0.01", "detect", small.to_str().unwrap()]);
+    failure(&out, "small.png", "limit of 0.01 mpx");
+    let out = run(&["--max-image-mpx", "0", "detect", small.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
