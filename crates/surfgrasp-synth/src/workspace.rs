@@ -611,20 +611,15 @@ fn add_occluder(
         px_per_m: 2500.0,
         shade: (gain * 0.85) as f32,
     };
-    let (mut lo, mut hi) = (0.0, 2.5 * half);
-    let base = world.surfaces.len();
-    world.surfaces.push(panel(hi));
-    for _ in 0..14 {
-        let mid = 0.5 * (lo + hi);
-        world.surfaces[base] = panel(mid);
-        if occluded_share(world, c, axes, size) > want {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    world.surfaces[base] = panel(hi);
-    occluded_share(world, c, axes, size)
+    // Farther off the line of sight, less hidden.
+    bisect_occluder(
+        world,
+        (c, axes, size),
+        want,
+        panel,
+        (0.0, 2.5 * half),
+        false,
+    )
 }
 
 /// Adds a long textured band `depth` 5-15 cm in front of the face (centre `c`, axes, size),
@@ -654,19 +649,42 @@ fn add_centre_band(
         px_per_m: 2500.0,
         shade: (gain * 0.85) as f32,
     };
-    let (mut lo, mut hi) = (0.0, size[0].max(size[1]));
+    // Wider, more hidden.
+    bisect_occluder(
+        world,
+        (c, axes, size),
+        want,
+        band,
+        (0.0, size[0].max(size[1])),
+        true,
+    )
+}
+
+/// Adds the occluder `make(x)` with `x` bisected over `range` (14 halvings) so that it hides
+/// about `want` of the face; `hides_more_as_x_grows` says which way the share goes. Ends at
+/// the `hi` side of the last bracket; returns the share hidden.
+fn bisect_occluder(
+    world: &mut World,
+    (c, axes, size): (&Vector3<f64>, &Rotation3<f64>, [f64; 2]),
+    want: f64,
+    make: impl Fn(f64) -> Surface,
+    range: (f64, f64),
+    hides_more_as_x_grows: bool,
+) -> f64 {
+    let (mut lo, mut hi) = range;
     let base = world.surfaces.len();
-    world.surfaces.push(band(hi));
+    world.surfaces.push(make(hi));
     for _ in 0..14 {
         let mid = 0.5 * (lo + hi);
-        world.surfaces[base] = band(mid);
-        if occluded_share(world, c, axes, size) > want {
+        world.surfaces[base] = make(mid);
+        let too_much = occluded_share(world, c, axes, size) > want;
+        if too_much == hides_more_as_x_grows {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    world.surfaces[base] = band(hi);
+    world.surfaces[base] = make(hi);
     occluded_share(world, c, axes, size)
 }
 
