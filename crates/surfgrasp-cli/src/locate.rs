@@ -408,7 +408,7 @@ fn print_human(frame: &Frame, sample: Option<&StereoSample>) {
     match &found.pose {
         Ok(p) => {
             let q = quaternion_xyzw(&p.camera.rotation);
-            let sp = p.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() * 1e3;
+            let sp = p.position_std_m() * 1e3;
             let sr = p.std_rotation_deg.iter().map(|v| v * v).sum::<f64>().sqrt();
             println!(
                 "pose (camera frame): quaternion xyzw ({:+.4}, {:+.4}, {:+.4}, {:+.4}), +-{sp:.2} mm, +-{sr:.2} deg, {} face points",

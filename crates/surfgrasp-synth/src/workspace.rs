@@ -602,14 +602,13 @@ fn add_occluder(
     let half = 0.5 * depth * size[0].max(size[1]);
     // The panel's centre sits at offset s along dir from the line of sight; at s = 2 half it
     // clears the face, at s = half it covers half of it (about).
-    let panel = |s: f64| Surface {
-        centre: pc + dir * s,
-        ax: Vector3::x(),
-        ay: Vector3::y(),
-        half_size: Some([half, half]),
-        texture: 4,
-        px_per_m: 2500.0,
-        shade: (gain * 0.85) as f32,
+    let panel = |s: f64| {
+        occluder(
+            pc + dir * s,
+            (Vector3::x(), Vector3::y()),
+            [half, half],
+            gain,
+        )
     };
     // Farther off the line of sight, less hidden.
     bisect_occluder(
@@ -640,15 +639,7 @@ fn add_centre_band(
         Vector3::new(-ang.sin(), ang.cos(), 0.0),
     );
     let long = 2.0 * size[0].hypot(size[1]);
-    let band = |half_width: f64| Surface {
-        centre: pc,
-        ax,
-        ay,
-        half_size: Some([long, half_width]),
-        texture: 4,
-        px_per_m: 2500.0,
-        shade: (gain * 0.85) as f32,
-    };
+    let band = |half_width: f64| occluder(pc, (ax, ay), [long, half_width], gain);
     // Wider, more hidden.
     bisect_occluder(
         world,
@@ -658,6 +649,25 @@ fn add_centre_band(
         (0.0, size[0].max(size[1])),
         true,
     )
+}
+
+/// An occluding rectangle at `centre` with in-plane axes `(ax, ay)` and half-sizes `half`,
+/// in the clutter's texture, a little darker than the scene's lighting `gain`.
+fn occluder(
+    centre: Vector3<f64>,
+    (ax, ay): (Vector3<f64>, Vector3<f64>),
+    half: [f64; 2],
+    gain: f64,
+) -> Surface {
+    Surface {
+        centre,
+        ax,
+        ay,
+        half_size: Some(half),
+        texture: 4,
+        px_per_m: 2500.0,
+        shade: (gain * 0.85) as f32,
+    }
 }
 
 /// Adds the occluder `make(x)` with `x` bisected over `range` (14 halvings) so that it hides

@@ -281,22 +281,21 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
     if bytes.is_empty() {
         return Err(fail("the file is empty".into()));
     }
-    let reader = ImageReader::new(Cursor::new(bytes))
+    let mut reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| fail(format!("cannot read: {e}")))?;
-    if reader.format().is_none() {
+    let Some(format) = reader.format() else {
         return Err(fail(
             "not a recognised image format (PNG, JPEG, PNM, BMP or TIFF)".into(),
         ));
-    }
-    if reader.format() == Some(image::ImageFormat::Jpeg) && !jpeg_has_end_marker(bytes) {
+    };
+    if format == image::ImageFormat::Jpeg && !jpeg_has_end_marker(bytes) {
         // JPEG decoders fill a truncated scan with grey and succeed; a robot must not act on
         // half an image.
         return Err(fail(
             "cannot decode the image: truncated JPEG (no end-of-image marker)".into(),
         ));
     }
-    let format = reader.format().expect("checked above");
     let (w, h) = ImageReader::with_format(Cursor::new(bytes), format)
         .into_dimensions()
         .map_err(|e| fail(format!("cannot read the image's header: {e}")))?;
@@ -312,7 +311,6 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
     // float channels, the widest the decoders produce) and 64 MB of slack.
     let mut limits = image::Limits::default();
     limits.max_alloc = Some(max.saturating_mul(16).saturating_add(64 << 20));
-    let mut reader = reader;
     reader.limits(limits);
     let img = reader
         .decode()

@@ -91,13 +91,10 @@ pub fn local_right_centre(
     let Some(fit) = face_fit(&pts, surface, c, outline_size(&corners)) else {
         return LocalCentre::TooFew(FitShortfall::Degenerate);
     };
-    let Some(dh) = rect
-        .right(cr)
-        .map(|r| c[0] - r[0])
-        .filter(|d| d.is_finite())
-    else {
+    let Some(rr) = rect.right(cr).filter(|r| (c[0] - r[0]).is_finite()) else {
         return LocalCentre::TooFew(FitShortfall::OutsideImage);
     };
+    let dh = c[0] - rr[0];
     let d = fit.surface_disparity_px.unwrap_or(fit.disparity_px);
     if (d - dh).abs() > local_agreement_px(dh) {
         return LocalCentre::Disagrees {
@@ -105,9 +102,6 @@ pub fn local_right_centre(
             homographies: dh,
         };
     }
-    let Some(rr) = rect.right(cr) else {
-        return LocalCentre::TooFew(FitShortfall::OutsideImage);
-    };
     let [x, y] = both_views_centre(c, rr, &fit, [dl, dr]);
     let dd = fit.disparity_at(c, [x, y]);
     match (
@@ -549,7 +543,7 @@ fn widened_fit(
         let Some(fit) = weighted_plane(pts, c, sigma, prior) else {
             continue;
         };
-        let enough = fit.support() >= MIN_WINDOW_SUPPORT;
+        let enough = fit.support >= MIN_WINDOW_SUPPORT;
         last = Some((fit, sigma));
         if enough {
             break;
@@ -569,8 +563,9 @@ pub const PLANAR_SPREAD_PX: f64 = 0.6;
 /// centre, the final weights and residuals, and the normal matrix.
 struct PlaneFit {
     solution: Vector3<f64>,
-    /// The window's weights times the robust ones: what the window's support counts.
-    support: Vec<f64>,
+    /// The effective number of points of the window's weights times the robust ones,
+    /// `(sum w)^2 / sum w^2` (precision left out, so that it counts pairs).
+    support: f64,
     /// Those times each pair's precision: the weights of the fit.
     weights: Vec<f64>,
     residuals: Vec<f64>,
@@ -579,19 +574,6 @@ struct PlaneFit {
 }
 
 impl PlaneFit {
-    /// The effective number of points, `(sum w)^2 / sum w^2`.
-    fn support(&self) -> f64 {
-        let (s, s2) = self
-            .support
-            .iter()
-            .fold((0.0, 0.0), |(s, s2), w| (s + w, s2 + w * w));
-        if s2 > 0.0 {
-            s * s / s2
-        } else {
-            0.0
-        }
-    }
-
     /// The standard deviation of the disparity at the centre: the sandwich (heteroscedastic)
     /// covariance `M^-1 (sum w^2 r^2 a a^T) M^-1` of the intercept, with `M = sum w a a^T`.
     fn std_at_centre(&self) -> f64 {
@@ -673,7 +655,12 @@ fn weighted_plane(pts: &[[f64; 4]], c: [f64; 2], sigma: f64, prior: &[f64]) -> O
             };
         }
     }
-    let support = near.iter().zip(&robust).map(|(n, r)| n * r).collect();
+    let (s, s2) = near
+        .iter()
+        .zip(&robust)
+        .map(|(n, r)| n * r)
+        .fold((0.0, 0.0), |(s, s2), w| (s + w, s2 + w * w));
+    let support = if s2 > 0.0 { s * s / s2 } else { 0.0 };
     let weights = near
         .iter()
         .zip(&robust)

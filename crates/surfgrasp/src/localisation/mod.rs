@@ -326,8 +326,7 @@ fn whole_face_centre(
     if params.method != Method::Default || params.centre != Centre::Local {
         return (p.camera_xyz, p.centre);
     }
-    let s = e.std_position_m;
-    let pose_std = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    let pose_std = e.position_std_m();
     let pose_xyz = e.camera.translation.vector;
     let mut centre = p.centre;
     // Without the face's plane nothing independent checks the pose's centre: the position's

@@ -56,6 +56,15 @@ pub struct PoseEstimate {
     pub monocular: Option<Rigid>,
 }
 
+impl PoseEstimate {
+    /// The face centre's standard uncertainty as one figure: the norm of `std_position_m`,
+    /// metres.
+    pub fn position_std_m(&self) -> f64 {
+        let s = self.std_position_m;
+        (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt()
+    }
+}
+
 /// One correspondence: the point on the face (target frame, metres) and its two pixels.
 #[derive(Clone, Copy, Debug)]
 pub struct FacePoint {
@@ -487,7 +496,7 @@ mod tests {
                 .unwrap();
                 ang += angle_deg(&e.camera.rotation, &true_pose().rotation) / 10.0;
                 pos += (e.camera.translation.vector - true_pose().translation.vector).norm() / 10.0;
-                sd += e.std_position_m.iter().map(|v| v * v).sum::<f64>().sqrt() / 10.0;
+                sd += e.position_std_m() / 10.0;
             }
             assert!(ang < last, "noise {noise}: {ang} deg");
             last = ang;
