@@ -138,6 +138,11 @@ pub struct Keypoint {
     /// Sign of the Laplacian `Dxx + Dyy`: -1 for a bright blob on a dark background, +1 for a
     /// dark blob on a bright one. Points of opposite sign never match.
     pub laplacian_sign: i8,
+    /// The octave (0-based) whose layers the maximum was found in: octave `o` samples every
+    /// `initial_step * 2^o` pixels (OpenCV's `KeyPoint::octave` for SURF). 0 for points not
+    /// made by the detector.
+    #[serde(default)]
+    pub octave: u8,
 }
 
 /// Keypoints and their descriptors, one contiguous row of `descriptor_len` values each.
@@ -233,13 +238,17 @@ pub fn detect(
             };
             win.push(layer);
             if win.len() == 3 {
-                found.extend(extrema::find_maxima(
-                    &win[0],
-                    &win[1],
-                    &win[2],
-                    params.threshold,
-                    params.max_interpolation_offset,
-                ));
+                found.extend(
+                    extrema::find_maxima(
+                        &win[0],
+                        &win[1],
+                        &win[2],
+                        params.threshold,
+                        params.max_interpolation_offset,
+                    )
+                    .into_iter()
+                    .map(|e| (o as u8, e)),
+                );
                 retire(win.remove(0), &mut spare);
             }
         }
@@ -267,17 +276,17 @@ pub fn detect(
     Ok(kps)
 }
 
-/// The keypoints of interpolated maxima `found`: their scale `s = 1.2 L / 9` and Laplacian
-/// sign, keeping those where `mask` (when given) is non-zero.
+/// The keypoints of interpolated maxima `found` (with the octave of each): their scale
+/// `s = 1.2 L / 9` and Laplacian sign, keeping those where `mask` (when given) is non-zero.
 fn keypoints_of(
     ii: &IntegralImage,
-    found: Vec<extrema::Extremum>,
+    found: Vec<(u8, extrema::Extremum)>,
     mask: Option<Mask<'_>>,
 ) -> Vec<Keypoint> {
     let (w, h) = (ii.width(), ii.height());
     found
         .into_iter()
-        .filter_map(|e| {
+        .filter_map(|(octave, e)| {
             let (dxx, dyy, _) = hessian_at(ii, e.sample_size, e.sample_x, e.sample_y)?;
             Some(Keypoint {
                 x: e.x,
@@ -286,6 +295,7 @@ fn keypoints_of(
                 orientation: 0.0,
                 response: e.response,
                 laplacian_sign: if dxx + dyy < 0.0 { -1 } else { 1 },
+                octave,
             })
         })
         .filter(|k| match mask {

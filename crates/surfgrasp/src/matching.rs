@@ -368,6 +368,7 @@ mod tests {
                     orientation: 0.0,
                     response: 1.0,
                     laplacian_sign: s,
+                    octave: 0,
                 })
                 .collect(),
             descriptor_len: 4,
@@ -432,6 +433,7 @@ mod tests {
                     orientation: 0.0,
                     response: 1.0,
                     laplacian_sign: sign,
+                    octave: 0,
                 });
                 // Coarse values make exact ties between candidates likely.
                 f.descriptors

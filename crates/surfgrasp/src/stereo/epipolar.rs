@@ -139,6 +139,7 @@ mod tests {
                 orientation: 0.0,
                 response: 1.0,
                 laplacian_sign: if lcg(st) < 0.5 { 1 } else { -1 },
+                octave: 0,
             });
             f.descriptors
                 .extend((0..4).map(|_| ((lcg(st) * 3.0).floor() * 0.5) as f32));

@@ -1,0 +1,372 @@
+//! The locate pipeline for Python: the target [`Model`], the calibrated [`Rig`] and the
+//! [`Locator`] that runs the library's [`surfgrasp::Locator`] on two arrays. Results cross as
+//! the JSON of `surfgrasp locate --json` ([`surfgrasp::report::LocateReport`]), so that the
+//! Python result's `to_dict()` is that output exactly.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::PyReadonlyArray2;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use surfgrasp::geometry::rigid::Rigid;
+use surfgrasp::localisation::{Centre, Method};
+use surfgrasp::report::{LocateInputs, LocateReport};
+use surfgrasp::{calib_io, LocateParams, StereoRig, TargetModel};
+
+use crate::arrays::Source;
+use crate::errors::to_py;
+use crate::features::{in_pool, pool, surf_params};
+
+/// A target: its features, the SURF settings they were made with, and optionally the face's
+/// size in metres (which enables the 6-DoF pose).
+#[pyclass(module = "surfgrasp._native", frozen, from_py_object)]
+#[derive(Clone)]
+pub struct Model {
+    pub inner: Arc<TargetModel>,
+    pub name: String,
+}
+
+#[pymethods]
+impl Model {
+    /// Builds the model of a target image (an array as `detect` takes).
+    #[staticmethod]
+    #[pyo3(signature = (image, size_m=None, name="target".to_string(), threshold=100.0, upright=false, extended=false))]
+    fn build(
+        py: Python<'_>,
+        image: &Bound<'_, PyAny>,
+        size_m: Option<(f64, f64)>,
+        name: String,
+        threshold: f32,
+        upright: bool,
+        extended: bool,
+    ) -> PyResult<Self> {
+        let params = surf_params(threshold, 4, 4, upright, extended, None)?;
+        let size = size_m.map(|(w, h)| check_size(w, h)).transpose()?;
+        let src = Source::new(image, "image")?;
+        let img = src.gray().to_image();
+        let mut m = py
+            .detach(|| TargetModel::build(&img, &params, &name))
+            .map_err(to_py)?;
+        m.target_size_m = size;
+        Ok(Model {
+            inner: Arc::new(m),
+            name,
+        })
+    }
+
+    /// Loads a model saved by `save` or by `surfgrasp model build`, or builds one from an
+    /// image file.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let params = surfgrasp_surf::SurfParams::default();
+        let (m, _) = py
+            .detach(|| TargetModel::load_or_build(&path, &params))
+            .map_err(to_py)?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.display().to_string());
+        Ok(Model {
+            inner: Arc::new(m),
+            name,
+        })
+    }
+
+    /// Saves the model (the format `surfgrasp locate --target` reads).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.save(&path).map_err(to_py)
+    }
+
+    /// The same model with the face's size `(width, height)` in metres.
+    fn with_size(&self, width: f64, height: f64) -> PyResult<Self> {
+        let mut m = (*self.inner).clone();
+        m.target_size_m = Some(check_size(width, height)?);
+        Ok(Model {
+            inner: Arc::new(m),
+            name: self.name.clone(),
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The face's `(width, height)` in metres, or None.
+    #[getter]
+    fn size_m(&self) -> Option<(f64, f64)> {
+        self.inner.target_size_m.map(|[w, h]| (w, h))
+    }
+
+    /// The target image's `(width, height)` in pixels.
+    #[getter]
+    fn image_size(&self) -> (usize, usize) {
+        (self.inner.width, self.inner.height)
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.features.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Model(name={:?}, image_size={}x{}, features={}, size_m={:?})",
+            self.name,
+            self.inner.width,
+            self.inner.height,
+            self.inner.features.len(),
+            self.inner.target_size_m
+        )
+    }
+}
+
+fn check_size(w: f64, h: f64) -> PyResult<[f64; 2]> {
+    if w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 {
+        Ok([w, h])
+    } else {
+        Err(PyValueError::new_err(format!(
+            "size_m must be two positive numbers of metres, got ({w}, {h})"
+        )))
+    }
+}
+
+/// A calibrated stereo rig, optionally with the left camera's pose in the robot frame.
+#[pyclass(module = "surfgrasp._native", frozen, from_py_object)]
+#[derive(Clone)]
+pub struct Rig {
+    pub inner: StereoRig,
+    pub name: String,
+}
+
+#[pymethods]
+impl Rig {
+    /// Loads a rig from any file (or files) `surfgrasp locate --rig` reads: the project's
+    /// YAML, OpenCV FileStorage YAML or XML (one file, or intrinsics then extrinsics), ROS
+    /// camera_info (left then right), Middlebury calib.txt.
+    #[staticmethod]
+    #[pyo3(signature = (*paths))]
+    fn load(paths: Vec<PathBuf>) -> PyResult<Self> {
+        if paths.is_empty() {
+            return Err(PyTypeError::new_err("Rig.load needs at least one file"));
+        }
+        let inner = calib_io::load_rig(&paths).map_err(to_py)?;
+        let name = paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" + ");
+        Ok(Rig { inner, name })
+    }
+
+    /// The distance between the optical centres, metres.
+    #[getter]
+    fn baseline_m(&self) -> f64 {
+        self.inner.baseline_m()
+    }
+
+    /// Whether the rig carries the left camera's pose in the robot frame.
+    #[getter]
+    fn has_robot(&self) -> bool {
+        self.inner.robot.is_some()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Rig({:?}, baseline_m={:.4}, robot={})",
+            self.name,
+            self.inner.baseline_m(),
+            self.inner.robot.is_some()
+        )
+    }
+}
+
+/// The robot transform from a file path or a 4x4 matrix (the left camera's pose in the robot
+/// frame, `X_robot = M X_camera`).
+fn robot_of(obj: &Bound<'_, PyAny>) -> PyResult<Rigid> {
+    if let Ok(m) = obj.extract::<PyReadonlyArray2<'_, f64>>() {
+        return rigid_of_matrix(&m);
+    }
+    let path: PathBuf = obj.extract().map_err(|_| {
+        PyTypeError::new_err("robot: expected a path to a robot file or a 4x4 float64 array")
+    })?;
+    calib_io::load_robot(&path).map_err(to_py)
+}
+
+/// Largest departure of `R^T R` from the identity (and of `det R` from 1) accepted in a robot
+/// matrix: the six digits a hand-copied matrix usually has.
+const ROTATION_TOLERANCE: f64 = 1e-5;
+
+fn rigid_of_matrix(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Rigid> {
+    use surfgrasp::geometry::rigid::rigid;
+    let a = m.as_array();
+    if a.dim() != (4, 4) || a.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "robot: expected a finite 4x4 matrix, got shape {:?}",
+            a.dim()
+        )));
+    }
+    let r = nalgebra::Matrix3::from_fn(|i, j| a[[i, j]]);
+    let t = nalgebra::Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]);
+    let off = (r.transpose() * r - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
+    let bottom = [a[[3, 0]], a[[3, 1]], a[[3, 2]], a[[3, 3]]];
+    if off > ROTATION_TOLERANCE
+        || (r.determinant() - 1.0).abs() > ROTATION_TOLERANCE
+        || bottom != [0.0, 0.0, 0.0, 1.0]
+    {
+        return Err(PyValueError::new_err(
+            "robot: the 4x4 matrix is not a rigid transform (its upper-left 3x3 must be a rotation, its last row 0 0 0 1)",
+        ));
+    }
+    Ok(rigid(nalgebra::Rotation3::from_matrix_unchecked(r), t))
+}
+
+/// Runs the library's locator on stereo pairs of arrays.
+#[pyclass(module = "surfgrasp._native", frozen)]
+pub struct Locator {
+    inner: surfgrasp::Locator,
+    inputs: LocateInputs,
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+#[pymethods]
+impl Locator {
+    #[new]
+    #[pyo3(signature = (model, rig, robot=None, method="default", centre="local", max_epipolar_px=None, upsampled_retry=true, min_inliers=None, ratio=None, box_depth=None, threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        model: &Model,
+        rig: &Rig,
+        robot: Option<&Bound<'_, PyAny>>,
+        method: &str,
+        centre: &str,
+        max_epipolar_px: Option<f64>,
+        upsampled_retry: bool,
+        min_inliers: Option<usize>,
+        ratio: Option<f32>,
+        box_depth: Option<f64>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let mut r = rig.inner.clone();
+        if let Some(robot) = robot.filter(|o| !o.is_none()) {
+            r.robot = Some(robot_of(robot)?);
+        }
+        let params = locate_params(
+            method,
+            centre,
+            max_epipolar_px,
+            upsampled_retry,
+            min_inliers,
+            ratio,
+        )?;
+        if let Some(d) = box_depth.filter(|d| !(d.is_finite() && *d > 0.0)) {
+            return Err(PyValueError::new_err(format!(
+                "box_depth must be a positive number of metres, got {d}"
+            )));
+        }
+        let inner = surfgrasp::Locator::new((*model.inner).clone(), r, params)
+            .map_err(to_py)?
+            .with_rig_name(&rig.name);
+        Ok(Locator {
+            inner,
+            inputs: LocateInputs {
+                target: model.name.clone(),
+                target_ms: 0.0,
+                images_ms: 0.0,
+                rendered: false,
+                box_depth_m: box_depth,
+            },
+            pool: pool(threads)?,
+        })
+    }
+
+    /// Locates the target in a stereo pair of arrays; the JSON of `surfgrasp locate --json`.
+    fn locate_json(
+        &self,
+        py: Python<'_>,
+        left: &Bound<'_, PyAny>,
+        right: &Bound<'_, PyAny>,
+    ) -> PyResult<String> {
+        let t0 = std::time::Instant::now();
+        let (ls, rs) = (Source::new(left, "left")?, Source::new(right, "right")?);
+        let (lg, rg) = (ls.gray(), rs.gray());
+        let frame = py.detach(|| {
+            in_pool(&self.pool, || {
+                let (l, r) = (lg.to_image(), rg.to_image());
+                let ms = t0.elapsed().as_secs_f64() * 1e3;
+                self.inner
+                    .locate_named([&l, &r], ["<left array>", "<right array>"])
+                    .map(|f| (f, ms))
+            })
+        });
+        let (frame, ms) = frame.map_err(to_py)?;
+        let inputs = LocateInputs {
+            images_ms: ms,
+            ..self.inputs.clone()
+        };
+        let report = LocateReport::new(&frame, &self.inner, &inputs);
+        // Through a `Value`, as the CLI prints it (f32 settings then read as the CLI's f64s).
+        serde_json::to_value(&report)
+            .map(|v| v.to_string())
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+fn locate_params(
+    method: &str,
+    centre: &str,
+    max_epipolar_px: Option<f64>,
+    upsampled_retry: bool,
+    min_inliers: Option<usize>,
+    ratio: Option<f32>,
+) -> PyResult<LocateParams> {
+    let mut p = LocateParams {
+        upsampled_retry,
+        ..LocateParams::default()
+    };
+    p.method = match method {
+        "default" => Method::Default,
+        "paper" => Method::Paper,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "method must be \"default\" or \"paper\", got {m:?}"
+            )))
+        }
+    };
+    p.centre = match centre {
+        "local" => Centre::Local,
+        "homography" => Centre::Homography,
+        c => {
+            return Err(PyValueError::new_err(format!(
+                "centre must be \"local\" or \"homography\", got {c:?}"
+            )))
+        }
+    };
+    if let Some(e) = max_epipolar_px {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "max_epipolar_px must be a positive number of pixels, got {e}"
+            )));
+        }
+        p.max_epipolar_px = e;
+    }
+    if let Some(n) = min_inliers {
+        if n < 4 {
+            return Err(PyValueError::new_err(format!(
+                "min_inliers must be at least 4 (a homography needs four points), got {n}"
+            )));
+        }
+        p.detect.min_inliers = n;
+    }
+    if let Some(r) = ratio {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "ratio must be a positive number, got {r}"
+            )));
+        }
+        p.detect.matching.ratio = r;
+    }
+    Ok(p)
+}

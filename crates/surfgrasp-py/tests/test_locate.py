@@ -1,0 +1,151 @@
+"""The locate pipeline from Python against the command line on the same files, and against
+the rendering's ground truth."""
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+import surfgrasp
+from conftest import run_cli
+
+cv2 = pytest.importorskip("cv2")
+
+
+@pytest.fixture(scope="module")
+def sample(cli, tmp_path_factory):
+    """The built-in sample's files, written by `surfgrasp locate --save-sample`."""
+    d = tmp_path_factory.mktemp("sample")
+    run_cli(cli, "locate", "--save-sample", d)
+    return d
+
+
+def _images(d):
+    read = lambda n: cv2.imread(str(d / n), cv2.IMREAD_GRAYSCALE)
+    return read("target.png"), read("left.png"), read("right.png")
+
+
+def _cli_json(cli, d, *extra):
+    return json.loads(run_cli(cli, "locate", "--target", d / "target.png", "--left",
+                              d / "left.png", "--right", d / "right.png", "--rig",
+                              d / "rig.yaml", "--robot", d / "robot.yaml", "--json", *extra))
+
+
+def _locator(d, size, **options):
+    target, _, _ = _images(d)
+    model = surfgrasp.Model.build(target, size_m=tuple(size))
+    return surfgrasp.Locator(model, surfgrasp.Rig.load(d / "rig.yaml"), robot=d / "robot.yaml",
+                             **options)
+
+
+def test_the_sample_located_from_python_as_the_cli_locates_it(cli, sample):
+    truth = json.loads((sample / "truth.json").read_text())
+    size = truth["target_size_m"]
+    expected = _cli_json(cli, sample, "--target-size", "%gx%g" % tuple(size), "--box-depth",
+                         "0.05")
+    _, left, right = _images(sample)
+    result = _locator(sample, size, box_depth=0.05).locate(left, right)
+    assert result.found and expected["found"]
+    # The same answer as the CLI on the same files, to 0.1 mm ...
+    assert np.linalg.norm(result.camera_xyz_m - expected["camera_xyz_m"]) < 1e-4
+    assert np.linalg.norm(result.robot_xyz_m - expected["robot_xyz_m"]) < 1e-4
+    # ... and both within a millimetre of the rendering's truth.
+    assert np.linalg.norm(result.camera_xyz_m - truth["camera_xyz_m"]) < 1e-3
+    assert np.linalg.norm(result.robot_xyz_m - truth["robot_xyz_m"]) < 1e-3
+    # to_dict() is the CLI's JSON, but for the inputs' names and the timings.
+    got = result.to_dict()
+    assert set(got) == set(expected)
+    for key in set(expected) - {"timing_ms", "target", "left", "right", "rig"}:
+        assert got[key] == expected[key], key
+    for side in ("left", "right"):
+        assert set(got[side]) == set(expected[side])
+        for key in set(expected[side]) - {"image"}:
+            assert got[side][key] == expected[side][key], (side, key)
+        assert got[side]["image"]["keypoints"] == expected[side]["image"]["keypoints"]
+
+
+def test_the_pose_matrix_agrees_with_its_quaternion_and_the_grasp_is_present(sample):
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    r = _locator(sample, truth["target_size_m"], box_depth=0.05).locate(left, right)
+    m = r.pose.matrix
+    np.testing.assert_allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-9)
+    assert abs(np.linalg.det(m[:3, :3]) - 1) < 1e-9
+    np.testing.assert_allclose(m[:3, 3], r.pose.position)
+    # The pose's origin is the face centre; the robot pose is the robot transform of it.
+    assert np.linalg.norm(r.pose.position - r.camera_xyz_m) < 2e-3
+    assert r.robot_pose is not None and r.grasp is not None
+    assert r.grasp["frame"] == "robot"
+
+
+def _robot_matrix(path):
+    """The robot file's transform as a 4x4 matrix, read from its flow lists."""
+    import ast
+    lines = {k.strip(): v for k, v in (l.split(":", 1) for l in path.read_text().splitlines()
+                                       if ":" in l and not l.startswith("#"))}
+    m = np.eye(4)
+    m[:3, :3] = ast.literal_eval(lines["matrix"].strip())
+    m[:3, 3] = ast.literal_eval(lines["translation_m"].strip())
+    return m
+
+
+def test_a_robot_matrix_gives_the_robot_file_s_answer(sample):
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    via_file = _locator(sample, truth["target_size_m"]).locate(left, right)
+    m = _robot_matrix(sample / "robot.yaml")
+    model = surfgrasp.Model.build(_images(sample)[0], size_m=tuple(truth["target_size_m"]))
+    rig = surfgrasp.Rig.load(sample / "rig.yaml")
+    via_matrix = surfgrasp.Locator(model, rig, robot=m).locate(left, right)
+    np.testing.assert_allclose(via_matrix.robot_xyz_m, via_file.robot_xyz_m, atol=1e-12)
+    np.testing.assert_allclose(via_matrix.robot_xyz_m, m[:3, :3] @ via_file.camera_xyz_m
+                               + m[:3, 3], atol=1e-12)
+    skewed = m.copy()
+    skewed[0, 0] = 0.5
+    with pytest.raises(ValueError, match="not a rigid transform"):
+        surfgrasp.Locator(model, rig, robot=skewed)
+
+
+def test_not_found_has_the_reason(sample):
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    blank = np.full_like(left, 128)
+    r = _locator(sample, truth["target_size_m"], upsampled_retry=False).locate(blank, blank)
+    assert not r.found and not r
+    assert r.reason and r.camera_xyz_m is None and r.pose is None
+
+
+def test_four_threads_locating_at_once_give_the_sequential_results(sample):
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    loc = _locator(sample, truth["target_size_m"])
+    pairs = [(left, right), (np.ascontiguousarray(left[:, ::-1][:, ::-1]), right),
+             (left, right), (left.copy(), right.copy())]
+    ref = [loc.locate(l, r).camera_xyz_m for l, r in pairs]
+    out = [None] * 4
+
+    def work(k):
+        out[k] = loc.locate(*pairs[k]).camera_xyz_m
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    for a, b in zip(out, ref):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_model_save_load_round_trip_locates_the_same(sample, tmp_path):
+    truth = json.loads((sample / "truth.json").read_text())
+    target, left, right = _images(sample)
+    model = surfgrasp.Model.build(target, size_m=tuple(truth["target_size_m"]), name="box")
+    model.save(tmp_path / "box.model")
+    loaded = surfgrasp.Model.load(tmp_path / "box.model")
+    assert loaded.name == "box" and len(loaded) == len(model)
+    assert loaded.size_m == tuple(truth["target_size_m"])
+    rig = surfgrasp.Rig.load(sample / "rig.yaml")
+    a = surfgrasp.Locator(model, rig, robot=sample / "robot.yaml").locate(left, right)
+    b = surfgrasp.Locator(loaded, rig, robot=sample / "robot.yaml").locate(left, right)
+    np.testing.assert_array_equal(a.camera_xyz_m, b.camera_xyz_m)

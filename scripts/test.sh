@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Every test of the project: the Rust workspace's (`cargo test --workspace`), then the Python
+# package's: a fresh virtual environment (target/py-venv) with maturin, pytest, NumPy and
+# OpenCV's wheel from the package index, the wheel built and installed into it, and pytest on
+# crates/surfgrasp-py/tests. Ends with one line of totals over both.
+#
+#   scripts/test.sh            everything
+#   SURFGRASP_SKIP_PYTHON=1 scripts/test.sh    the Rust tests only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+status=0
+cargo test --workspace 2>&1 | tee "$log" || status=1
+if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
+  venv=target/py-venv
+  rm -rf "$venv"
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install -q --disable-pip-version-check maturin pytest numpy opencv-python-headless
+  rm -rf target/wheels
+  "$venv/bin/maturin" build --release -q -m crates/surfgrasp-py/Cargo.toml -o target/wheels
+  "$venv/bin/pip" install -q --disable-pip-version-check target/wheels/surfgrasp-*.whl
+  # The command-line binary the tests compare with: the one `cargo test` just built.
+  SURFGRASP_BIN="$PWD/target/debug/surfgrasp" "$venv/bin/pytest" -q -p no:cacheprovider \
+    crates/surfgrasp-py/tests 2>&1 | tee -a "$log" || status=1
+fi
+# One closing line over every test binary and pytest (cargo prints one line per binary).
+awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+     /^[0-9]+ (passed|failed).* in [0-9.]+s/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+     END { printf "%d passed, %d failed\n", p, f }' "$log"
+exit $status
