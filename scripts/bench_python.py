@@ -22,6 +22,7 @@ import time
 
 import cv2
 import numpy as np
+from PIL import Image
 
 import surfgrasp
 
@@ -39,9 +40,10 @@ def median_ms(fn, runs):
     return statistics.median(times)
 
 
-def rust_bench(binary, image, threshold, threads, runs):
+def rust_bench(binary, image, threshold, layers, threads, runs):
     out = subprocess.run([str(binary), "--threads", str(threads), "bench", "--image", str(image),
-                          "--runs", str(runs), "--threshold", str(threshold), "--layers", "5"],
+                          "--runs", str(runs), "--threshold", str(threshold), "--layers",
+                          str(layers), "--convention", "opencv"],
                          capture_output=True, text=True, check=True).stdout
     r = json.loads(out)["results"][0]
     return r["median_ms"], r["keypoints"]
@@ -57,19 +59,21 @@ def main():
     ap.add_argument("--bin", default=str(ROOT / "target" / "release" / "surfgrasp"))
     a = ap.parse_args()
     for path in a.images:
-        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        # The non-free build has no image codecs; the peers' images are grey PNGs or RGB.
+        img = np.asarray(Image.open(path).convert("L")) if Image.open(path).mode != "RGB" \
+            else cv2.cvtColor(np.asarray(Image.open(path)), cv2.COLOR_RGB2GRAY)
         for n in a.threads:
             cv2.setNumThreads(n)
             theirs = cv2.xfeatures2d.SURF_create(a.hessian, 4, 3, False, False)
             ours = surfgrasp.SURF(a.hessian, 4, 3, False, False, threads=n)
-            ours_t = a.hessian * surfgrasp.OPENCV_THRESHOLD_FACTOR
+            layers, ours_t = surfgrasp.detector_settings(3, a.hessian)
             rows = []
             for _ in range(a.rounds):
                 cv_ms = median_ms(lambda: theirs.detectAndCompute(img, None), a.runs)
                 py_ms = median_ms(lambda: ours.detectAndCompute(img, None), a.runs)
-                nat_ms = median_ms(lambda: surfgrasp.detect(img, threshold=ours_t, layers=5,
-                                                            threads=n), a.runs)
-                rust_ms, rust_kp = rust_bench(a.bin, path, ours_t, n, a.runs)
+                nat_ms = median_ms(lambda: surfgrasp._native.detect(
+                    img, ours_t, 4, layers, False, False, None, None, n, True, "opencv"), a.runs)
+                rust_ms, rust_kp = rust_bench(a.bin, path, ours_t, layers, n, a.runs)
                 rows.append((cv_ms, py_ms, nat_ms, rust_ms))
             cv_ms, py_ms, nat_ms, rust_ms = (statistics.median(c) for c in zip(*rows))
             print(json.dumps({

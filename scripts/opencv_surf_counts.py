@@ -18,6 +18,7 @@ import pathlib
 
 import cv2
 import numpy as np
+from PIL import Image
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Natural images of the shared data (relative paths), read as OpenCV reads them in grey.
@@ -39,6 +40,15 @@ KEYPOINT_THRESHOLD = 1000
 KEYPOINTS_KEPT = 300
 
 
+def grey(path):
+    """The image in grey: a grey PNG as it is, a colour one through cv2.cvtColor (the
+    non-free build has no image codecs; the tests read the same pixels with cv2.imread)."""
+    im = Image.open(path)
+    if im.mode == "L":
+        return np.asarray(im)
+    return cv2.cvtColor(np.asarray(im.convert("RGB")), cv2.COLOR_RGB2GRAY)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.environ.get("SURFGRASP_DATA",
@@ -49,19 +59,20 @@ def main():
     data = pathlib.Path(a.data)
     counts = []
     for rel in IMAGES:
-        img = cv2.imread(str(data / rel), cv2.IMREAD_GRAYSCALE)
+        img = grey(data / rel)
         for t in THRESHOLDS:
-            for upright in (False, True):
-                s = cv2.xfeatures2d.SURF_create(t, 4, 3, False, upright)
-                counts.append({"image": rel, "hessianThreshold": t, "upright": upright,
-                               "count": len(s.detect(img))})
-                print(rel, t, upright, counts[-1]["count"])
-    img = cv2.imread(str(data / KEYPOINT_IMAGE), cv2.IMREAD_GRAYSCALE)
+            for layers, upright in ((3, False), (3, True), (2, False), (4, False)):
+                s = cv2.xfeatures2d.SURF_create(t, 4, layers, False, upright)
+                counts.append({"image": rel, "hessianThreshold": t, "nOctaveLayers": layers,
+                               "upright": upright, "count": len(s.detect(img))})
+                print(rel, t, layers, upright, counts[-1]["count"])
+    img = grey(data / KEYPOINT_IMAGE)
     kps = cv2.xfeatures2d.SURF_create(KEYPOINT_THRESHOLD).detect(img)
     kps = sorted(kps, key=lambda k: -k.response)[:KEYPOINTS_KEPT]
     out = {
         "opencv": cv2.__version__,
-        "surf": "cv2.xfeatures2d.SURF_create(hessianThreshold, nOctaves=4, nOctaveLayers=3, extended=False, upright)",
+        "grey": "grey PNGs as they are, colour ones through cv2.cvtColor(..., COLOR_RGB2GRAY)",
+        "surf": "cv2.xfeatures2d.SURF_create(hessianThreshold, nOctaves=4, nOctaveLayers, extended=False, upright)",
         "counts": counts,
         "keypoints": {
             "image": KEYPOINT_IMAGE,

@@ -5,12 +5,14 @@ use clap::Args;
 use surfgrasp::detection::DetectParams;
 use surfgrasp::homography::RansacParams;
 use surfgrasp::matching::MatchParams;
-use surfgrasp_surf::SurfParams;
+use surfgrasp_surf::{DxyWeight, FilterSizes, SurfParams};
 
 /// SURF settings; each maps onto a field of [`SurfParams`] (see its documentation).
 #[derive(Args, Clone, Debug)]
 pub struct SurfArgs {
-    /// Hessian determinant threshold, in OpenCV's hessianThreshold units [default: 100]
+    /// Hessian determinant threshold [default: 100]. In Bay's convention (the default) it
+    /// keeps more points than OpenCV's hessianThreshold of the same number; with
+    /// --convention opencv the determinant is OpenCV's
     #[arg(long)]
     pub threshold: Option<f32>,
     /// Number of octaves [default: 4]
@@ -31,6 +33,18 @@ pub struct SurfArgs {
     /// Keep at most N keypoints, strongest first
     #[arg(long, value_name = "N")]
     pub max_keypoints: Option<usize>,
+    /// The detector's determinant and octaves: Bay et al.'s, or OpenCV's (its weight of the
+    /// mixed derivative, octaves that double), in which --threshold and --layers mean
+    /// OpenCV's hessianThreshold and nOctaveLayers + 2 [default: bay]
+    #[arg(long, value_enum)]
+    pub convention: Option<ConventionArg>,
+}
+
+/// `--convention`: see [`surfgrasp_surf::DxyWeight`] and [`surfgrasp_surf::FilterSizes`].
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ConventionArg {
+    Bay,
+    Opencv,
 }
 
 impl SurfArgs {
@@ -44,6 +58,16 @@ impl SurfArgs {
             upright: self.upright || base.upright,
             extended: self.extended || base.extended,
             max_keypoints: self.max_keypoints.or(base.max_keypoints),
+            dxy_weight: match self.convention {
+                None => base.dxy_weight,
+                Some(ConventionArg::Bay) => DxyWeight::Bay,
+                Some(ConventionArg::Opencv) => DxyWeight::OpenCv,
+            },
+            filter_sizes: match self.convention {
+                None => base.filter_sizes,
+                Some(ConventionArg::Bay) => FilterSizes::Bay,
+                Some(ConventionArg::Opencv) => FilterSizes::OpenCv,
+            },
             ..base
         }
     }

@@ -12,7 +12,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use surfgrasp_surf::{Features, IntegralImage, Keypoint, Mask, SurfParams};
+use surfgrasp_surf::{DxyWeight, Features, FilterSizes, IntegralImage, Keypoint, Mask, SurfParams};
 
 use crate::arrays::{mask_of, row_major, Gray, Source};
 
@@ -65,12 +65,23 @@ pub fn in_pool<T: Send>(pool: &Option<Arc<rayon::ThreadPool>>, f: impl FnOnce() 
 /// 8-bit images; 16-bit ones are checked again by the detector).
 pub fn surf_params(
     threshold: f32,
-    octaves: usize,
-    layers: usize,
+    (octaves, layers): (usize, usize),
     upright: bool,
     extended: bool,
     max_keypoints: Option<usize>,
+    convention: &str,
 ) -> PyResult<SurfParams> {
+    // "opencv": OpenCV's determinant and octaves, so that its hessianThreshold and
+    // nOctaveLayers carry over (see `DxyWeight::OpenCv`, `FilterSizes::OpenCv`).
+    let (dxy_weight, filter_sizes) = match convention {
+        "bay" => (DxyWeight::Bay, FilterSizes::Bay),
+        "opencv" => (DxyWeight::OpenCv, FilterSizes::OpenCv),
+        c => {
+            return Err(PyValueError::new_err(format!(
+                "convention must be \"bay\" or \"opencv\", got {c:?}"
+            )))
+        }
+    };
     let p = SurfParams {
         threshold,
         octaves,
@@ -78,6 +89,8 @@ pub fn surf_params(
         upright,
         extended,
         max_keypoints,
+        dxy_weight,
+        filter_sizes,
         ..SurfParams::default()
     };
     p.validate_for(u8::MAX as u32)
@@ -134,7 +147,7 @@ fn surf_error(image: &str, e: surfgrasp_surf::SurfError) -> PyErr {
 
 /// Detects and describes SURF features of `image` (keypoints strongest first).
 #[pyfunction]
-#[pyo3(signature = (image, threshold, octaves, layers, upright, extended, max_keypoints=None, mask=None, threads=None, describe=true))]
+#[pyo3(signature = (image, threshold, octaves, layers, upright, extended, max_keypoints=None, mask=None, threads=None, describe=true, convention="bay"))]
 #[allow(clippy::too_many_arguments)]
 pub fn detect<'py>(
     py: Python<'py>,
@@ -148,8 +161,16 @@ pub fn detect<'py>(
     mask: Option<&Bound<'py, PyAny>>,
     threads: Option<usize>,
     describe: bool,
+    convention: &str,
 ) -> PyResult<FeatureArrays<'py>> {
-    let params = surf_params(threshold, octaves, layers, upright, extended, max_keypoints)?;
+    let params = surf_params(
+        threshold,
+        (octaves, layers),
+        upright,
+        extended,
+        max_keypoints,
+        convention,
+    )?;
     let src = Source::new(image, "image")?;
     let gray = src.gray();
     let mask = mask_of(mask, gray.size())?;

@@ -41,7 +41,7 @@ impl Model {
         upright: bool,
         extended: bool,
     ) -> PyResult<Self> {
-        let params = surf_params(threshold, 4, 4, upright, extended, None)?;
+        let params = surf_params(threshold, (4, 4), upright, extended, None, "bay")?;
         let size = size_m.map(|(w, h)| check_size(w, h)).transpose()?;
         let src = Source::new(image, "image")?;
         let img = src.gray().to_image();

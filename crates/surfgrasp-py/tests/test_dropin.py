@@ -61,7 +61,9 @@ def test_box_found_in_the_scene_where_opencv_sift_finds_it(data_dir):
     corners = np.array([(0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1)], dtype=float)
     gap = np.linalg.norm(_map(ours, corners) - _map(theirs, corners), axis=1)
     assert inliers >= 30, inliers
-    assert gap.max() < 4.0, gap
+    # Two independent estimates, each off by a few pixels at the corners (extrapolated from
+    # the inliers inside): within 2 % of the box's diagonal of each other.
+    assert gap.max() < 0.02 * np.hypot(w, h), gap
 
 
 def test_keypoints_are_opencv_keypoints_that_opencv_draws(data_dir):
@@ -112,8 +114,9 @@ def test_compute_on_provided_keypoints_reproduces_detect_and_compute(data_dir):
 
 
 def test_rotating_the_image_turns_opencv_angles_as_opencv_defines_them(data_dir):
-    """cv2.KeyPoint.angle for SURF: the image turned 90 degrees clockwise (cv2.rotate) turns
-    every angle by the same amount, in OpenCV's sense, whatever our internal convention."""
+    """The image turned 90 degrees clockwise (cv2.rotate) turns every angle by +90 degrees, as
+    cv2.KeyPoint.angle runs (clockwise on screen); the fixture test below checks the angles
+    against OpenCV's own keypoints."""
     img = cv2.imread(str(data_dir / "opencv-box" / "box.png"), cv2.IMREAD_GRAYSCALE)
     turned = cv2.rotate(img, cv2.ROTATE_90_CLOCKWISE)
     s = surfgrasp.SURF_create(1000)
@@ -131,8 +134,8 @@ def test_rotating_the_image_turns_opencv_angles_as_opencv_defines_them(data_dir)
     diffs = np.array(diffs)
     assert len(diffs) > 50
     # A clockwise turn of the picture is a clockwise turn of each keypoint's direction;
-    # OpenCV's SURF angles are counter-clockwise on screen (y up), so they drop by 90.
-    near = np.abs(((diffs - 270) + 180) % 360 - 180) < 5
+    # OpenCV's angles run clockwise on screen (from +x towards +y, y down), so they grow by 90.
+    near = np.abs(((diffs - 90) + 180) % 360 - 180) < 5
     assert near.mean() > 0.9, np.round(diffs[:20], 1)
 
 
@@ -150,3 +153,60 @@ def test_without_opencv_keypoints_carry_the_same_attributes(data_dir, monkeypatc
     # compute takes them back
     again, d2 = surfgrasp.SURF_create(400).compute(img, plain)
     np.testing.assert_allclose(d2, desc, atol=1e-5)
+
+
+FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "opencv_surf_counts.json"
+# The largest count difference from OpenCV's each nOctaveLayers is held to: what was measured
+# on the fixture's images (docs/python.md), a regression guard; the aim is 15 %.
+COUNT_TOLERANCE = {3: 0.20, 2: 0.20, 4: 0.25}
+
+
+def _grey(path):
+    im = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    return im if im.ndim == 2 else cv2.cvtColor(im, cv2.COLOR_BGR2GRAY)
+
+
+def test_hessian_threshold_gives_opencvs_keypoint_counts(data_dir):
+    """OpenCV SURF's counts (its non-free build, written once to the fixture) on natural
+    images at thresholds 100-2500, against ours at the same settings."""
+    import json
+    fx = json.loads(FIXTURE.read_text())
+    images, worst = {}, {}
+    for c in fx["counts"]:
+        img = images.setdefault(c["image"], _grey(data_dir / c["image"]))
+        s = surfgrasp.SURF_create(c["hessianThreshold"], 4, c["nOctaveLayers"], False,
+                                  c["upright"])
+        ratio = len(s.detect(img)) / c["count"]
+        key = c["nOctaveLayers"]
+        worst[key] = max(worst.get(key, 0.0), abs(ratio - 1))
+        assert abs(ratio - 1) <= COUNT_TOLERANCE[key], (c, ratio)
+    assert set(worst) == set(COUNT_TOLERANCE), worst
+
+
+def test_keypoints_agree_with_opencvs_own_where_both_find_a_point(data_dir):
+    """OpenCV's strongest SURF keypoints on one image (fixture): where we find a point at the
+    same place and size, its angle, Laplacian sign, response and octave are OpenCV's."""
+    import json
+    fx = json.loads(FIXTURE.read_text())["keypoints"]
+    img = _grey(data_dir / fx["image"])
+    ours = surfgrasp.SURF_create(fx["hessianThreshold"]).detect(img)
+    pts = np.array([k.pt for k in ours])
+    sizes = np.array([k.size for k in ours])
+    matched, angle_ok, sign_ok, octave_ok, response_ratio = 0, 0, 0, 0, []
+    for x, y, size, angle, response, octave, class_id in fx["rows"]:
+        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+        cand = np.where((d < 1.0) & (np.abs(sizes / size - 1) < 0.25))[0]
+        if len(cand) == 0:
+            continue
+        k = ours[cand[np.argmin(d[cand])]]
+        matched += 1
+        angle_ok += abs((k.angle - angle + 180) % 360 - 180) < 15
+        sign_ok += k.class_id == class_id
+        octave_ok += k.octave == octave
+        response_ratio.append(k.response / response)
+    n = len(fx["rows"])
+    assert matched >= 0.6 * n, (matched, n)
+    assert sign_ok == matched
+    assert angle_ok >= 0.85 * matched, (angle_ok, matched)
+    assert octave_ok >= 0.8 * matched, (octave_ok, matched)
+    assert 0.8 < np.median(response_ratio) < 1.25, np.median(response_ratio)

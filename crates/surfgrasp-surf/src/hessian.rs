@@ -22,6 +22,65 @@ use crate::integral::IntegralImage;
 /// Bay et al.'s relative weight of the Dxy response (eq. 4), `w = 0.9`.
 pub const DXY_WEIGHT: f32 = 0.9;
 
+/// The weight of the mixed derivative in the determinant `det = Dxx Dyy - (w Dxy)^2`, with all
+/// three responses normalised by the area of one Dxx lobe, `l (2l - 1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DxyWeight {
+    /// Bay et al.'s `w = 0.9` (2008, eq. 4), the relative weight that balances the box
+    /// filters' approximation of Gaussian second derivatives.
+    #[default]
+    Bay,
+    /// OpenCV's SURF: `0.9` applied to `Dxy` normalised by its own `l x l` squares, i.e.
+    /// `w = 0.9 (2l - 1) / l` here (1.5 at L = 9, 1.62 at L = 15, approaching 1.8). Dxy then
+    /// counts 1.7-2 times more than in Bay's determinant, fewer edge-like points pass a given
+    /// threshold, and the threshold means what OpenCV's `hessianThreshold` means: this is the
+    /// weighting of the Python package's `SURF_create`.
+    #[serde(rename = "opencv")]
+    OpenCv,
+}
+
+impl DxyWeight {
+    /// `w^2` for filter size `size` (lobe `l = size / 3`), in f32 as the kernels use it.
+    pub fn squared(self, size: usize) -> f32 {
+        match self {
+            DxyWeight::Bay => DXY_WEIGHT * DXY_WEIGHT,
+            DxyWeight::OpenCv => {
+                let l = (size / 3) as f32;
+                let w = DXY_WEIGHT * (2.0 * l - 1.0) / l;
+                w * w
+            }
+        }
+    }
+}
+
+/// The filter sizes of the octaves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FilterSizes {
+    /// Bay et al.'s ([`filter_size`]): 9, 15, 21, 27 / 15, 27, 39, 51 / 27, 51, 75, 99 / ...,
+    /// octaves that share sizes.
+    #[default]
+    Bay,
+    /// OpenCV's, `(9 + 6 l) 2^o` (9, 15, 21, 27, 33 / 18, 30, 42, 54, 66 / ...), each size of
+    /// octave 1 and up made odd by adding 3 (21, 33, 45, ... / 39, 63, ...) so that the box
+    /// filters stay centred on a pixel: octaves that double, as OpenCV's do, and no shared
+    /// sizes. With [`DxyWeight::OpenCv`] this is the Python package's `SURF_create`.
+    #[serde(rename = "opencv")]
+    OpenCv,
+}
+
+impl FilterSizes {
+    /// Filter size `L` of layer `layer` in octave `octave` (both 0-based).
+    pub fn size(self, octave: usize, layer: usize) -> usize {
+        match self {
+            FilterSizes::Bay => filter_size(octave, layer),
+            FilterSizes::OpenCv if octave == 0 => 9 + 6 * layer,
+            FilterSizes::OpenCv => 3 * (((3 + 2 * layer) << octave) + 1),
+        }
+    }
+}
+
 /// Filter size `L` of layer `layer` in octave `octave` (both 0-based):
 /// `3 * (2^(octave+1) * (layer+1) + 1)`, i.e. 9, 15, 21, 27 / 15, 27, 39, 51 / ...
 pub fn filter_size(octave: usize, layer: usize) -> usize {
@@ -163,15 +222,21 @@ impl ResponseLayer {
     /// evaluate every pixel of the row and keep every `step`-th). [`hessian_at`] evaluates the same
     /// filters directly and the tests hold the two to each other.
     pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
-        Self::compute_reusing(ii, size, step, Vec::new())
+        Self::compute_reusing(ii, size, step, DxyWeight::Bay, Vec::new())
     }
 
     /// [`Self::compute`] written into `buffer`'s allocation (typically the grid of a layer no
     /// longer needed), whatever it holds: cells that no filter reaches are set to 0 and every
     /// other cell is overwritten, so the result is the same as on a fresh buffer. Reusing the
     /// allocation saves clearing a new one and faulting its pages in, a few percent of
-    /// detection.
-    pub fn compute_reusing(ii: &IntegralImage, size: usize, step: usize, buffer: Vec<f32>) -> Self {
+    /// detection. `weight` is the determinant's weight of Dxy ([`DxyWeight`]).
+    pub fn compute_reusing(
+        ii: &IntegralImage,
+        size: usize,
+        step: usize,
+        weight: DxyWeight,
+        buffer: Vec<f32>,
+    ) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         let filter = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
         let valid_cols = valid_range(ii.width(), filter.half, step);
@@ -195,6 +260,7 @@ impl ResponseLayer {
                         size,
                         step,
                         norm: filter.norm,
+                        w2: weight.squared(size),
                     };
                     layer_row(ii, sampling, valid_cols, i, row, scratch, full)
                 },
@@ -270,6 +336,8 @@ struct Sampling {
     size: usize,
     step: usize,
     norm: f32,
+    /// `w^2` of the determinant ([`DxyWeight::squared`]).
+    w2: f32,
 }
 
 /// A filter's lobe `l = L / 3`, half size `h = (L - 1) / 2` and middle-lobe half
@@ -292,14 +360,18 @@ struct Lobes {
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn layer_row(
     ii: &IntegralImage,
-    Sampling { size, step, norm }: Sampling,
+    Sampling {
+        size,
+        step,
+        norm,
+        w2,
+    }: Sampling,
     (j0, j1): (usize, usize),
     i: usize,
     row: &mut [f32],
     scratch: &mut [u32],
     full: &mut Vec<f32>,
 ) {
-    let w2 = DXY_WEIGHT * DXY_WEIGHT;
     let l = size / 3;
     let h = (size - 1) / 2;
     let m = (l - 1) / 2;
@@ -450,7 +522,7 @@ pub fn hessian_at(ii: &IntegralImage, size: usize, x: usize, y: usize) -> Option
 mod tests {
     use super::*;
 
-    fn rng_image(w: usize, h: usize, seed: u64) -> Vec<u8> {
+    pub(super) fn rng_image(w: usize, h: usize, seed: u64) -> Vec<u8> {
         let mut s = seed | 1;
         (0..w * h)
             .map(|_| {
@@ -464,7 +536,7 @@ mod tests {
 
     /// The box filters written out pixel by pixel, straight from the geometry in the module
     /// documentation, without the integral image.
-    fn direct(px: &[u8], w: usize, size: usize, x: i64, y: i64) -> (f64, f64, f64) {
+    pub(super) fn direct(px: &[u8], w: usize, size: usize, x: i64, y: i64) -> (f64, f64, f64) {
         let l = (size / 3) as i64;
         let h = ((size - 1) / 2) as i64;
         let p = |xx: i64, yy: i64| px[(yy as usize) * w + xx as usize] as f64;
@@ -561,7 +633,13 @@ mod tests {
         for &(size, step) in &[(9usize, 1usize), (27, 2), (51, 4), (99, 8), (75, 1)] {
             let fresh = ResponseLayer::compute(&ii, size, step);
             for len in [0, 5, fresh.det.len(), 3 * fresh.det.len() + 1] {
-                let used = ResponseLayer::compute_reusing(&ii, size, step, vec![f32::NAN; len]);
+                let used = ResponseLayer::compute_reusing(
+                    &ii,
+                    size,
+                    step,
+                    DxyWeight::Bay,
+                    vec![f32::NAN; len],
+                );
                 let bits =
                     |l: &ResponseLayer| l.det.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 assert_eq!(
@@ -655,6 +733,7 @@ mod tests {
 #[cfg(test)]
 mod factor_tests {
     use super::*;
+    use crate::hessian::tests::{direct, rng_image};
 
     /// The factored row computation agrees with the direct filter evaluation for every size,
     /// step and position (including the step-1 slice path).
@@ -697,6 +776,50 @@ mod factor_tests {
                     }
                 }
             }
+        }
+    }
+
+    /// OpenCV's determinant (`xfeatures2d/src/surf.cpp`, `calcLayerDetAndTrace`): Dxx and Dyy
+    /// normalised by their lobes' area, each Dxy square by its own `l x l` area, and
+    /// `det = Dxx Dyy - 0.81 Dxy^2`, from direct sums over the boxes.
+    #[test]
+    fn opencv_weighting_gives_opencvs_determinant() {
+        let (w, h) = (61usize, 53usize);
+        let px = rng_image(w, h, 5);
+        let ii = IntegralImage::new(w, h, &px).unwrap();
+        for &(size, step) in &[(9usize, 1usize), (15, 1), (21, 1), (27, 2), (39, 2)] {
+            let l = (size / 3) as f64;
+            let layer = ResponseLayer::compute_reusing(&ii, size, step, DxyWeight::OpenCv, vec![]);
+            let bay = ResponseLayer::compute(&ii, size, step);
+            let mut differ = 0;
+            for i in layer.valid_rows.0..=layer.valid_rows.1 {
+                for j in layer.valid_cols.0..=layer.valid_cols.1 {
+                    let (dxx, dyy, dxy) =
+                        direct(&px, w, size, (j * step) as i64, (i * step) as i64);
+                    let dxy_own_area = dxy * l * (2.0 * l - 1.0) / (l * l);
+                    let want = dxx * dyy - 0.81 * dxy_own_area * dxy_own_area;
+                    let got = layer.at(i, j) as f64;
+                    assert!(
+                        (got - want).abs() <= 1e-3 * (1.0 + want.abs()),
+                        "size {size} at {i},{j}"
+                    );
+                    differ += (layer.at(i, j) != bay.at(i, j)) as usize;
+                }
+            }
+            assert!(differ > 0, "size {size}: the weighting changed nothing");
+        }
+    }
+
+    #[test]
+    fn opencv_sizes_double_per_octave_and_stay_odd() {
+        let sizes: Vec<Vec<usize>> = (0..3)
+            .map(|o| (0..5).map(|l| FilterSizes::OpenCv.size(o, l)).collect())
+            .collect();
+        assert_eq!(sizes[0], [9, 15, 21, 27, 33]);
+        assert_eq!(sizes[1], [21, 33, 45, 57, 69]);
+        assert_eq!(sizes[2], [39, 63, 87, 111, 135]);
+        for s in sizes.iter().flatten() {
+            assert!(s % 2 == 1 && s % 3 == 0, "{s}");
         }
     }
 }

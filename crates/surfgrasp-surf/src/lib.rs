@@ -38,10 +38,11 @@ pub mod params;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use hessian::{DxyWeight, FilterSizes};
 pub use integral::{IntegralImage, Intensity, Rect};
 pub use params::SurfParams;
 
-use hessian::{filter_size, hessian_at, ResponseLayer};
+use hessian::{hessian_at, ResponseLayer};
 
 /// Most response grids that [`detect`] keeps on a thread between calls, and the size in
 /// values up to which it keeps them whatever the call: three grids of up to 4 Mi values
@@ -215,11 +216,12 @@ pub fn detect(
     // step (see `ResponseLayer::subsampled`): a fifth of the filtering saved, same values.
     let mut carried: Vec<ResponseLayer> = Vec::new();
     for o in 0..params.octaves {
-        if filter_size(o, 2) > w.min(h) {
+        if params.filter_sizes.size(o, 2) > w.min(h) {
             break; // not even the first middle layer's neighbourhood fits
         }
         let step = params.initial_step << o;
-        let recurs = |size: usize| (0..params.layers).any(|l| filter_size(o + 1, l) == size);
+        let recurs =
+            |size: usize| (0..params.layers).any(|l| params.filter_sizes.size(o + 1, l) == size);
         let mut next: Vec<ResponseLayer> = Vec::new();
         let mut retire = |layer: ResponseLayer, spare: &mut Vec<Vec<f32>>| {
             if o + 1 < params.octaves && recurs(layer.size) {
@@ -231,10 +233,16 @@ pub fn detect(
         // at most two quarter-size grids carried to the next octave).
         let mut win: Vec<ResponseLayer> = Vec::with_capacity(3);
         for l in 0..params.layers {
-            let size = filter_size(o, l);
+            let size = params.filter_sizes.size(o, l);
             let layer = match carried.iter().position(|c| c.size == size) {
                 Some(k) => carried.swap_remove(k),
-                None => ResponseLayer::compute_reusing(ii, size, step, take_largest(&mut spare)),
+                None => ResponseLayer::compute_reusing(
+                    ii,
+                    size,
+                    step,
+                    params.dxy_weight,
+                    take_largest(&mut spare),
+                ),
             };
             win.push(layer);
             if win.len() == 3 {

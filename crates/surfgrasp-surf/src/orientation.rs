@@ -47,7 +47,8 @@ fn lattice() -> &'static [(i32, i32, f32)] {
 /// its +y axis (clockwise on screen, since y points down). 0 when no sample fits inside the
 /// image or all responses vanish.
 ///
-/// OpenCV's `KeyPoint::angle` for SURF is `(360 - degrees(orientation)) mod 360`.
+/// OpenCV's `KeyPoint::angle` for SURF is `degrees(orientation)`: its `atan2(-dy, dx)` takes a
+/// Haar `dy` of top minus bottom, the opposite of the `dy` here.
 ///
 /// Compiled for several instruction sets and chosen at run time, with the same arithmetic
 /// in each (see [`crate::descriptor::describe`]).

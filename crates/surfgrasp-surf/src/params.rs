@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::hessian::filter_size;
+use crate::hessian::{DxyWeight, FilterSizes};
 use crate::SurfError;
 
 /// Every setting of SURF in one place. The CLI's flags map onto these fields and nothing else
@@ -47,6 +47,11 @@ pub struct SurfParams {
     /// offset, or whose quadratic is not concave (a saddle, not a peak), are rejected as
     /// unstable.
     pub max_interpolation_offset: f32,
+    /// How the mixed derivative `Dxy` is weighed in the determinant (default **Bay**). See
+    /// [`DxyWeight`].
+    pub dxy_weight: DxyWeight,
+    /// The octaves' filter sizes (default **Bay**). See [`FilterSizes`].
+    pub filter_sizes: FilterSizes,
 }
 
 impl Default for SurfParams {
@@ -60,6 +65,8 @@ impl Default for SurfParams {
             extended: false,
             max_keypoints: None,
             max_interpolation_offset: 1.0,
+            dxy_weight: DxyWeight::Bay,
+            filter_sizes: FilterSizes::Bay,
         }
     }
 }
@@ -115,7 +122,7 @@ impl SurfParams {
         // Box sums wrap modulo 2^32, so a response is exact when its true value fits in i32:
         // the largest is Dxx's (or Dyy's) two outer lobes at full intensity, middle lobe dark,
         // `2 l (2l - 1) max_value` for lobe length `l`; Dxy's `2 l^2 max_value` is smaller.
-        let largest = filter_size(self.octaves - 1, self.layers - 1) as u64;
+        let largest = self.filter_sizes.size(self.octaves - 1, self.layers - 1) as u64;
         let l = largest / 3;
         if 2 * l * (2 * l - 1) * max_value as u64 >= 1u64 << 31 {
             return bad(

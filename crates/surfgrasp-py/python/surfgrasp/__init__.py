@@ -22,12 +22,13 @@ from typing import Any, Dict, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from . import _native
-from ._cv import OPENCV_THRESHOLD_FACTOR, SURF, KeyPoint, SURF_create
+from ._cv import SURF, KeyPoint, SURF_create, detector_settings
 from ._native import (CalibrationError, Error, FileError, Model, Rig, set_max_image_mpx,
                       to_gray)
 
 __all__ = [
-    "SURF_create", "SURF", "KeyPoint", "OPENCV_THRESHOLD_FACTOR", "KEYPOINT_DTYPE", "detect",
+    "SURF_create", "SURF", "KeyPoint", "detector_settings", "KEYPOINT_DTYPE",
+    "detect",
     "Model", "Rig", "Locator", "LocateResult", "Pose", "Error", "FileError",
     "CalibrationError", "set_max_image_mpx", "to_gray",
 ]
@@ -48,9 +49,9 @@ def detect(image: np.ndarray, threshold: float = 100.0, upright: bool = False,
            threads: Optional[int] = None) -> Tuple[np.ndarray, np.ndarray]:
     """SURF keypoints and descriptors of ``image``, strongest first.
 
-    ``threshold`` is surfgrasp's own determinant threshold (``OPENCV_THRESHOLD_FACTOR`` times
-    OpenCV's ``hessianThreshold`` for a similar count); ``layers`` is filter sizes per octave
-    (OpenCV's ``nOctaveLayers + 2``). Returns ``(keypoints, descriptors)``: a structured array
+    ``threshold`` is surfgrasp's own determinant threshold with Bay's weighting of the mixed
+    derivative (the CLI's ``--threshold``; ``SURF_create`` converts OpenCV's settings, see
+    :func:`detector_settings`); ``layers`` is filter sizes per octave. Returns ``(keypoints, descriptors)``: a structured array
     of :data:`KEYPOINT_DTYPE` and float32 descriptors of shape (N, 64), or (N, 128) when
     ``extended``. The same input gives the same output at any ``threads``.
     """

@@ -9,15 +9,17 @@ OpenCV's conventions, as its SURF sets them:
 
 * ``pt``: the sub-pixel position, pixel centres at integers.
 * ``size``: the box filter's side ``L = 7.5 s`` for the SURF scale ``s`` (``s = 1.2 L / 9``).
-* ``angle``: degrees in ``[0, 360)``, ``(360 - degrees(orientation)) mod 360`` for the
-  orientation measured from +x towards +y; 270 for upright points, as OpenCV gives them.
+* ``angle``: degrees in ``[0, 360)`` from +x towards +y (clockwise on screen: OpenCV's SURF
+  takes ``atan2`` of its Haar responses with y pointing down); 270 for upright points, as
+  OpenCV gives them.
 * ``response``: the Hessian determinant at the point, on OpenCV's scale.
 * ``octave``: the octave the point was found in, from 0.
 * ``class_id``: the sign of the Laplacian, -1 for a bright blob on a dark background, +1 for a
   dark one (OpenCV's SURF stores it there; points of opposite sign never match).
 
-``hessianThreshold`` means what it means in OpenCV: at the same number, the keypoint count on
-natural images is within 15 % of OpenCV's (see ``OPENCV_THRESHOLD_FACTOR``).
+``hessianThreshold`` and ``nOctaveLayers`` mean what they mean in OpenCV: the detector runs
+with OpenCV's determinant and octaves (see :func:`detector_settings` for how close the counts
+come).
 """
 
 from __future__ import annotations
@@ -34,13 +36,20 @@ try:  # OpenCV is optional: with it, keypoints are cv2.KeyPoint objects.
 except ImportError:  # pragma: no cover - exercised in environments without OpenCV
     _cv2 = None
 
-#: How much larger surfgrasp's determinant threshold is than OpenCV's ``hessianThreshold`` for
-#: the same keypoint count. surfgrasp weighs the mixed derivative ``Dxy`` as Bay et al. do
-#: (normalised by a Dxx lobe's area, weight 0.9); OpenCV normalises each Dxy box by its own,
-#: smaller, area, which weighs it about 1.7-2 times more and removes more edge-like points at
-#: the same threshold. The factor was fitted to OpenCV's counts (the fixture
-#: ``tests/fixtures/opencv_surf_counts.json``, written by ``scripts/opencv_surf_counts.py``).
-OPENCV_THRESHOLD_FACTOR = 2.5
+def detector_settings(nOctaveLayers: int, hessianThreshold: float) -> Tuple[int, float]:
+    """surfgrasp's filter sizes per octave and determinant threshold for OpenCV's settings.
+
+    ``SURF_create`` runs surfgrasp's detector in OpenCV's convention (``convention="opencv"``:
+    OpenCV's weighting of the mixed derivative and its doubling octaves, 9, 15, 21, 27, 33 /
+    21, 33, ... with each size of octave 1 and up made odd), in which ``hessianThreshold`` is
+    the same determinant and ``nOctaveLayers + 2`` the filter sizes per octave, as in OpenCV.
+    OpenCV rounds its box filters' lobes to whole pixels differently from Bay's exact lobes,
+    so counts still differ somewhat: on the shared data's natural images at thresholds
+    100-2500 the count is 0.93-1.17 times OpenCV's (nOctaveLayers 3), on smooth upscaled
+    images up to 1.4 times (docs/python.md).
+    """
+    return nOctaveLayers + 2, float(hessianThreshold)
+
 
 _UPRIGHT_ANGLE = 270.0  # OpenCV's SURF reports upright points at 270 degrees
 
@@ -70,7 +79,7 @@ def _to_keypoints(rows: np.ndarray, upright: bool) -> List[Any]:
     the conversions done on whole columns (the constructor calls are most of the cost)."""
     x, y, s, o, r, sign, octave = rows.T
     angle = (np.full(len(rows), _UPRIGHT_ANGLE) if upright
-             else np.mod(360.0 - np.degrees(o), 360.0))
+             else np.mod(np.degrees(o), 360.0))
     make = _cv2.KeyPoint if _cv2 is not None else KeyPoint
     return list(map(make, x.tolist(), y.tolist(), (7.5 * s).tolist(), angle.tolist(),
                     r.tolist(), octave.astype(int).tolist(), sign.astype(int).tolist()))
@@ -84,7 +93,7 @@ def _from_keypoints(keypoints: Sequence[Any]) -> np.ndarray:
     for i, k in enumerate(keypoints):
         x, y = k.pt
         angle = k.angle if k.angle >= 0 else 0.0
-        rows[i] = (x, y, k.size / 7.5, math.radians((360.0 - angle) % 360.0), k.response,
+        rows[i] = (x, y, k.size / 7.5, math.radians(angle % 360.0), k.response,
                    -1.0 if k.class_id < 0 else 1.0, max(int(k.octave), 0) & 0xFF)
     return rows
 
@@ -140,9 +149,9 @@ class SURF:
         return tuple(_to_keypoints(rows, self._upright)), _descriptors_or_none(desc)
 
     def _native(self, image, mask, describe):
-        return _native.detect(image, self._hessian * OPENCV_THRESHOLD_FACTOR, self._octaves,
-                              self._layers + 2, self._upright, self._extended, None, mask,
-                              self._threads, describe)
+        layers, threshold = detector_settings(self._layers, self._hessian)
+        return _native.detect(image, threshold, self._octaves, layers, self._upright,
+                              self._extended, None, mask, self._threads, describe, "opencv")
 
     def descriptorSize(self) -> int:
         """64, or 128 when extended."""
@@ -213,8 +222,8 @@ def SURF_create(hessianThreshold: float = 100, nOctaves: int = 4, nOctaveLayers:
                 extended: bool = False, upright: bool = False) -> SURF:
     """SURF_create([, hessianThreshold[, nOctaves[, nOctaveLayers[, extended[, upright]]]]]) -> retval
 
-    .  @param hessianThreshold Threshold for the Hessian keypoint detector used in SURF: the
-    .  keypoint count at a given number is within 15 % of OpenCV's.
+    .  @param hessianThreshold Threshold for the Hessian keypoint detector used in SURF, on
+    .  OpenCV's determinant.
     .  @param nOctaves Number of pyramid octaves the keypoint detector will use.
     .  @param nOctaveLayers Number of octave layers within each octave.
     .  @param extended Extended descriptor flag (true - use extended 128-element descriptors;
