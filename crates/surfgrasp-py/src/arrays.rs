@@ -72,6 +72,28 @@ pub enum Source<'py> {
 impl<'py> Source<'py> {
     /// Reads `obj` (the argument named `what`) as an image array, or says what is wrong with it.
     pub fn new(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
+        let src = Self::read(obj, what)?;
+        let shape = match &src {
+            Source::U8x2(a) => a.shape().to_vec(),
+            Source::U16x2(a) => a.shape().to_vec(),
+            Source::U8x3(a) => a.shape().to_vec(),
+            Source::U16x3(a) => a.shape().to_vec(),
+        };
+        let pixels = (shape[0] as u64).saturating_mul(shape[1] as u64);
+        let limit = surfgrasp::image_io::max_pixels();
+        if pixels > limit {
+            return Err(PyValueError::new_err(format!(
+                "{what}: {}x{} is {:.1} Mpx, more than the limit of {:.1} Mpx per image (surfgrasp.set_max_image_mpx raises it)",
+                shape[1],
+                shape[0],
+                pixels as f64 / 1e6,
+                limit as f64 / 1e6
+            )));
+        }
+        Ok(src)
+    }
+
+    fn read(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
         if let Ok(a) = obj.extract::<PyReadonlyArray2<'py, u8>>() {
             return Ok(Source::U8x2(a));
         }

@@ -10,8 +10,9 @@ mod locate;
 
 use pyo3::prelude::*;
 
-/// The largest image accepted, in megapixels, when images are read from files (models built
-/// from an image file); arrays handed over from Python are already in memory.
+/// The largest image accepted, in megapixels (default 64): arrays handed over, and image files
+/// a model is built from. Above it an image is refused before any work (the detector's
+/// buffers take about 12 bytes per pixel).
 #[pyfunction]
 fn set_max_image_mpx(mpx: f64) -> PyResult<()> {
     if !(mpx.is_finite() && mpx > 0.0) {

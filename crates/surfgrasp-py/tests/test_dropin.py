@@ -156,9 +156,8 @@ def test_without_opencv_keypoints_carry_the_same_attributes(data_dir, monkeypatc
 
 
 FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "opencv_surf_counts.json"
-# The largest count difference from OpenCV's each nOctaveLayers is held to: what was measured
-# on the fixture's images (docs/python.md), a regression guard; the aim is 15 %.
-COUNT_TOLERANCE = {3: 0.20, 2: 0.20, 4: 0.25}
+# The largest count difference from OpenCV's allowed, per nOctaveLayers.
+COUNT_TOLERANCE = {3: 0.15, 2: 0.15, 4: 0.15}
 
 
 def _grey(path):
@@ -168,7 +167,7 @@ def _grey(path):
 
 def test_hessian_threshold_gives_opencvs_keypoint_counts(data_dir):
     """OpenCV SURF's counts (its non-free build, written once to the fixture) on natural
-    images at thresholds 100-2500, against ours at the same settings."""
+    images at thresholds 100-2500: ours at the same settings within 15 %."""
     import json
     fx = json.loads(FIXTURE.read_text())
     images, worst = {}, {}

@@ -76,3 +76,18 @@ def test_rig_files_missing_or_wrong_name_the_file_and_key(tmp_path):
 def test_a_featureless_target_is_refused():
     with pytest.raises(ValueError, match="no features"):
         surfgrasp.Model.build(np.full((100, 100), 7, np.uint8))
+
+
+def test_an_array_above_the_size_limit_is_refused_before_any_work():
+    img = np.zeros((400, 300), np.uint8)
+    surfgrasp.set_max_image_mpx(0.1)
+    try:
+        with pytest.raises(ValueError, match="0.1 Mpx.*set_max_image_mpx"):
+            surfgrasp.detect(img)
+        with pytest.raises(ValueError, match="limit"):
+            surfgrasp.SURF_create().detect(img[:, :, None].repeat(3, axis=2))
+    finally:
+        surfgrasp.set_max_image_mpx(64)
+    assert len(surfgrasp.detect(img)[0]) == 0
+    with pytest.raises(ValueError, match="positive"):
+        surfgrasp.set_max_image_mpx(0)

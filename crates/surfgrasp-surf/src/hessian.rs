@@ -32,7 +32,7 @@ pub enum DxyWeight {
     #[default]
     Bay,
     /// OpenCV's SURF: `0.9` applied to `Dxy` normalised by its own `l x l` squares, i.e.
-    /// `w = 0.9 (2l - 1) / l` here (1.5 at L = 9, 1.62 at L = 15, approaching 1.8). Dxy then
+    /// `w = 0.9 (2e + 1) / l` here ([`Boxes`]; 1.5 at L = 9, 1.62 at L = 15 with Bay's lobes). Dxy then
     /// counts 1.7-2 times more than in Bay's determinant, fewer edge-like points pass a given
     /// threshold, and the threshold means what OpenCV's `hessianThreshold` means: this is the
     /// weighting of the Python package's `SURF_create`.
@@ -41,13 +41,13 @@ pub enum DxyWeight {
 }
 
 impl DxyWeight {
-    /// `w^2` for filter size `size` (lobe `l = size / 3`), in f32 as the kernels use it.
-    pub fn squared(self, size: usize) -> f32 {
+    /// `w^2` for the filter of `boxes`, in f32 as the kernels use it: Bay's, or OpenCV's
+    /// `0.9` on Dxy normalised by its squares' area `l^2` instead of the lobe's `l (2e + 1)`.
+    pub fn squared(self, boxes: &Boxes) -> f32 {
         match self {
             DxyWeight::Bay => DXY_WEIGHT * DXY_WEIGHT,
             DxyWeight::OpenCv => {
-                let l = (size / 3) as f32;
-                let w = DXY_WEIGHT * (2.0 * l - 1.0) / l;
+                let w = DXY_WEIGHT * boxes.lobe_area() as f32 / (boxes.l * boxes.l) as f32;
                 w * w
             }
         }
@@ -65,7 +65,8 @@ pub enum FilterSizes {
     /// OpenCV's, `(9 + 6 l) 2^o` (9, 15, 21, 27, 33 / 18, 30, 42, 54, 66 / ...), each size of
     /// octave 1 and up made odd by adding 3 (21, 33, 45, ... / 39, 63, ...) so that the box
     /// filters stay centred on a pixel: octaves that double, as OpenCV's do, and no shared
-    /// sizes. With [`DxyWeight::OpenCv`] this is the Python package's `SURF_create`.
+    /// sizes; and OpenCV's box lobes, rounded to whole pixels ([`Boxes`]). With
+    /// [`DxyWeight::OpenCv`] this is the Python package's `SURF_create`.
     #[serde(rename = "opencv")]
     OpenCv,
 }
@@ -78,6 +79,53 @@ impl FilterSizes {
             FilterSizes::OpenCv if octave == 0 => 9 + 6 * layer,
             FilterSizes::OpenCv => 3 * (((3 + 2 * layer) << octave) + 1),
         }
+    }
+}
+
+/// The boxes of one filter size `L`: lobe `l = L / 3`, half size `h = (L - 1) / 2`,
+/// middle-lobe half `m = (l - 1) / 2`, Dxx's lobes spanning rows `-e ..= e` (columns in
+/// thirds of the filter), and Dxy's four `l x l` squares starting `g` pixels from the centre
+/// row and column.
+///
+/// Bay et al.'s exact lobes: `e = l - 1` (lobes `2l - 1` tall), `g = 1` (a one-pixel gap).
+/// OpenCV's ([`FilterSizes::OpenCv`]): its 9-pixel pattern scaled by `r = L / 9` and rounded
+/// to whole pixels (`resizeHaarPattern` in `xfeatures2d/src/surf.cpp`): Dxx rows
+/// `[round(2r), round(7r))` and Dxy squares from `round(r)` and `round(5r)`, relative to the
+/// filter's corner; at L = 21 the lobes are 11 rows tall and the squares 2 pixels off centre.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Boxes {
+    pub l: usize,
+    pub h: usize,
+    pub m: usize,
+    pub e: usize,
+    pub g: usize,
+}
+
+impl Boxes {
+    pub fn new(size: usize, sizes: FilterSizes) -> Self {
+        debug_assert!(size.is_multiple_of(3) && !size.is_multiple_of(2) && size >= 9);
+        let (l, h) = (size / 3, (size - 1) / 2);
+        let (e, g) = match sizes {
+            FilterSizes::Bay => (l - 1, 1),
+            FilterSizes::OpenCv => {
+                let at = |k: f64| (k * size as f64 / 9.0).round() as usize;
+                // Rows [round(2r), round(7r)) about the centre row h: symmetric, as the
+                // pattern is (checked for every size in the tests).
+                (h - at(2.0), at(5.0) - h)
+            }
+        };
+        Boxes {
+            l,
+            h,
+            m: (l - 1) / 2,
+            e,
+            g,
+        }
+    }
+
+    /// The area the responses are normalised by: one Dxx lobe, `l (2e + 1)`.
+    pub fn lobe_area(&self) -> usize {
+        self.l * (2 * self.e + 1)
     }
 }
 
@@ -101,21 +149,26 @@ pub(crate) struct HessianFilter {
     /// The 4x4 grid of corners of the Dxy squares: column offsets and row offsets.
     dxy_cols: [isize; 4],
     dxy_rows: [isize; 4],
-    /// `1 / (l (2l - 1))` times the intensity scale.
+    /// `1 / (l (2e + 1))` times the intensity scale.
     norm: f32,
 }
 
 impl HessianFilter {
-    pub fn new(size: usize, stride: usize, intensity_scale: f32) -> Self {
-        debug_assert!(size.is_multiple_of(3) && !size.is_multiple_of(2) && size >= 9);
-        let l = (size / 3) as isize;
-        let h = ((size - 1) / 2) as isize;
+    pub fn new(b: Boxes, stride: usize, intensity_scale: f32) -> Self {
+        let (l, h, m, e, g) = (
+            b.l as isize,
+            b.h as isize,
+            b.m as isize,
+            b.e as isize,
+            b.g as isize,
+        );
         let s = stride as isize;
-        let m = (l - 1) / 2; // half of the (odd) middle lobe
         let cols = [-h, -m, m + 1, h + 1];
-        let rows = [-(l - 1), l];
+        let rows = [-e, e + 1];
+        // Squares [-(g + l - 1), -(g - 1)) and [g, g + l) on each axis.
+        let sq = [-(g + l - 1), -(g - 1), g, g + l];
         HessianFilter {
-            half: h as usize,
+            half: b.h,
             dxx: [cols[0], cols[1], cols[2], cols[3], rows[0] * s, rows[1] * s],
             dyy: [
                 cols[0] * s,
@@ -125,9 +178,9 @@ impl HessianFilter {
                 rows[0],
                 rows[1],
             ],
-            dxy_cols: [-l, 0, 1, l + 1],
-            dxy_rows: [-l * s, 0, s, (l + 1) * s],
-            norm: intensity_scale / (l * (2 * l - 1)) as f32,
+            dxy_cols: sq,
+            dxy_rows: sq.map(|o| o * s),
+            norm: intensity_scale / b.lobe_area() as f32,
         }
     }
 
@@ -222,23 +275,31 @@ impl ResponseLayer {
     /// evaluate every pixel of the row and keep every `step`-th). [`hessian_at`] evaluates the same
     /// filters directly and the tests hold the two to each other.
     pub fn compute(ii: &IntegralImage, size: usize, step: usize) -> Self {
-        Self::compute_reusing(ii, size, step, DxyWeight::Bay, Vec::new())
+        Self::compute_reusing(
+            ii,
+            size,
+            step,
+            (DxyWeight::Bay, FilterSizes::Bay),
+            Vec::new(),
+        )
     }
 
     /// [`Self::compute`] written into `buffer`'s allocation (typically the grid of a layer no
     /// longer needed), whatever it holds: cells that no filter reaches are set to 0 and every
     /// other cell is overwritten, so the result is the same as on a fresh buffer. Reusing the
     /// allocation saves clearing a new one and faulting its pages in, a few percent of
-    /// detection. `weight` is the determinant's weight of Dxy ([`DxyWeight`]).
+    /// detection. `(weight, sizes)` is the convention: the determinant's weight of Dxy
+    /// ([`DxyWeight`]) and the boxes' geometry ([`Boxes`] of [`FilterSizes`]).
     pub fn compute_reusing(
         ii: &IntegralImage,
         size: usize,
         step: usize,
-        weight: DxyWeight,
+        (weight, sizes): (DxyWeight, FilterSizes),
         buffer: Vec<f32>,
     ) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
-        let filter = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
+        let boxes = Boxes::new(size, sizes);
+        let filter = HessianFilter::new(boxes, ii.stride(), ii.intensity_scale());
         let valid_cols = valid_range(ii.width(), filter.half, step);
         let valid_rows = valid_range(ii.height(), filter.half, step);
         let mut det = buffer;
@@ -257,10 +318,10 @@ impl ResponseLayer {
                     row[..j0].fill(0.0);
                     row[j1 + 1..].fill(0.0);
                     let sampling = Sampling {
-                        size,
+                        boxes,
                         step,
                         norm: filter.norm,
-                        w2: weight.squared(size),
+                        w2: weight.squared(&boxes),
                     };
                     layer_row(ii, sampling, valid_cols, i, row, scratch, full)
                 },
@@ -333,20 +394,17 @@ impl ResponseLayer {
 /// its responses.
 #[derive(Clone, Copy)]
 struct Sampling {
-    size: usize,
+    boxes: Boxes,
     step: usize,
     norm: f32,
     /// `w^2` of the determinant ([`DxyWeight::squared`]).
     w2: f32,
 }
 
-/// A filter's lobe `l = L / 3`, half size `h = (L - 1) / 2` and middle-lobe half
-/// `m = (l - 1) / 2`, with the response's normalisation and `w^2` (see [`determinant`]).
+/// A filter's [`Boxes`] with the response's normalisation and `w^2` (see [`determinant`]).
 #[derive(Clone, Copy)]
 struct Lobes {
-    l: usize,
-    h: usize,
-    m: usize,
+    b: Boxes,
     norm: f32,
     w2: f32,
 }
@@ -361,7 +419,7 @@ struct Lobes {
 fn layer_row(
     ii: &IntegralImage,
     Sampling {
-        size,
+        boxes,
         step,
         norm,
         w2,
@@ -372,14 +430,12 @@ fn layer_row(
     scratch: &mut [u32],
     full: &mut Vec<f32>,
 ) {
-    let l = size / 3;
-    let h = (size - 1) / 2;
-    let m = (l - 1) / 2;
-    let lobes = Lobes { l, h, m, norm, w2 };
+    let Boxes { l, h, m, e, g } = boxes;
+    let lobes = Lobes { b: boxes, norm, w2 };
     let width = ii.stride();
     let (v, rest) = scratch.split_at_mut(width);
     let (c, d) = rest.split_at_mut(width);
-    row_factors(ii, size, i * step, v, c, d);
+    row_factors(ii, boxes, i * step, v, c, d);
     // Steps 2 and 4: every column between the first and last sample in the vectorised
     // step-1 loop, then every `step`-th of them; the same values (the same integer sums at
     // the same pixels) at a fraction of the scalar loop's cost. Coarser steps have too few
@@ -403,11 +459,11 @@ fn layer_row(
         let dxx = v[x + h + 1]
             .wrapping_sub(v[x - h])
             .wrapping_sub(v[x + m + 1].wrapping_sub(v[x - m]).wrapping_mul(3));
-        let dyy = c[x + l].wrapping_sub(c[x + 1 - l]);
-        let dxy = d[x]
-            .wrapping_sub(d[x - l])
-            .wrapping_sub(d[x + l + 1])
-            .wrapping_add(d[x + 1]);
+        let dyy = c[x + e + 1].wrapping_sub(c[x - e]);
+        let dxy = d[x + 1 - g]
+            .wrapping_sub(d[x + 1 - g - l])
+            .wrapping_sub(d[x + g + l])
+            .wrapping_add(d[x + g]);
         *out = determinant(dxx, dyy, dxy, norm, w2);
     }
 }
@@ -426,14 +482,15 @@ fn determinant(dxx: u32, dyy: u32, dxy: u32, norm: f32, w2: f32) -> f32 {
 
 /// The determinants at every column `x` in `x0..=x1` of one row from its factor rows (see
 /// [`row_factors`]) into `out` (`x1 + 1 - x0` values): ten plain slices, which the compiler
-/// vectorises. `(l, h, m)` are the lobe, half size and middle-lobe half of the filter.
+/// vectorises.
 #[inline(always)]
 fn full_row(
     [v, c, d]: [&[u32]; 3],
     (x0, x1): (usize, usize),
-    Lobes { l, h, m, norm, w2 }: Lobes,
+    Lobes { b, norm, w2 }: Lobes,
     out: &mut [f32],
 ) {
+    let Boxes { l, h, m, e, g } = b;
     let n = x1 + 1 - x0;
     let (vp, vm, vcp, vcm) = (
         &v[x0 + h + 1..][..n],
@@ -441,12 +498,12 @@ fn full_row(
         &v[x0 + m + 1..][..n],
         &v[x0 - m..][..n],
     );
-    let (cp, cm) = (&c[x0 + l..][..n], &c[x0 + 1 - l..][..n]);
+    let (cp, cm) = (&c[x0 + e + 1..][..n], &c[x0 - e..][..n]);
     let (d0, dl, dr, d1) = (
-        &d[x0..][..n],
-        &d[x0 - l..][..n],
-        &d[x0 + l + 1..][..n],
-        &d[x0 + 1..][..n],
+        &d[x0 + 1 - g..][..n],
+        &d[x0 + 1 - g - l..][..n],
+        &d[x0 + g + l..][..n],
+        &d[x0 + g..][..n],
     );
     for (k, o) in out[..n].iter_mut().enumerate() {
         let dxx = vp[k]
@@ -461,35 +518,33 @@ fn full_row(
     }
 }
 
-/// The three difference rows of the integral table `I` that factor the filters of size `L`
-/// (lobe `l`, half size `h`, middle-lobe half `m = (l-1)/2`) centred on row `y`, over every
-/// table column `x`:
+/// The three difference rows of the integral table `I` that factor the filters of [`Boxes`]
+/// `b` (lobe `l`, half size `h`, middle-lobe half `m`, Dxx rows `-e ..= e`, Dxy squares from
+/// `g`) centred on row `y`, over every table column `x`:
 ///
-/// * `v[x] = I(x, y+l) - I(x, y-l+1)`: the column sums over Dxx's rows, so that
+/// * `v[x] = I(x, y+e+1) - I(x, y-e)`: the column sums over Dxx's rows, so that
 ///   `Dxx = (v[x+h+1] - v[x-h]) - 3 (v[x+m+1] - v[x-m])`;
 /// * `c[x] = I(x, y+h+1) - I(x, y-h) - 3 (I(x, y+m+1) - I(x, y-m))`, so that
-///   `Dyy = c[x+l] - c[x-l+1]`;
-/// * `d[x] = (I(x, y) - I(x, y-l)) - (I(x, y+l+1) - I(x, y+1))`, so that
-///   `Dxy = d[x] - d[x-l] - d[x+l+1] + d[x+1]`.
+///   `Dyy = c[x+e+1] - c[x-e]`;
+/// * `d[x] = (I(x, y-g+1) - I(x, y-g-l+1)) - (I(x, y+g+l) - I(x, y+g))`, so that
+///   `Dxy = d[x-g+1] - d[x-g-l+1] - d[x+g+l] + d[x+g]`.
 ///
 /// All in wrapping arithmetic, exact for the same reason as the box sums. Always inlined, so
 /// that each instruction-set version of [`layer_row`] gets its own.
 #[inline(always)]
 fn row_factors(
     ii: &IntegralImage,
-    size: usize,
+    b: Boxes,
     y: usize,
     v: &mut [u32],
     c: &mut [u32],
     d: &mut [u32],
 ) {
-    let l = size / 3;
-    let h = (size - 1) / 2;
-    let m = (l - 1) / 2;
+    let Boxes { l, h, m, e, g } = b;
     let s = ii.stride();
     let t = ii.data();
     let row = |r: usize| &t[r * s..(r + 1) * s];
-    let (a0, a1) = (row(y + 1 - l), row(y + l));
+    let (a0, a1) = (row(y - e), row(y + e + 1));
     for ((o, p), q) in v.iter_mut().zip(a1).zip(a0) {
         *o = p.wrapping_sub(*q);
     }
@@ -499,7 +554,12 @@ fn row_factors(
             .wrapping_sub(ra[x])
             .wrapping_sub(rc[x].wrapping_sub(rb[x]).wrapping_mul(3));
     }
-    let (r0, r1, r2, r3) = (row(y - l), row(y), row(y + 1), row(y + l + 1));
+    let (r0, r1, r2, r3) = (
+        row(y + 1 - g - l),
+        row(y + 1 - g),
+        row(y + g),
+        row(y + g + l),
+    );
     for (x, o) in d.iter_mut().enumerate() {
         *o = r1[x]
             .wrapping_sub(r0[x])
@@ -510,11 +570,21 @@ fn row_factors(
 /// `(Dxx, Dyy, Dxy)` of filter size `size` centred on pixel `(x, y)`, or `None` when the filter
 /// does not fit inside the image.
 pub fn hessian_at(ii: &IntegralImage, size: usize, x: usize, y: usize) -> Option<(f32, f32, f32)> {
-    let half = (size - 1) / 2;
+    hessian_at_boxes(ii, Boxes::new(size, FilterSizes::Bay), x, y)
+}
+
+/// [`hessian_at`] for the filter of [`Boxes`] `b`.
+pub fn hessian_at_boxes(
+    ii: &IntegralImage,
+    b: Boxes,
+    x: usize,
+    y: usize,
+) -> Option<(f32, f32, f32)> {
+    let half = b.h;
     if x < half || y < half || x + half >= ii.width() || y + half >= ii.height() {
         return None;
     }
-    let f = HessianFilter::new(size, ii.stride(), ii.intensity_scale());
+    let f = HessianFilter::new(b, ii.stride(), ii.intensity_scale());
     Some(f.responses(ii.data(), y * ii.stride() + x))
 }
 
@@ -536,7 +606,7 @@ mod tests {
 
     /// The box filters written out pixel by pixel, straight from the geometry in the module
     /// documentation, without the integral image.
-    pub(super) fn direct(px: &[u8], w: usize, size: usize, x: i64, y: i64) -> (f64, f64, f64) {
+    fn direct(px: &[u8], w: usize, size: usize, x: i64, y: i64) -> (f64, f64, f64) {
         let l = (size / 3) as i64;
         let h = ((size - 1) / 2) as i64;
         let p = |xx: i64, yy: i64| px[(yy as usize) * w + xx as usize] as f64;
@@ -637,7 +707,7 @@ mod tests {
                     &ii,
                     size,
                     step,
-                    DxyWeight::Bay,
+                    (DxyWeight::Bay, FilterSizes::Bay),
                     vec![f32::NAN; len],
                 );
                 let bits =
@@ -733,7 +803,7 @@ mod tests {
 #[cfg(test)]
 mod factor_tests {
     use super::*;
-    use crate::hessian::tests::{direct, rng_image};
+    use crate::hessian::tests::rng_image;
 
     /// The factored row computation agrees with the direct filter evaluation for every size,
     /// step and position (including the step-1 slice path).
@@ -779,34 +849,96 @@ mod factor_tests {
         }
     }
 
-    /// OpenCV's determinant (`xfeatures2d/src/surf.cpp`, `calcLayerDetAndTrace`): Dxx and Dyy
-    /// normalised by their lobes' area, each Dxy square by its own `l x l` area, and
-    /// `det = Dxx Dyy - 0.81 Dxy^2`, from direct sums over the boxes.
+    /// OpenCV's determinant (`xfeatures2d/src/surf.cpp`): its 9-pixel patterns scaled to
+    /// size L and rounded (`resizeHaarPattern`), each box weighted by `w / area`, summed over
+    /// the pixels directly, `det = Dxx Dyy - 0.81 Dxy^2`.
+    fn opencv_det(px: &[u8], w: usize, size: usize, cx: usize, cy: usize) -> f64 {
+        const DX: [[i64; 5]; 3] = [[0, 2, 3, 7, 1], [3, 2, 6, 7, -2], [6, 2, 9, 7, 1]];
+        const DY: [[i64; 5]; 3] = [[2, 0, 7, 3, 1], [2, 3, 7, 6, -2], [2, 6, 7, 9, 1]];
+        const DXY: [[i64; 5]; 4] = [
+            [1, 1, 4, 4, 1],
+            [5, 1, 8, 4, -1],
+            [1, 5, 4, 8, -1],
+            [5, 5, 8, 8, 1],
+        ];
+        let r = size as f64 / 9.0;
+        let round = |v: i64| (r * v as f64).round() as i64;
+        // The window's corner: the pattern's centre (size - 1) / 2 lies on (cx, cy).
+        let (x0, y0) = (
+            cx as i64 - (size as i64 - 1) / 2,
+            cy as i64 - (size as i64 - 1) / 2,
+        );
+        let pattern = |boxes: &[[i64; 5]]| -> f64 {
+            boxes
+                .iter()
+                .map(|b| {
+                    let (xa, ya, xb, yb) = (round(b[0]), round(b[1]), round(b[2]), round(b[3]));
+                    let mut sum = 0i64;
+                    for y in ya..yb {
+                        for x in xa..xb {
+                            sum += px[((y0 + y) as usize) * w + (x0 + x) as usize] as i64;
+                        }
+                    }
+                    b[4] as f64 * sum as f64 / ((xb - xa) * (yb - ya)) as f64
+                })
+                .sum()
+        };
+        let (dx, dy, dxy) = (pattern(&DX), pattern(&DY), pattern(&DXY));
+        dx * dy - 0.81 * dxy * dxy
+    }
+
     #[test]
-    fn opencv_weighting_gives_opencvs_determinant() {
-        let (w, h) = (61usize, 53usize);
+    fn opencv_convention_gives_opencvs_determinant() {
+        let (w, h) = (151usize, 97usize);
         let px = rng_image(w, h, 5);
         let ii = IntegralImage::new(w, h, &px).unwrap();
-        for &(size, step) in &[(9usize, 1usize), (15, 1), (21, 1), (27, 2), (39, 2)] {
-            let l = (size / 3) as f64;
-            let layer = ResponseLayer::compute_reusing(&ii, size, step, DxyWeight::OpenCv, vec![]);
+        let conv = (DxyWeight::OpenCv, FilterSizes::OpenCv);
+        for &(size, step) in &[
+            (9usize, 1usize),
+            (15, 1),
+            (21, 1),
+            (27, 1),
+            (33, 1),
+            (21, 2),
+            (45, 2),
+            (69, 2),
+            (39, 4),
+            (87, 4),
+        ] {
+            let layer = ResponseLayer::compute_reusing(&ii, size, step, conv, vec![]);
             let bay = ResponseLayer::compute(&ii, size, step);
             let mut differ = 0;
             for i in layer.valid_rows.0..=layer.valid_rows.1 {
                 for j in layer.valid_cols.0..=layer.valid_cols.1 {
-                    let (dxx, dyy, dxy) =
-                        direct(&px, w, size, (j * step) as i64, (i * step) as i64);
-                    let dxy_own_area = dxy * l * (2.0 * l - 1.0) / (l * l);
-                    let want = dxx * dyy - 0.81 * dxy_own_area * dxy_own_area;
+                    let want = opencv_det(&px, w, size, j * step, i * step);
                     let got = layer.at(i, j) as f64;
                     assert!(
                         (got - want).abs() <= 1e-3 * (1.0 + want.abs()),
-                        "size {size} at {i},{j}"
+                        "size {size} at {i},{j}: {got} vs {want}"
                     );
                     differ += (layer.at(i, j) != bay.at(i, j)) as usize;
                 }
             }
-            assert!(differ > 0, "size {size}: the weighting changed nothing");
+            assert!(differ > 0, "size {size}: the convention changed nothing");
+        }
+    }
+
+    /// OpenCV's rounded lobes are symmetric about the centre, as `Boxes` takes them, and its
+    /// Dxy squares are `l` wide, at every size the detector uses.
+    #[test]
+    fn opencv_boxes_are_symmetric_for_every_size() {
+        for o in 0..6 {
+            for layer in 0..8 {
+                let size = FilterSizes::OpenCv.size(o, layer);
+                let r = size as f64 / 9.0;
+                let at = |k: f64| (k * r).round() as usize;
+                let b = Boxes::new(size, FilterSizes::OpenCv);
+                assert_eq!(at(7.0) - b.h - 1, b.e, "size {size}");
+                assert_eq!(b.h - at(4.0) + 1, b.g, "size {size}");
+                assert_eq!(at(4.0) - at(1.0), b.l, "size {size}");
+                assert_eq!(at(8.0) - at(5.0), b.l, "size {size}");
+                assert!(b.g + b.l - 1 <= b.h && b.e <= b.h);
+            }
         }
     }
 

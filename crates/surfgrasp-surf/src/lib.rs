@@ -42,7 +42,7 @@ pub use hessian::{DxyWeight, FilterSizes};
 pub use integral::{IntegralImage, Intensity, Rect};
 pub use params::SurfParams;
 
-use hessian::{hessian_at, ResponseLayer};
+use hessian::{hessian_at_boxes, Boxes, ResponseLayer};
 
 /// Most response grids that [`detect`] keeps on a thread between calls, and the size in
 /// values up to which it keeps them whatever the call: three grids of up to 4 Mi values
@@ -240,7 +240,7 @@ pub fn detect(
                     ii,
                     size,
                     step,
-                    params.dxy_weight,
+                    (params.dxy_weight, params.filter_sizes),
                     take_largest(&mut spare),
                 ),
             };
@@ -270,7 +270,7 @@ pub fn detect(
     spare.extend(carried.into_iter().map(|layer| layer.det));
     let (cols, rows) = hessian::grid_dims(w, h, params.initial_step);
     keep_for_next_call(spare, cols * rows);
-    let mut kps = keypoints_of(ii, found, mask);
+    let mut kps = keypoints_of(ii, found, mask, params.filter_sizes);
     kps.sort_by(|a, b| {
         b.response
             .total_cmp(&a.response)
@@ -290,12 +290,14 @@ fn keypoints_of(
     ii: &IntegralImage,
     found: Vec<(u8, extrema::Extremum)>,
     mask: Option<Mask<'_>>,
+    sizes: FilterSizes,
 ) -> Vec<Keypoint> {
     let (w, h) = (ii.width(), ii.height());
     found
         .into_iter()
         .filter_map(|(octave, e)| {
-            let (dxx, dyy, _) = hessian_at(ii, e.sample_size, e.sample_x, e.sample_y)?;
+            let boxes = Boxes::new(e.sample_size, sizes);
+            let (dxx, dyy, _) = hessian_at_boxes(ii, boxes, e.sample_x, e.sample_y)?;
             Some(Keypoint {
                 x: e.x,
                 y: e.y,

@@ -40,13 +40,11 @@ def detector_settings(nOctaveLayers: int, hessianThreshold: float) -> Tuple[int,
     """surfgrasp's filter sizes per octave and determinant threshold for OpenCV's settings.
 
     ``SURF_create`` runs surfgrasp's detector in OpenCV's convention (``convention="opencv"``:
-    OpenCV's weighting of the mixed derivative and its doubling octaves, 9, 15, 21, 27, 33 /
-    21, 33, ... with each size of octave 1 and up made odd), in which ``hessianThreshold`` is
-    the same determinant and ``nOctaveLayers + 2`` the filter sizes per octave, as in OpenCV.
-    OpenCV rounds its box filters' lobes to whole pixels differently from Bay's exact lobes,
-    so counts still differ somewhat: on the shared data's natural images at thresholds
-    100-2500 the count is 0.93-1.17 times OpenCV's (nOctaveLayers 3), on smooth upscaled
-    images up to 1.4 times (docs/python.md).
+    OpenCV's box lobes rounded to whole pixels, its weighting of the mixed derivative and its
+    doubling octaves, 9, 15, 21, 27, 33 / 21, 33, ... with each size of octave 1 and up made
+    odd), in which ``hessianThreshold`` is OpenCV's determinant and ``nOctaveLayers + 2`` the
+    filter sizes per octave, as in OpenCV. Counts are 0.90-0.98 times OpenCV's on natural
+    images at thresholds 100-2500 (docs/python.md).
     """
     return nOctaveLayers + 2, float(hessianThreshold)
 
