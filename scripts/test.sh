@@ -13,6 +13,7 @@ trap 'rm -f "$log"' EXIT
 status=0
 cargo test --workspace 2>&1 | tee "$log" || status=1
 if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
+  py_start=$SECONDS
   venv=target/py-venv
   rm -rf "$venv"
   python3 -m venv "$venv"
@@ -23,6 +24,7 @@ if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
   # The command-line binary the tests compare with: the one `cargo test` just built.
   SURFGRASP_BIN="$PWD/target/debug/surfgrasp" "$venv/bin/pytest" -q -p no:cacheprovider \
     crates/surfgrasp-py/tests 2>&1 | tee -a "$log" || status=1
+  echo "python package: venv, wheel and tests in $((SECONDS - py_start)) s"
 fi
 # One closing line over every test binary and pytest (cargo prints one line per binary).
 awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
