@@ -57,6 +57,19 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// A reader that closes the output (`surfgrasp locate --pairs - | head -1`, a controller that
+/// exits) ends the process as it ends the standard Unix tools: by SIGPIPE, quietly, with a
+/// non-zero status. Rust ignores SIGPIPE, which would turn each later write into an error
+/// message, or a panic in `println!`.
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any other thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// Prints a report as one line of JSON (keys in sorted order, as a `serde_json::Value` keeps
 /// them).
 pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
@@ -65,6 +78,7 @@ pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
 }
 
 fn main() {
+    restore_sigpipe();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if n == 0 {

@@ -117,12 +117,17 @@ impl StereoPair {
     }
 }
 
+/// Longest line a list of pairs may have, in bytes (64 KiB: two paths of any file system fit
+/// many times over). A longer line is refused once this much of it is read, so a stream that
+/// never sends a newline cannot make the reader buffer without end.
+pub const MAX_PAIR_LINE_BYTES: usize = 64 * 1024;
+
 /// A list of stereo pairs, one `LEFT RIGHT` pair of image paths per line (blank lines and
 /// lines starting with `#` are skipped; paths are relative to `base`), read as the lines
-/// arrive: each item is a pair of paths, or the error of a line that cannot be read or is
-/// not two paths (which ends the list).
+/// arrive: each item is a pair of paths, or the error of a line that cannot be read, is longer
+/// than [`MAX_PAIR_LINE_BYTES`], or is not two paths (which ends the list).
 pub struct PairList<R> {
-    lines: std::io::Lines<R>,
+    reader: R,
     base: PathBuf,
     name: String,
     line: usize,
@@ -156,11 +161,44 @@ impl<R: BufRead> PairList<R> {
     /// The list read from `reader`, paths relative to `base`, `name` naming it in errors.
     pub fn new(reader: R, base: PathBuf, name: String) -> Self {
         PairList {
-            lines: reader.lines(),
+            reader,
             base,
             name,
             line: 0,
             failed: false,
+        }
+    }
+
+    /// The next line, without its newline; `None` at the end. Reads at most
+    /// [`MAX_PAIR_LINE_BYTES`] + 1 bytes of it.
+    fn next_line(&mut self) -> Option<Result<String>> {
+        use std::io::Read;
+        let mut buf = Vec::new();
+        let limit = MAX_PAIR_LINE_BYTES as u64 + 1;
+        let read = (&mut self.reader).take(limit).read_until(b'\n', &mut buf);
+        self.line += 1;
+        let fail = |problem: String| Error::PairList {
+            list: self.name.clone(),
+            line: self.line,
+            problem,
+        };
+        match read {
+            Ok(0) => None,
+            Err(err) => Some(Err(Error::PairListRead {
+                list: self.name.clone(),
+                line: self.line,
+                err,
+            })),
+            Ok(_) if buf.last() != Some(&b'\n') && buf.len() > MAX_PAIR_LINE_BYTES => {
+                Some(Err(fail(format!(
+                    "the line is longer than {MAX_PAIR_LINE_BYTES} bytes: refused"
+                ))))
+            }
+            Ok(_) => Some(
+                String::from_utf8(buf)
+                    .map(|l| l.trim_end_matches(['\n', '\r']).to_string())
+                    .map_err(|_| fail("the line is not UTF-8 text".into())),
+            ),
         }
     }
 }
@@ -173,17 +211,11 @@ impl<R: BufRead> Iterator for PairList<R> {
             return None;
         }
         loop {
-            let line = self.lines.next()?;
-            self.line += 1;
-            let line = match line {
+            let line = match self.next_line()? {
                 Ok(l) => l,
-                Err(err) => {
+                Err(e) => {
                     self.failed = true;
-                    return Some(Err(Error::PairListRead {
-                        list: self.name.clone(),
-                        line: self.line,
-                        err,
-                    }));
+                    return Some(Err(e));
                 }
             };
             let line = line.trim();

@@ -505,3 +505,59 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
     assert_eq!(strip(v.clone())["camera_xyz_m"], single["camera_xyz_m"]);
     assert_eq!(v["frame"], 0);
 }
+
+/// Streams that outlive their readers, or never end a line: a reader that closes standard
+/// output ends `locate --pairs` quietly (SIGPIPE: non-zero status, no message); a line that never
+/// ends is refused once 64 KiB of it have arrived, with an error naming the list and the line,
+/// instead of being buffered.
+#[test]
+fn pair_streams_survive_closed_output_and_endless_lines() {
+    use std::io::{BufRead, BufReader, Write};
+    let tmp = temp_dir();
+    let d = tmp.path();
+    ok(&["locate", "--save-sample", s(d)]);
+    let (model, rig) = (d.join("target.model"), d.join("rig.yaml"));
+    ok(&["model", "build", s(&d.join("target.png")), "-o", s(&model)]);
+    let list = d.join("pairs.txt");
+    std::fs::write(&list, "left.png right.png\n".repeat(50)).unwrap();
+    let args = ["locate", "--target", s(&model), "--rig", s(&rig), "--pairs"];
+    let mut child = bin()
+        .args([&args[..], &[s(&list)]].concat())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.contains("\"frame\":0"), "{first}");
+    // The reader has gone: the stdout handle was dropped with the BufReader.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "a closed output must not count as success"
+    );
+    assert!(
+        err.trim().is_empty(),
+        "quietly, without a message or a panic: {err}"
+    );
+    // 200 KiB without a newline on standard input, then a valid line that is never reached.
+    let mut child = bin()
+        .args([&args[..], &["-"]].concat())
+        .current_dir(d)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    // The process stops reading after 64 KiB: the rest of the write may meet a closed pipe.
+    let _ = stdin.write_all(&vec![b'a'; 200 * 1024]);
+    let _ = stdin.write_all(b"\nleft.png right.png\n");
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    failure(&out, "<stdin> line 1", "longer than 65536 bytes");
+    assert!(out.stdout.is_empty());
+}

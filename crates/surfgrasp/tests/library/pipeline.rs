@@ -2,7 +2,7 @@
 //! entry point.
 
 use surfgrasp::localisation::NotFound;
-use surfgrasp::{LocateParams, Locator, Outcome, TargetModel};
+use surfgrasp::{GrayImage, LocateParams, Locator, Outcome, TargetModel};
 use surfgrasp_synth::stereo_sample::paper_sample;
 
 #[test]
@@ -95,7 +95,7 @@ fn settings_no_localisation_can_use_are_refused() {
 
 /// A robot application shares one locator between threads (a camera thread per rig, a
 /// pool of workers): every type of the entry point is `Send + Sync`, and four threads that
-/// locate at once get what one thread gets.
+/// locate four different pairs at once get what one thread gets for each, found or not.
 #[test]
 fn the_locator_is_shared_between_threads() {
     fn shareable<T: Send + Sync>() {}
@@ -105,15 +105,84 @@ fn the_locator_is_shared_between_threads() {
     let s = paper_sample().unwrap();
     let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
     let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
-    let alone = locator.locate(&s.left, &s.right).unwrap();
-    let want = alone.found().expect("the sample is found").camera_xyz;
-    std::thread::scope(|scope| {
-        let runs: Vec<_> = (0..4)
-            .map(|_| scope.spawn(|| locator.locate(&s.left, &s.right).unwrap()))
+    let (w, h) = (s.left.width(), s.left.height());
+    let dimmer = |g: &GrayImage| {
+        let px = g
+            .to_u8()
+            .iter()
+            .map(|&v| (v as u32 * 3 / 4) as u8)
             .collect();
-        for r in runs {
-            let got = r.join().unwrap();
-            assert_eq!(got.found().expect("found in every thread").camera_xyz, want);
+        GrayImage::from_u8(w, h, px).unwrap()
+    };
+    let blank = GrayImage::from_u8(w, h, vec![128; w * h]).unwrap();
+    let pairs = [
+        (s.left.clone(), s.right.clone()),
+        (dimmer(&s.left), dimmer(&s.right)),
+        (s.right.clone(), s.left.clone()),
+        (blank.clone(), blank),
+    ];
+    let answer = |f: surfgrasp::Frame| match f.outcome() {
+        Outcome::Found(found) => format!("found at {:?}", found.camera_xyz),
+        Outcome::NotFound(why) => format!("not found: {why}"),
+    };
+    let alone: Vec<String> = pairs
+        .iter()
+        .map(|(l, r)| answer(locator.locate(l, r).unwrap()))
+        .collect();
+    assert!(
+        alone[0].starts_with("found") && alone[1].starts_with("found"),
+        "{alone:?}"
+    );
+    assert!(alone[3].starts_with("not found"), "{alone:?}");
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = pairs
+            .iter()
+            .map(|(l, r)| scope.spawn(|| answer(locator.locate(l, r).unwrap())))
+            .collect();
+        for (r, want) in runs.into_iter().zip(&alone) {
+            assert_eq!(&r.join().unwrap(), want);
         }
     });
+}
+
+/// A list whose line never ends is refused after a bounded read: of a 100 MB stream with no
+/// newline, the list reads little more than its 64 KiB line limit (and its buffer), then
+/// reports the line as too long; the next call ends the list.
+#[test]
+fn a_pair_list_line_that_never_ends_is_refused_after_a_bounded_read() {
+    use std::io::Read;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+    struct Counting<R>(R, Arc<AtomicUsize>);
+    impl<R: Read> Read for Counting<R> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.0.read(buf)?;
+            self.1.fetch_add(n, Ordering::Relaxed);
+            Ok(n)
+        }
+    }
+    let consumed = Arc::new(AtomicUsize::new(0));
+    let endless = Counting(std::io::repeat(b'a').take(100_000_000), consumed.clone());
+    let reader = std::io::BufReader::new(endless);
+    let mut list = surfgrasp::locator::PairList::new(reader, "".into(), "stream".into());
+    let e = list.next().expect("an item").unwrap_err().to_string();
+    assert!(
+        e.contains("stream line 1") && e.contains("longer than"),
+        "{e}"
+    );
+    let read = consumed.load(Ordering::Relaxed);
+    let limit = surfgrasp::locator::MAX_PAIR_LINE_BYTES;
+    assert!(
+        read <= limit + 8192 + 1,
+        "read {read} bytes for a {limit}-byte limit"
+    );
+    assert!(list.next().is_none());
+    // Lines within the limit, CRLF endings included, are pairs as before.
+    let ok = std::io::Cursor::new(b"a.png b.png\r\n\n# c\nc.png d.png".to_vec());
+    let pairs: Vec<_> = surfgrasp::locator::PairList::new(ok, "base".into(), "l".into())
+        .map(|p| p.unwrap())
+        .collect();
+    assert_eq!(pairs.len(), 2);
+    assert_eq!(pairs[0][1], std::path::Path::new("base/b.png"));
+    assert_eq!(pairs[1][0], std::path::Path::new("base/c.png"));
 }
