@@ -3,7 +3,7 @@
 
 use std::process::Output;
 
-use crate::common::{failure, fixture, run, temp_dir};
+use crate::common::{failure, fixture, ok, run, temp_dir};
 
 fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> u8) -> Vec<u8> {
     let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([f(x, y)]));
@@ -134,6 +134,32 @@ fn an_image_bomb_is_refused_before_it_is_decoded() {
     failure(&out, "small.png", "limit of 0.01 mpx");
     let out = run(&["--max-image-mpx", "0", "detect", small.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// A 488-byte "billion laughs" YAML file (aliases nine levels deep, 9^10 nodes expanded) as
+/// the robot file, or as the rig, is refused with an error naming it, before anything is
+/// expanded (it used to abort the process once it had taken the memory).
+#[test]
+fn a_billion_laughs_yaml_file_is_refused() {
+    let laughs = fixture("hostile/billion_laughs.yaml");
+    let out = run(&["locate", "--robot", laughs.to_str().unwrap()]);
+    failure(&out, "billion_laughs.yaml", "more than 1000000 nodes");
+    assert_eq!(out.status.code(), Some(1));
+    let dir = temp_dir();
+    ok(&["locate", "--save-sample", dir.path().to_str().unwrap()]);
+    let file = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let out = run(&[
+        "locate",
+        "--target",
+        &file("target.png"),
+        "--left",
+        &file("left.png"),
+        "--right",
+        &file("right.png"),
+        "--rig",
+        laughs.to_str().unwrap(),
+    ]);
+    failure(&out, "billion_laughs.yaml", "nodes through its aliases");
 }
 
 #[test]

@@ -3,6 +3,7 @@
 //! a panic. (yaml-rust2 parses; serde would also work but reports non-finite values and
 //! "one of" choices poorly.)
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use nalgebra::Matrix3;
@@ -20,6 +21,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
     } else {
         text
     };
+    check_cost(body, path)?;
     let docs = YamlLoader::load_from_str(body)
         .map_err(|e| Error::file(path.display(), format!("not valid YAML: {e}")))?;
     match docs.into_iter().next() {
@@ -28,6 +30,66 @@ pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
             path.display(),
             "expected a YAML mapping of keys to values",
         )),
+    }
+}
+
+/// Most nodes a YAML file may expand to, every alias counted at the full size of what it
+/// names (**1,000,000**, hundreds of times any calibration file). The loader copies an alias's
+/// node for each use, so a "billion laughs" file of a few hundred bytes (nine levels of nine
+/// aliases) would expand to 10^9 nodes and take the machine's memory.
+pub const MAX_YAML_NODES: u64 = 1_000_000;
+
+/// Deepest nesting of sequences and mappings accepted (**64**; calibration files nest 3 deep).
+pub const MAX_YAML_DEPTH: usize = 64;
+
+/// Refuses text whose document would expand beyond [`MAX_YAML_NODES`] or nest beyond
+/// [`MAX_YAML_DEPTH`], from the parser's events alone (aliases are not expanded here: each
+/// anchor's size is counted once, where it is defined). Syntax errors are left to the loader,
+/// which reports them with their place.
+fn check_cost(body: &str, path: &Path) -> Result<()> {
+    use yaml_rust2::parser::{Event, Parser};
+    let refuse = |why: String| Err(Error::file(path.display(), why));
+    let mut parser = Parser::new_from_str(body);
+    let mut anchored: HashMap<usize, u64> = HashMap::new();
+    // Open collections: their anchor and the nodes counted in them so far.
+    let mut open: Vec<(usize, u64)> = Vec::new();
+    let mut total = 0u64;
+    loop {
+        let Ok((event, _)) = parser.next_token() else {
+            return Ok(());
+        };
+        let closed = match event {
+            Event::StreamEnd => return Ok(()),
+            Event::Scalar(_, _, anchor, _) => Some((anchor, 1)),
+            Event::Alias(id) => Some((0, anchored.get(&id).copied().unwrap_or(1))),
+            Event::SequenceStart(anchor, _) | Event::MappingStart(anchor, _) => {
+                open.push((anchor, 1));
+                if open.len() > MAX_YAML_DEPTH {
+                    return refuse(format!(
+                        "nests deeper than {MAX_YAML_DEPTH} levels: refused"
+                    ));
+                }
+                None
+            }
+            Event::SequenceEnd | Event::MappingEnd => open.pop(),
+            _ => None,
+        };
+        let Some((anchor, nodes)) = closed else {
+            continue;
+        };
+        if anchor > 0 {
+            anchored.insert(anchor, nodes);
+        }
+        let count = match open.last_mut() {
+            Some(parent) => &mut parent.1,
+            None => &mut total,
+        };
+        *count = count.saturating_add(nodes);
+        if *count > MAX_YAML_NODES {
+            return refuse(format!(
+                "expands to more than {MAX_YAML_NODES} nodes through its aliases: refused"
+            ));
+        }
     }
 }
 
@@ -183,5 +245,49 @@ impl<'a> Node<'a> {
             })?,
         };
         Ok(Matrix3::from_row_slice(&v))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn laughs(levels: usize) -> String {
+        let mut t = format!("a0: &a0 [{}]\n", ["lol"; 9].join(","));
+        for i in 1..levels {
+            t += &format!(
+                "a{i}: &a{i} [{}]\n",
+                vec![format!("*a{}", i - 1); 9].join(",")
+            );
+        }
+        t + &format!("left: *a{}\n", levels - 1)
+    }
+
+    /// A file whose aliases expand to 9^10 nodes is refused, naming the file and the limit;
+    /// the same construction three levels deep (9^4 nodes, aliases used as YAML means them)
+    /// loads, with every alias expanded.
+    #[test]
+    fn aliases_are_bounded_by_what_they_expand_to() {
+        let p = Path::new("laughs.yaml");
+        let e = parse(&laughs(10), p).unwrap_err().to_string();
+        assert!(
+            e.contains("laughs.yaml") && e.contains("1000000 nodes"),
+            "{e}"
+        );
+        let y = parse(&laughs(3), p).unwrap();
+        let left = &y["left"];
+        assert_eq!(left.as_vec().unwrap().len(), 9);
+        assert_eq!(left[0][0][0].as_str(), Some("lol"));
+    }
+
+    #[test]
+    fn nesting_is_bounded() {
+        let deep = format!("a: {}1{}\n", "[".repeat(100), "]".repeat(100));
+        let e = parse(&deep, Path::new("deep.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("deep.yaml") && e.contains("64 levels"), "{e}");
+        let fine = format!("a: {}1{}\n", "[".repeat(10), "]".repeat(10));
+        assert!(parse(&fine, Path::new("fine.yaml")).is_ok());
     }
 }
