@@ -59,9 +59,10 @@ def main():
     ap.add_argument("--bin", default=str(ROOT / "target" / "release" / "surfgrasp"))
     a = ap.parse_args()
     for path in a.images:
-        # The non-free build has no image codecs; the peers' images are grey PNGs or RGB.
-        img = np.asarray(Image.open(path).convert("L")) if Image.open(path).mode != "RGB" \
-            else cv2.cvtColor(np.asarray(Image.open(path)), cv2.COLOR_RGB2GRAY)
+        # The non-free build has no image codecs: PIL decodes, OpenCV converts to grey.
+        im = Image.open(path)
+        img = (cv2.cvtColor(np.asarray(im), cv2.COLOR_RGB2GRAY) if im.mode == "RGB"
+               else np.asarray(im.convert("L")))
         for n in a.threads:
             cv2.setNumThreads(n)
             theirs = cv2.xfeatures2d.SURF_create(a.hessian, 4, 3, False, False)

@@ -27,7 +27,7 @@ if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
   echo "python package: venv, wheel and tests in $((SECONDS - py_start)) s"
 fi
 # One closing line over every test binary and pytest (cargo prints one line per binary).
-awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
-     /^[0-9]+ (passed|failed).* in [0-9.]+s/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+awk '/^test result:/ || /^[0-9]+ (passed|failed).* in [0-9.]+s/ {
+       for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
      END { printf "%d passed, %d failed\n", p, f }' "$log"
 exit $status

@@ -73,24 +73,28 @@ impl<'py> Source<'py> {
     /// Reads `obj` (the argument named `what`) as an image array, or says what is wrong with it.
     pub fn new(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
         let src = Self::read(obj, what)?;
-        let shape = match &src {
-            Source::U8x2(a) => a.shape().to_vec(),
-            Source::U16x2(a) => a.shape().to_vec(),
-            Source::U8x3(a) => a.shape().to_vec(),
-            Source::U16x3(a) => a.shape().to_vec(),
-        };
-        let pixels = (shape[0] as u64).saturating_mul(shape[1] as u64);
+        let (width, height) = src.size();
+        let pixels = (width as u64).saturating_mul(height as u64);
         let limit = surfgrasp::image_io::max_pixels();
         if pixels > limit {
             return Err(PyValueError::new_err(format!(
-                "{what}: {}x{} is {:.1} Mpx, more than the limit of {:.1} Mpx per image (surfgrasp.set_max_image_mpx raises it)",
-                shape[1],
-                shape[0],
+                "{what}: {width}x{height} is {:.1} Mpx, more than the limit of {:.1} Mpx per image (surfgrasp.set_max_image_mpx raises it)",
                 pixels as f64 / 1e6,
                 limit as f64 / 1e6
             )));
         }
         Ok(src)
+    }
+
+    /// `(width, height)` in pixels.
+    fn size(&self) -> (usize, usize) {
+        let shape = match self {
+            Source::U8x2(a) => a.shape(),
+            Source::U16x2(a) => a.shape(),
+            Source::U8x3(a) => a.shape(),
+            Source::U16x3(a) => a.shape(),
+        };
+        (shape[1], shape[0])
     }
 
     fn read(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
@@ -116,43 +120,30 @@ impl<'py> Source<'py> {
 
     /// The grey image: borrowed for a C-contiguous 2-D array, converted otherwise.
     pub fn gray(&self) -> Gray<'_> {
+        let (width, height) = self.size();
+        let u8 = |pixels| Gray::U8 {
+            width,
+            height,
+            pixels,
+        };
+        let u16 = |pixels| Gray::U16 {
+            width,
+            height,
+            pixels,
+        };
         match self {
-            Source::U8x2(a) => {
-                let (height, width) = (a.shape()[0], a.shape()[1]);
-                let pixels = row_major(a);
-                Gray::U8 {
-                    width,
-                    height,
-                    pixels,
-                }
-            }
-            Source::U16x2(a) => {
-                let (height, width) = (a.shape()[0], a.shape()[1]);
-                let pixels = row_major(a);
-                Gray::U16 {
-                    width,
-                    height,
-                    pixels,
-                }
-            }
-            Source::U8x3(a) => {
-                let (height, width) = (a.shape()[0], a.shape()[1]);
-                let pixels = to_gray(&a.as_array(), |v| v as u32, |y| y as u8);
-                Gray::U8 {
-                    width,
-                    height,
-                    pixels: Cow::Owned(pixels),
-                }
-            }
-            Source::U16x3(a) => {
-                let (height, width) = (a.shape()[0], a.shape()[1]);
-                let pixels = to_gray(&a.as_array(), |v| v as u32, |y| y as u16);
-                Gray::U16 {
-                    width,
-                    height,
-                    pixels: Cow::Owned(pixels),
-                }
-            }
+            Source::U8x2(a) => u8(row_major(a)),
+            Source::U16x2(a) => u16(row_major(a)),
+            Source::U8x3(a) => u8(Cow::Owned(to_gray(
+                &a.as_array(),
+                |v| v as u32,
+                |y| y as u8,
+            ))),
+            Source::U16x3(a) => u16(Cow::Owned(to_gray(
+                &a.as_array(),
+                |v| v as u32,
+                |y| y as u16,
+            ))),
         }
     }
 }
