@@ -28,6 +28,12 @@ struct Cli {
     /// header before any pixel is allocated: a small file declaring a huge image is refused.
     #[arg(long, global = true, value_name = "MPX")]
     max_image_mpx: Option<f64>,
+    /// Largest model file read, in MB (default 268, i.e. 256 MiB).
+    #[arg(long, global = true, value_name = "MB")]
+    max_model_mb: Option<f64>,
+    /// Largest rig, robot or calibration-pair file read, in MB (default 16.8, i.e. 16 MiB).
+    #[arg(long, global = true, value_name = "MB")]
+    max_rig_mb: Option<f64>,
     #[command(subcommand)]
     command: Command,
 }
@@ -77,6 +83,29 @@ pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Sets the process-wide input limits of [`surfgrasp::limits`] from the flags that were given.
+fn apply_limits(cli: &Cli) -> Result<(), String> {
+    use surfgrasp::limits;
+    type Setter = fn(u64);
+    let limits: [(&str, Option<f64>, Setter); 3] = [
+        ("--max-image-mpx", cli.max_image_mpx, limits::set_max_pixels),
+        (
+            "--max-model-mb",
+            cli.max_model_mb,
+            limits::set_max_model_bytes,
+        ),
+        ("--max-rig-mb", cli.max_rig_mb, limits::set_max_text_bytes),
+    ];
+    for (flag, value, set) in limits {
+        let Some(v) = value else { continue };
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{flag} must be a positive number, not {v}"));
+        }
+        set((v * 1e6).min(u64::MAX as f64) as u64);
+    }
+    Ok(())
+}
+
 fn main() {
     restore_sigpipe();
     let cli = Cli::parse();
@@ -93,12 +122,9 @@ fn main() {
             std::process::exit(1);
         }
     }
-    if let Some(mpx) = cli.max_image_mpx {
-        if !(mpx.is_finite() && mpx > 0.0) {
-            eprintln!("error: --max-image-mpx must be a positive number of megapixels, not {mpx}");
-            std::process::exit(2);
-        }
-        surfgrasp::image_io::set_max_pixels((mpx * 1e6).min(u64::MAX as f64) as u64);
+    if let Err(message) = apply_limits(&cli) {
+        eprintln!("error: {message}");
+        std::process::exit(2);
     }
     let result = match cli.command {
         Command::Detect(a) => detect::run(a),

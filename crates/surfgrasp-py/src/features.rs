@@ -88,7 +88,8 @@ pub fn surf_params(
         layers,
         upright,
         extended,
-        max_keypoints,
+        // None keeps the library's cap: an array from Python may not cost more than a file.
+        max_keypoints: max_keypoints.or(SurfParams::default().max_keypoints),
         dxy_weight,
         filter_sizes,
         ..SurfParams::default()

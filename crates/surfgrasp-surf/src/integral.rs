@@ -129,17 +129,45 @@ impl IntegralImage {
     /// Errors when the buffer length does not match, when either side is zero, or when the
     /// image is larger than 2^31 pixels in a side.
     pub fn new<P: Intensity>(width: usize, height: usize, pixels: &[P]) -> Result<Self, SurfError> {
-        if width == 0 || height == 0 {
-            return Err(SurfError::EmptyImage { width, height });
-        }
-        if pixels.len() != width * height {
+        if pixels.len() != width.saturating_mul(height) {
             return Err(SurfError::BufferSize {
-                expected: width * height,
+                expected: width.saturating_mul(height),
                 actual: pixels.len(),
             });
         }
+        Self::from_rows(width, height, width, pixels)
+    }
+
+    /// Builds the integral image of a `width x height` grey image whose rows start
+    /// `row_stride` values apart (`row_stride >= width`), as camera drivers and image messages
+    /// deliver them with padded rows (ROS's `sensor_msgs/Image.step`, NumPy views). The values
+    /// between rows are not read, so the result is that of the image's contiguous copy.
+    ///
+    /// Errors when the buffer is shorter than `(height - 1) * row_stride + width`, when
+    /// `row_stride < width`, when either side is zero, or when a side exceeds 2^31 pixels.
+    pub fn from_rows<P: Intensity>(
+        width: usize,
+        height: usize,
+        row_stride: usize,
+        pixels: &[P],
+    ) -> Result<Self, SurfError> {
+        if width == 0 || height == 0 {
+            return Err(SurfError::EmptyImage { width, height });
+        }
         if width > i32::MAX as usize || height > i32::MAX as usize {
             return Err(SurfError::TooLarge { width, height });
+        }
+        let needed = (height - 1)
+            .checked_mul(row_stride)
+            .and_then(|n| n.checked_add(width));
+        if row_stride < width {
+            return Err(SurfError::RowStride { row_stride, width });
+        }
+        if needed.is_none_or(|n| pixels.len() < n) {
+            return Err(SurfError::BufferSize {
+                expected: needed.unwrap_or(usize::MAX),
+                actual: pixels.len(),
+            });
         }
         let stride = width + 1;
         let mut data = spare_table(stride * (height + 1));
@@ -148,7 +176,7 @@ impl IntegralImage {
         // Row by row: running row sum plus the row above. Sequential on purpose: the table is a
         // prefix sum and costs about 1 ns per pixel, a small share of the detector.
         for y in 0..height {
-            let src = &pixels[y * width..(y + 1) * width];
+            let src = &pixels[y * row_stride..y * row_stride + width];
             let (above, below) = data.split_at_mut((y + 1) * stride);
             let prev = &above[y * stride..(y + 1) * stride];
             let cur = &mut below[..stride];

@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 pub use hessian::{DxyWeight, FilterSizes};
 pub use integral::{IntegralImage, Intensity, Rect};
-pub use params::SurfParams;
+pub use params::{SurfParams, DEFAULT_MAX_KEYPOINTS};
 
 use hessian::{hessian_at_boxes, Boxes, ResponseLayer};
 
@@ -111,6 +111,8 @@ pub enum SurfError {
     TooLarge { width: usize, height: usize },
     #[error("pixel buffer holds {actual} values, expected {expected}")]
     BufferSize { expected: usize, actual: usize },
+    #[error("rows {row_stride} values apart cannot hold {width} pixels each")]
+    RowStride { row_stride: usize, width: usize },
     #[error("mask is {mask_width}x{mask_height}, the image {width}x{height}")]
     MaskSize {
         mask_width: usize,

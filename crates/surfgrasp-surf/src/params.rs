@@ -40,7 +40,8 @@ pub struct SurfParams {
     /// The 128-value descriptor (sums split by the sign of the other derivative) instead of the
     /// 64-value one.
     pub extended: bool,
-    /// Keep at most this many points, strongest response first (`None`: all).
+    /// Keep at most this many points, strongest response first (default
+    /// [`DEFAULT_MAX_KEYPOINTS`]; `None`: all).
     pub max_keypoints: Option<usize>,
     /// Largest accepted offset, in samples along each of x, y and scale, of the interpolated
     /// maximum from the sample it was found at (default **1.0**, as OpenCV). Fits with a larger
@@ -54,6 +55,12 @@ pub struct SurfParams {
     pub filter_sizes: FilterSizes,
 }
 
+/// The keypoints kept per image by default: 500,000, the strongest first. A 12 Mpx camera
+/// frame of a cluttered scene gives some 50,000 at the default threshold; the cap bounds what a
+/// hostile image (noise at the 64 Mpx image limit) can cost: 500,000 features with 64-value
+/// descriptors take 150 MB.
+pub const DEFAULT_MAX_KEYPOINTS: usize = 500_000;
+
 impl Default for SurfParams {
     fn default() -> Self {
         SurfParams {
@@ -63,7 +70,7 @@ impl Default for SurfParams {
             initial_step: 1,
             upright: false,
             extended: false,
-            max_keypoints: None,
+            max_keypoints: Some(DEFAULT_MAX_KEYPOINTS),
             max_interpolation_offset: 1.0,
             dxy_weight: DxyWeight::Bay,
             filter_sizes: FilterSizes::Bay,

@@ -8,11 +8,11 @@
 //!
 //! An image's size is checked from its header before any pixel is allocated: a small file
 //! can declare a huge image (a "decompression bomb"), and decoding it would take the
-//! machine's memory. The limit is [`DEFAULT_MAX_PIXELS`] unless raised ([`set_max_pixels`]).
+//! machine's memory. The limit is [`DEFAULT_MAX_PIXELS`] unless raised ([`set_max_pixels`]); the
+//! file itself is read only up to [`limits::max_image_file_bytes`](crate::limits::max_image_file_bytes).
 
 use std::io::Cursor;
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use image::{DynamicImage, ImageReader};
 
@@ -241,34 +241,14 @@ impl GrayImage {
     }
 }
 
-/// The largest image decoded by default, in pixels per file: 64 Mpx, above every camera a
-/// robot cell uses for this (a 12 Mpx frame is common, 50 Mpx rare). A 16-bit grey image at the
-/// limit takes 128 MB, the detector's integral image 512 MB more.
-pub const DEFAULT_MAX_PIXELS: u64 = 64_000_000;
-
-/// The process-wide limit of [`decode_gray`]; the command line's `--max-image-mpx` sets it.
-static MAX_PIXELS: AtomicU64 = AtomicU64::new(DEFAULT_MAX_PIXELS);
-
-/// Sets the largest image, in pixels, that [`load_gray`] and [`decode_gray`] decode from now
-/// on, for the whole process (images are decoded in many places; one limit holds for all).
-pub fn set_max_pixels(n: u64) {
-    MAX_PIXELS.store(n, Ordering::Relaxed);
-}
-
-/// The largest image, in pixels, that [`decode_gray`] decodes.
-pub fn max_pixels() -> u64 {
-    MAX_PIXELS.load(Ordering::Relaxed)
-}
+pub use crate::limits::{max_pixels, set_max_pixels, DEFAULT_MAX_PIXELS};
 
 /// Reads and decodes an image file. The format is taken from the content, not the name, so a
 /// text file called `.png` is reported as "not a recognised image format". Empty files,
 /// truncated data and zero-sized images are errors naming the file.
 pub fn load_gray(path: impl AsRef<Path>) -> Result<GrayImage> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let bytes = crate::limits::read_file(path, crate::limits::FileKind::Image)?;
     decode_gray(&bytes, path)
 }
 

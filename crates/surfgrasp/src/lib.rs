@@ -67,6 +67,7 @@ pub mod features;
 pub mod geometry;
 pub mod homography;
 pub mod image_io;
+pub mod limits;
 pub mod localisation;
 pub mod locator;
 pub mod matching;

@@ -143,7 +143,7 @@ fn an_image_bomb_is_refused_before_it_is_decoded() {
 fn a_billion_laughs_yaml_file_is_refused() {
     let laughs = fixture("hostile/billion_laughs.yaml");
     let out = run(&["locate", "--robot", laughs.to_str().unwrap()]);
-    failure(&out, "billion_laughs.yaml", "more than 1000000 nodes");
+    failure(&out, "billion_laughs.yaml", "more than 100000 nodes");
     assert_eq!(out.status.code(), Some(1));
     let dir = temp_dir();
     ok(&["locate", "--save-sample", dir.path().to_str().unwrap()]);
@@ -160,6 +160,63 @@ fn a_billion_laughs_yaml_file_is_refused() {
         laughs.to_str().unwrap(),
     ]);
     failure(&out, "billion_laughs.yaml", "nodes through its aliases");
+}
+
+/// Rig, robot and model files over their limits are refused before they are parsed, naming
+/// the file, the limit and the flag; raising the flag accepts them again. A rig padded with a
+/// comment to 2 MB stands for any oversized file (a mistaken path, a log, `/dev/zero`).
+#[test]
+fn files_over_their_size_limits_are_refused_naming_the_flag() {
+    let dir = temp_dir();
+    ok(&["locate", "--save-sample", dir.path().to_str().unwrap()]);
+    let file = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let mut rig = std::fs::read_to_string(file("rig.yaml")).unwrap();
+    rig.push_str(&format!("# {}\n", "x".repeat(2_000_000)));
+    std::fs::write(file("big_rig.yaml"), rig).unwrap();
+    let base = |rig: &str| -> Vec<String> {
+        [
+            "locate",
+            "--target",
+            &file("target.png"),
+            "--left",
+            &file("left.png"),
+        ]
+        .into_iter()
+        .chain(["--right", &file("right.png"), "--rig", rig, "--json"])
+        .map(String::from)
+        .collect()
+    };
+    let args = base(&file("big_rig.yaml"));
+    let with = |extra: &[&str]| {
+        let mut a: Vec<&str> = extra.to_vec();
+        a.extend(args.iter().map(String::as_str));
+        run(&a)
+    };
+    let out = with(&["--max-rig-mb", "1"]);
+    failure(&out, "big_rig.yaml", "more than the limit of 1.0 mb");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--max-rig-mb"));
+    assert!(with(&[]).status.success(), "2 MB is under the default");
+
+    ok(&[
+        "model",
+        "build",
+        &file("target.png"),
+        "-o",
+        &file("t.model"),
+    ]);
+    let size = std::fs::metadata(file("t.model")).unwrap().len() as f64 / 1e6;
+    let mut a = base(&file("rig.yaml"));
+    a[2] = file("t.model");
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let limit = format!("{}", size / 2.0);
+    let out = run(&[&["--max-model-mb", &limit][..], &a].concat());
+    failure(&out, "t.model", "--max-model-mb");
+    let limit = format!("{}", size * 2.0);
+    assert!(run(&[&["--max-model-mb", &limit][..], &a].concat())
+        .status
+        .success());
+    let out = run(&[&["--max-model-mb", "-1"][..], &a].concat());
+    assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]

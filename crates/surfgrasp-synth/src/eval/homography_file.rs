@@ -8,10 +8,7 @@ use surfgrasp::homography::Homography;
 
 /// Parses a homography file.
 pub fn read_homography(path: &Path) -> Result<Homography> {
-    let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let text = surfgrasp::limits::read_text(path, surfgrasp::limits::FileKind::Text)?;
     let vals: Vec<f64> = text
         .split_whitespace()
         .map(|t| t.parse::<f64>())

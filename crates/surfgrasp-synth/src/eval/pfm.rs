@@ -7,6 +7,7 @@ use std::path::Path;
 
 use surfgrasp::error::{Error, Result};
 use surfgrasp::geometry::bilinear;
+use surfgrasp::limits;
 
 /// A one-channel float image, rows top to bottom.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,12 +32,16 @@ impl FloatImage {
     }
 }
 
-/// Reads a one-channel PFM file.
+/// Reads a one-channel PFM file (no larger than the image file limit of
+/// [`surfgrasp::limits`]).
 pub fn read_pfm(path: &Path) -> Result<FloatImage> {
-    let bytes = std::fs::read(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let bytes = limits::read_file(path, limits::FileKind::Image)?;
+    parse_pfm(&bytes, path)
+}
+
+/// Parses a one-channel PFM file's bytes; `path` names the file in errors. The declared size
+/// is checked against the data present (and the pixel limit) before anything is allocated.
+pub fn parse_pfm(bytes: &[u8], path: &Path) -> Result<FloatImage> {
     let bad = |why: &str| Error::file(path.display(), why);
     // Three whitespace-terminated header tokens after the magic.
     let mut pos = 0;
@@ -49,33 +54,47 @@ pub fn read_pfm(path: &Path) -> Result<FloatImage> {
             pos += 1;
         }
         let t = String::from_utf8(bytes[start..pos].to_vec()).ok();
-        pos += 1; // the single whitespace byte ending the token
+        pos = (pos + 1).min(bytes.len()); // the single whitespace byte ending the token
         t
     };
     if token().as_deref() != Some("Pf") {
         return Err(bad("not a one-channel PFM file (expected the Pf header)"));
     }
-    let num = |t: Option<String>| t.and_then(|s| s.parse::<f64>().ok());
-    let (w, h, scale) = (num(token()), num(token()), num(token()));
+    let size = |t: Option<String>| t.and_then(|s| s.parse::<usize>().ok());
+    let (w, h) = (size(token()), size(token()));
+    let scale = token().and_then(|s| s.parse::<f64>().ok());
     let (Some(w), Some(h), Some(scale)) = (w, h, scale) else {
-        return Err(bad("corrupt PFM header"));
+        return Err(bad(
+            "corrupt PFM header (width and height must be whole numbers)",
+        ));
     };
-    let (w, h) = (w as usize, h as usize);
-    let body = &bytes[pos.min(bytes.len())..];
-    if w == 0 || h == 0 || body.len() < w * h * 4 {
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(bad(
+            "corrupt PFM header (the scale must be a non-zero number)",
+        ));
+    }
+    let pixels = w
+        .checked_mul(h)
+        .filter(|&n| n as u64 <= limits::max_pixels());
+    let Some(pixels) = pixels else {
+        return Err(bad(&format!(
+            "the PFM declares {w}x{h} pixels, more than the limit of {} Mpx (raise it with --max-image-mpx)",
+            limits::max_pixels() as f64 / 1e6
+        )));
+    };
+    let body = &bytes[pos..];
+    if pixels == 0 || body.len() / 4 < pixels {
         return Err(bad("PFM data is truncated"));
     }
-    let mut data = vec![0f32; w * h];
-    for row in 0..h {
-        for col in 0..w {
-            let i = (row * w + col) * 4;
-            let b = [body[i], body[i + 1], body[i + 2], body[i + 3]];
-            let v = if scale < 0.0 {
+    let mut data = vec![0f32; pixels];
+    for (row, values) in body.chunks_exact(4 * w).take(h).enumerate() {
+        for (col, b) in values.chunks_exact(4).enumerate() {
+            let b = [b[0], b[1], b[2], b[3]];
+            data[(h - 1 - row) * w + col] = if scale < 0.0 {
                 f32::from_le_bytes(b)
             } else {
                 f32::from_be_bytes(b)
             };
-            data[(h - 1 - row) * w + col] = v;
         }
     }
     Ok(FloatImage {
@@ -83,4 +102,71 @@ pub fn read_pfm(path: &Path) -> Result<FloatImage> {
         height: h,
         data,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn inputs() -> Vec<PathBuf> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut files: Vec<PathBuf> = ["fuzz/seeds/pfm", "fixtures/hostile/fuzz/pfm"]
+            .iter()
+            .flat_map(|d| std::fs::read_dir(root.join(d)).unwrap())
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn rows_are_stored_bottom_up_in_the_byte_order_of_the_scale() {
+        // 4x3 little-endian: file row r holds 4r..4r+3, so the top image row is the last.
+        let le: Vec<u8> = (0..12u8).flat_map(|v| f32::from(v).to_le_bytes()).collect();
+        let img = parse_pfm(
+            &[b"Pf\n4 3\n-1.0\n".as_slice(), &le].concat(),
+            Path::new("a.pfm"),
+        )
+        .unwrap();
+        assert_eq!(img.get(0, 0), Some(8.0));
+        assert_eq!(img.get(3, 2), Some(3.0));
+        let be: Vec<u8> = [1.5f32, -2.0]
+            .iter()
+            .flat_map(|v| v.to_be_bytes())
+            .collect();
+        let img = parse_pfm(
+            &[b"Pf 2 1 1.0\n".as_slice(), &be].concat(),
+            Path::new("b.pfm"),
+        )
+        .unwrap();
+        assert_eq!(img.data, vec![1.5, -2.0]);
+    }
+
+    #[test]
+    fn the_fuzzers_inputs_are_read_or_refused_naming_the_file() {
+        let files = inputs();
+        assert!(files
+            .iter()
+            .any(|p| p.starts_with(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures"))));
+        for path in files {
+            let bytes = std::fs::read(&path).unwrap();
+            match parse_pfm(&bytes, &path) {
+                Ok(img) => assert_eq!(img.data.len(), img.width * img.height),
+                Err(e) => assert!(e.to_string().contains(&path.display().to_string()), "{e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_declared_size_beyond_the_data_or_the_limit_allocates_nothing() {
+        for header in [
+            "Pf\n100000 100000\n-1\n",
+            "Pf\n18446744073709551615 2\n-1\n",
+            "Pf\n3 3\n0\n",
+        ] {
+            let bytes = [header.as_bytes(), &[0u8; 64]].concat();
+            assert!(parse_pfm(&bytes, Path::new("x.pfm")).is_err(), "{header:?}");
+        }
+    }
 }

@@ -34,8 +34,7 @@ pub enum RigFormat {
 }
 
 fn read(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|err| Error::io(path, err))?;
-    String::from_utf8(bytes).map_err(|_| Error::file(path.display(), "not a text file"))
+    crate::limits::read_text(path, crate::limits::FileKind::Text)
 }
 
 /// Tells a rig file's format from its content.

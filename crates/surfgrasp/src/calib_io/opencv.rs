@@ -130,10 +130,7 @@ impl FileStorage {
 
     /// Reads and parses a file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
-            path: path.to_path_buf(),
-            err,
-        })?;
+        let text = crate::limits::read_text(path, crate::limits::FileKind::Text)?;
         FileStorage::parse(&text, path)
     }
 

@@ -73,8 +73,15 @@ pub fn robot_from_node(node: &Node<'_>) -> Result<Rigid> {
 /// accepted too.
 pub fn load_robot(path: impl AsRef<Path>) -> Result<Rigid> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|err| Error::io(path, err))?;
-    let doc = yaml::parse(&text, path)?;
+    parse_robot(
+        &crate::limits::read_text(path, crate::limits::FileKind::Text)?,
+        path,
+    )
+}
+
+/// Parses a robot file's text; `path` names the file in errors.
+pub fn parse_robot(text: &str, path: &Path) -> Result<Rigid> {
+    let doc = yaml::parse(text, path)?;
     let file = path.display().to_string();
     let root = Node::root(&doc, &file);
     match root.opt("robot") {

@@ -34,10 +34,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
 }
 
 /// Most nodes a YAML file may expand to, every alias counted at the full size of what it
-/// names (**1,000,000**, hundreds of times any calibration file). The loader copies an alias's
-/// node for each use, so a "billion laughs" file of a few hundred bytes (nine levels of nine
+/// names (**100,000**, a thousand times any calibration file; some 10 MB once loaded). The
+/// loader copies an alias's node for each use, so a "billion laughs" file of a few hundred bytes (nine levels of nine
 /// aliases) would expand to 10^9 nodes and take the machine's memory.
-pub const MAX_YAML_NODES: u64 = 1_000_000;
+pub const MAX_YAML_NODES: u64 = 100_000;
 
 /// Deepest nesting of sequences and mappings accepted (**64**; calibration files nest 3 deep).
 pub const MAX_YAML_DEPTH: usize = 64;
@@ -271,7 +271,7 @@ mod tests {
         let p = Path::new("laughs.yaml");
         let e = parse(&laughs(10), p).unwrap_err().to_string();
         assert!(
-            e.contains("laughs.yaml") && e.contains("1000000 nodes"),
+            e.contains("laughs.yaml") && e.contains(&format!("{MAX_YAML_NODES} nodes")),
             "{e}"
         );
         let y = parse(&laughs(3), p).unwrap();

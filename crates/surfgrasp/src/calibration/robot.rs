@@ -46,12 +46,14 @@ pub type Pair = (Vector3<f64>, Vector3<f64>);
 /// metres. Returns the pairs and their line numbers; errors name the file, the line (1 = the
 /// header) and the column. A UTF-8 byte-order mark (spreadsheets write one) is skipped.
 pub fn read_pairs(path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
-    let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let text = crate::limits::read_text(path, crate::limits::FileKind::Text)?;
+    parse_pairs(&text, path)
+}
+
+/// Parses the text of a `pairs.csv` (see [`read_pairs`]); `path` names the file in errors.
+pub fn parse_pairs(text: &str, path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
     let f = path.display().to_string();
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()

@@ -16,6 +16,7 @@ use crate::features;
 
 mod tilted;
 use crate::image_io::GrayImage;
+use crate::limits::{self, FileKind};
 use tilted::add_tilted_view;
 
 /// First line of a model file.
@@ -218,10 +219,7 @@ impl TargetModel {
     /// Loads a model file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|err| Error::Io {
-            path: path.to_path_buf(),
-            err,
-        })?;
+        let bytes = limits::read_file(path, FileKind::Model)?;
         Self::from_bytes(&bytes, path)
     }
 
@@ -233,9 +231,12 @@ impl TargetModel {
         params: &SurfParams,
     ) -> Result<(Self, Option<GrayImage>)> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|err| Error::Io {
-            path: path.to_path_buf(),
-            err,
+        let bytes = limits::read_file_of_kinds(path, &[FileKind::Model, FileKind::Image], |b| {
+            if Self::is_model(b) {
+                FileKind::Model
+            } else {
+                FileKind::Image
+            }
         })?;
         if Self::is_model(&bytes) {
             Ok((Self::from_bytes(&bytes, path)?, None))
