@@ -30,7 +30,8 @@ pub struct SurfArgs {
     /// 128-value descriptors instead of 64
     #[arg(long)]
     pub extended: bool,
-    /// Keep at most N keypoints, strongest first
+    /// Keep at most N keypoints, strongest first [default: 500000, a bound on what one image
+    /// may cost]
     #[arg(long, value_name = "N")]
     pub max_keypoints: Option<usize>,
     /// The detector's determinant and octaves: Bay et al.'s, or OpenCV's (its weight of the

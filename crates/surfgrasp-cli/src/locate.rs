@@ -67,6 +67,11 @@ pub struct LocateArgs {
     /// second look finds far targets, at about four times the features' time on those frames)
     #[arg(long)]
     pub no_upsampled_retry: bool,
+    /// With --pairs: a frame without the target looks again at 2x only when the frame before
+    /// found it or this many frames have passed without a second look (1: every such frame)
+    /// [default: 8]
+    #[arg(long, value_name = "N")]
+    pub second_look_every: Option<usize>,
     #[command(flatten)]
     pub surf: SurfArgs,
     #[command(flatten)]
@@ -315,6 +320,12 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
             bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
         }
         params.max_epipolar_px = e;
+    }
+    if let Some(n) = a.second_look_every {
+        if n == 0 {
+            bail!("--second-look-every must be at least 1 (1: a second look on every frame without the target)");
+        }
+        params.stream_second_look_every = n;
     }
     Ok((params, box_depth))
 }

@@ -9,6 +9,7 @@ use surfgrasp::image_io;
 use surfgrasp_synth::calibration_views::render_board_views;
 use surfgrasp_synth::manifest::{write_calibration_views, write_set};
 use surfgrasp_synth::render::Texture;
+use surfgrasp_synth::sequence::{DEFAULT_SEQUENCE_DISTANCE_M, DEFAULT_SEQUENCE_TILT_DEG};
 use surfgrasp_synth::workspace::{
     face_texture, render_set, scene_count, validate, Preset, SynthParams,
 };
@@ -31,6 +32,12 @@ pub struct SynthArgs {
     /// Scenes (random preset) [default: 50]
     #[arg(long)]
     pub count: Option<usize>,
+    /// Render a stereo video of N frames instead: the target moving on a smooth path in
+    /// front of a fixed scene, its face turning, out of view for an eighth of the frames, with
+    /// per-frame truth and a pairs list (pairs.txt, for `locate --pairs`). Distance defaults
+    /// to 0.37,0.53, tilt to 35 degrees, face width to 0.10 m
+    #[arg(long, value_name = "N", conflicts_with_all = ["count", "preset"])]
+    pub sequence: Option<usize>,
     /// Seed [default: 1]
     #[arg(long)]
     pub seed: Option<u64>,
@@ -107,11 +114,12 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
         bail!("--distortion takes five coefficients K1,K2,P1,P2,K3");
     }
     let mut p = SynthParams {
-        preset: match a.preset {
-            PresetArg::Paper => Preset::Paper,
-            PresetArg::Random => Preset::Random,
+        preset: match (a.sequence, a.preset) {
+            (Some(_), _) => Preset::Sequence,
+            (None, PresetArg::Paper) => Preset::Paper,
+            (None, PresetArg::Random) => Preset::Random,
         },
-        count: a.count.unwrap_or(d.count),
+        count: a.sequence.or(a.count).unwrap_or(d.count),
         seed: a.seed.unwrap_or(d.seed),
         distance_m: a.distance.as_ref().map_or(d.distance_m, |v| [v[0], v[1]]),
         max_tilt_deg: a.max_tilt.unwrap_or(d.max_tilt_deg),
@@ -152,6 +160,17 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
         }
         p.backgrounds = files.iter().map(|f| texture_of(f)).collect::<Result<_>>()?;
     }
+    if p.preset == Preset::Sequence {
+        p.distance_m = a
+            .distance
+            .as_ref()
+            .map_or(DEFAULT_SEQUENCE_DISTANCE_M, |v| [v[0], v[1]]);
+        p.max_tilt_deg = a.max_tilt.unwrap_or(DEFAULT_SEQUENCE_TILT_DEG);
+        p.face_width_m = a.face_width.unwrap_or(0.10);
+        if p.count < 2 {
+            bail!("--sequence needs at least 2 frames");
+        }
+    }
     validate(&p)?;
     if p.preset == Preset::Random && p.count == 0 {
         bail!("--count must be at least 1");
@@ -173,7 +192,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
     let boards = render_board_views(&p, &|| bar.inc(1));
     bar.finish_and_clear();
     let generator = json!({
-        "preset": match p.preset { Preset::Paper => "paper", Preset::Random => "random" },
+        "preset": match p.preset { Preset::Paper => "paper", Preset::Random => "random", Preset::Sequence => "sequence" },
         "seed": p.seed, "count": n, "distance_m": p.distance_m, "max_tilt_deg": p.max_tilt_deg,
         "max_occlusion": p.max_occlusion, "occluder_centre_fraction": p.occluder_centre_fraction, "absent_fraction": p.absent_fraction, "distortion": p.distortion,
         "noise": p.noise, "blur": p.blur, "supersample": p.supersample,

@@ -9,10 +9,9 @@ use nalgebra::{Rotation3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::placement::{face_inside_both, tilted_facing};
 use super::render::{render, BoxObject, Surface, Texture, World};
-use super::workspace::{
-    clutter, face_inside_both, sensor, set_rig, tilted_facing, to_u8, SynthParams,
-};
+use super::workspace::{clutter, sensor, set_rig, to_u8, SynthParams};
 use surfgrasp::calibration::chessboard::BoardSize;
 use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::util::Rng;

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::calibration_views::{BoardView, CalibrationSet, BOARD, SQUARE_M};
 use super::render::Texture;
-use super::workspace::{preset_robot, set_rig, RenderedScene, SynthParams};
+use super::workspace::{preset_robot, set_rig, Preset, RenderedScene, SynthParams};
 use surfgrasp::calib_io::opencv::rig_yaml;
 use surfgrasp::calib_io::robot::robot_yaml;
 use surfgrasp::error::{Error, Result};
@@ -49,6 +49,10 @@ pub struct Manifest {
     /// Chessboard views of the same rig, for `calibrate stereo` (when rendered).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationSet>,
+    /// A sequence's pairs list (`LEFT RIGHT` per line, in frame order, for `locate --pairs`);
+    /// its scenes are then the frames of one video, in order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pairs: Option<String>,
 }
 
 impl Manifest {
@@ -117,7 +121,7 @@ pub fn write_set(
             centre_hidden: t.centre_hidden,
         });
     }
-    let m = Manifest {
+    let mut m = Manifest {
         target: "target.png".into(),
         target_size_m: [
             p.face_width_m,
@@ -129,7 +133,18 @@ pub fn write_set(
         scenes: entries,
         generator,
         calibration,
+        pairs: None,
     };
+    if p.preset == Preset::Sequence {
+        m.pairs = Some("pairs.txt".into());
+        let list: String = m
+            .scenes
+            .iter()
+            .map(|s| format!("{} {}\n", s.left, s.right))
+            .collect();
+        let lp = dir.join("pairs.txt");
+        std::fs::write(&lp, list).map_err(io(&lp))?;
+    }
     let mp: PathBuf = dir.join("manifest.json");
     std::fs::write(
         &mp,

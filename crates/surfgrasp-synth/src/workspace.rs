@@ -9,7 +9,9 @@
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use rayon::prelude::*;
 
+use super::placement::{box_lowest_y, face_inside_both, facing, tilted_facing};
 use super::render::{render, BoxObject, Surface, Texture, World};
+use super::sequence;
 use super::texture::texture_f32;
 
 use surfgrasp::geometry::camera::Camera;
@@ -25,6 +27,9 @@ pub enum Preset {
     Paper,
     /// Random distance, rotation, tilt, occlusion and lighting; some scenes without the target.
     Random,
+    /// A stereo video of the target moving in front of a fixed scene, out of view for a
+    /// stretch ([`crate::sequence`]); `count` frames.
+    Sequence,
 }
 
 /// Settings of a synthetic set, every default documented.
@@ -236,53 +241,8 @@ pub fn validate(p: &SynthParams) -> std::result::Result<(), InvalidSetting> {
 pub fn scene_count(p: &SynthParams) -> usize {
     match p.preset {
         Preset::Paper => PAPER_POSITIONS.len(),
-        Preset::Random => p.count,
+        Preset::Random | Preset::Sequence => p.count,
     }
-}
-
-/// A rotation taking the camera's z axis onto `dir` with the least turn, keeping x roughly
-/// along the camera's x.
-pub(crate) fn facing(dir: &Vector3<f64>) -> Rotation3<f64> {
-    let ez = dir.normalize();
-    let ex = (Vector3::y().cross(&ez)).normalize();
-    let ey = ez.cross(&ex);
-    Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[ex, ey, ez]))
-}
-
-/// A face frame at `c` turned to face the camera ([`facing`]), spun by `spin` about its
-/// normal, then tilted by `tilt` about the in-face axis at angle `az` (radians).
-pub(crate) fn tilted_facing(c: &Vector3<f64>, tilt: f64, az: f64, spin: f64) -> Rotation3<f64> {
-    let base = facing(c);
-    let axis_in_face = base * Vector3::new(az.cos(), az.sin(), 0.0);
-    Rotation3::from_axis_angle(&Unit::new_normalize(axis_in_face), tilt)
-        * base
-        * Rotation3::from_axis_angle(&Vector3::z_axis(), spin)
-}
-
-/// Whether the four corners of a `w x h` face centred at `c` with axes `r` project at least
-/// `margin` px inside both images of the rig.
-pub(crate) fn face_inside_both(
-    rig: &StereoRig,
-    c: &Vector3<f64>,
-    r: &Rotation3<f64>,
-    [w, h]: [f64; 2],
-    margin: f64,
-) -> bool {
-    let (iw, ih) = (rig.left.width as f64, rig.left.height as f64);
-    let ok = |px: Option<[f64; 2]>| {
-        px.is_some_and(|px| {
-            px[0] > margin
-                && px[0] < iw - 1.0 - margin
-                && px[1] > margin
-                && px[1] < ih - 1.0 - margin
-        })
-    };
-    [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]
-        .iter()
-        .all(|&[sx, sy]| {
-            let q = c + r * Vector3::new(sx * w, sy * h, 0.0);
-            ok(rig.left.project(&q)) && ok(rig.right.project(&rig.to_right(&q)))
-        })
 }
 
 /// Rendered grey values as 8-bit pixels (rounded, clamped to 0-255).
@@ -300,26 +260,15 @@ pub(crate) fn clutter(seed: u64, w: usize, h: usize) -> Texture {
     }
 }
 
-/// Renders scene `index` of the set.
-pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedScene {
-    let mut rng = Rng::new(
-        p.seed
-            .wrapping_mul(0x9E37_79B9)
-            .wrapping_add(index as u64 * 7919 + 1),
-    );
-    let rig = set_rig(p);
-    let robot = preset_robot();
-    let (fw, fh) = (
-        p.face_width_m,
-        p.face_width_m * face.height as f64 / face.width as f64,
-    );
-    // Textures: 0 the face, 1 the box sides, 2 the wall, 3 the table, 4 clutter, 5 a decoy face.
+/// A scene with its textures and nothing in it yet. Textures: 0 the face, 1 the box sides,
+/// 2 the wall, 3 the table, 4 clutter, 5 a decoy face.
+fn empty_world(p: &SynthParams, face: &Texture, rng: &mut Rng) -> World {
     let wall = if p.backgrounds.is_empty() {
         clutter(rng.next_u64(), 512, 512)
     } else {
         p.backgrounds[rng.below(p.backgrounds.len())].clone()
     };
-    let mut world = World {
+    World {
         textures: vec![
             face.clone(),
             clutter(rng.next_u64(), 128, 128),
@@ -331,24 +280,91 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
         target: None,
         surfaces: Vec::new(),
         background: 60.0,
-    };
-    let (name, present, centre, axes) = match p.preset {
+    }
+}
+
+/// The path of a [`Preset::Sequence`] set.
+pub fn sequence_path(p: &SynthParams) -> sequence::Path {
+    sequence::Path {
+        frames: p.count,
+        distance_m: p.distance_m,
+        max_tilt_deg: p.max_tilt_deg,
+    }
+}
+
+/// The random stream of scene `index` of a set.
+fn scene_rng(p: &SynthParams, index: usize) -> Rng {
+    Rng::new(
+        p.seed
+            .wrapping_mul(0x9E37_79B9)
+            .wrapping_add(index as u64 * 7919 + 1),
+    )
+}
+
+/// Scene `index`'s name, whether the target is in it, and its face's centre and axes.
+fn scene_pose(
+    p: &SynthParams,
+    rig: &StereoRig,
+    rng: &mut Rng,
+    index: usize,
+    [fw, fh]: [f64; 2],
+) -> (String, bool, Vector3<f64>, Rotation3<f64>) {
+    match p.preset {
         Preset::Paper => {
-            let c = robot
+            let c = preset_robot()
                 .inverse()
                 .apply(&Vector3::from(PAPER_POSITIONS[index]));
             (format!("L{:02}", index + 1), true, c, Rotation3::identity())
         }
         Preset::Random => {
             let present = rng.uniform() >= p.absent_fraction;
-            let (c, axes) = random_pose(p, &rig, &mut rng, fw, fh);
+            let (c, axes) = random_pose(p, rig, rng, fw, fh);
             (format!("S{:04}", index + 1), present, c, axes)
         }
-    };
+        Preset::Sequence => {
+            let path = sequence_path(p);
+            let (c, axes) = path.pose(index);
+            let present =
+                !path.out_of_view(index) && face_inside_both(rig, &c, &axes, [fw, fh], 2.0);
+            (format!("F{:04}", index + 1), present, c, axes)
+        }
+    }
+}
+
+/// Renders scene `index` of the set. The frames of a sequence share one scene (the same
+/// random stream for everything but the sensor noise), with the box where the path puts it,
+/// or no box when it is out of view.
+pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedScene {
+    let sequence = p.preset == Preset::Sequence;
+    let mut rng = scene_rng(p, if sequence { 0 } else { index });
+    let rig = set_rig(p);
+    let robot = preset_robot();
+    let (fw, fh) = (
+        p.face_width_m,
+        p.face_width_m * face.height as f64 / face.width as f64,
+    );
+    let mut world = empty_world(p, face, &mut rng);
+    let (name, present, centre, axes) = scene_pose(p, &rig, &mut rng, index, [fw, fh]);
     let (gain, light) = lighting(p, &mut rng);
     let size = [fw, fh, p.box_depth_m];
-    add_box_and_table(&mut world, (&centre, &axes, size), present, (gain, &light));
-    add_wall_and_clutter(&mut world, &centre, gain, &mut rng);
+    // A sequence's table and wall stay where the path's centre puts them.
+    let (anchor, table) = if sequence {
+        let path = sequence_path(p);
+        (path.centre(), Some(path.table_height(size)))
+    } else {
+        (centre, None)
+    };
+    add_box_and_table(
+        &mut world,
+        (&centre, &axes, size),
+        present,
+        (gain, &light),
+        table,
+    );
+    if sequence && !present {
+        world.target = None;
+    }
+    add_wall_and_clutter(&mut world, &anchor, gain, &mut rng);
     let mut occlusion = 0.0;
     let random = p.preset == Preset::Random;
     // The centre band draws from the stream only when asked for, so that sets without it
@@ -375,11 +391,16 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
     );
     let (rg, ro) = match p.preset {
         Preset::Paper => (0.97, 2.0),
-        Preset::Random => (rng.range(0.88, 1.12), rng.range(-8.0, 8.0)),
+        Preset::Random | Preset::Sequence => (rng.range(0.88, 1.12), rng.range(-8.0, 8.0)),
     };
     let w = rig.left.width;
-    sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
-    sensor(&mut right, w, p.blur, p.noise, rg, ro, &mut rng);
+    let mut noise = if sequence {
+        scene_rng(p, index + 1)
+    } else {
+        rng
+    };
+    sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut noise);
+    sensor(&mut right, w, p.blur, p.noise, rg, ro, &mut noise);
     let (tilt, spin) = face_angles(&centre, &axes);
     RenderedScene {
         truth: SceneTruth {
@@ -405,7 +426,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
 fn lighting(p: &SynthParams, rng: &mut Rng) -> (f64, Vector3<f64>) {
     match p.preset {
         Preset::Paper => (1.0, Vector3::new(0.3, -0.8, -0.5).normalize()),
-        Preset::Random => (
+        Preset::Random | Preset::Sequence => (
             rng.range(0.6, 1.25),
             Vector3::new(
                 rng.range(-1.0, 1.0),
@@ -424,6 +445,7 @@ fn add_box_and_table(
     (centre, axes, size): (&Vector3<f64>, &Rotation3<f64>, [f64; 3]),
     present: bool,
     (gain, light): (f64, &Vector3<f64>),
+    table: Option<f64>,
 ) {
     // Shade of a surface with outward normal n: ambient plus Lambert.
     let shade = |n: Vector3<f64>| (gain * (0.55 + 0.45 * n.dot(light).max(0.0))) as f32;
@@ -442,7 +464,7 @@ fn add_box_and_table(
     // The table under the box (camera y is down), and the wall behind everything. The table
     // top stays below the cameras (y > 0.04 m) so that they never look at its underside: the
     // paper's L08-L09 lift the box 6-8 cm above the table level of L01.
-    let low = box_lowest_y(centre, axes, size).max(0.04);
+    let low = table.unwrap_or_else(|| box_lowest_y(centre, axes, size).max(0.04));
     world.surfaces.push(Surface {
         centre: Vector3::new(0.0, low + 0.0005, centre.z),
         ax: Vector3::x(),
@@ -521,20 +543,6 @@ pub fn render_set(p: &SynthParams, progress: &(dyn Fn() + Sync)) -> Vec<Rendered
             s
         })
         .collect()
-}
-
-/// The lowest point (largest camera y) of the box.
-fn box_lowest_y(c: &Vector3<f64>, axes: &Rotation3<f64>, [w, h, d]: [f64; 3]) -> f64 {
-    let mut low = f64::NEG_INFINITY;
-    for sx in [-0.5, 0.5] {
-        for sy in [-0.5, 0.5] {
-            for z in [0.0, d] {
-                let p = c + axes * Vector3::new(sx * w, sy * h, z);
-                low = low.max(p.y);
-            }
-        }
-    }
-    low
 }
 
 /// A random face pose whose front corners lie inside both images (6 px margin).

@@ -134,40 +134,38 @@ pub fn read_file_of_kinds(
     let kind = kind_of(&bytes);
     let (limit, flag) = kind.limit();
     if bytes.len() as u64 > limit {
-        return Err(too_large(
-            path,
-            kind.noun(),
-            &megabytes(bytes.len() as u64),
-            limit,
-            flag,
-        ));
+        let size = Some(bytes.len() as u64);
+        return Err(too_large(path, kind.noun(), size, limit, flag));
     }
     Ok(bytes)
 }
 
-fn too_large(path: &Path, noun: &str, size: &str, limit: u64, flag: &str) -> Error {
-    Error::file(
-        path.display(),
-        format!(
-            "the {noun} is {size}, more than the limit of {} (raise it with {flag})",
-            megabytes(limit)
+/// The refusal of a file of `size` bytes (`None`: one that did not end within the limit).
+fn too_large(path: &Path, noun: &str, size: Option<u64>, limit: u64, flag: &str) -> Error {
+    let limit = megabytes(limit);
+    let what = match size {
+        Some(n) => format!(
+            "the {noun} is {}, more than the limit of {limit}",
+            megabytes(n)
         ),
-    )
+        None => format!("the {noun} does not end within the limit of {limit}"),
+    };
+    Error::file(path.display(), format!("{what} (raise it with {flag})"))
 }
 
 fn read_at_most(path: &Path, limit: u64, noun: &str, flag: &str) -> Result<Vec<u8>> {
-    let too_large = |size: String| too_large(path, noun, &size, limit, flag);
+    let too_large = |size: Option<u64>| too_large(path, noun, size, limit, flag);
     let file = std::fs::File::open(path).map_err(|err| Error::io(path, err))?;
     let declared = file.metadata().map(|m| m.len()).unwrap_or(0);
     if declared > limit {
-        return Err(too_large(megabytes(declared)));
+        return Err(too_large(Some(declared)));
     }
     let mut bytes = Vec::with_capacity(declared as usize);
     file.take(limit.saturating_add(1))
         .read_to_end(&mut bytes)
         .map_err(|err| Error::io(path, err))?;
     if bytes.len() as u64 > limit {
-        return Err(too_large(format!("more than {}", megabytes(limit))));
+        return Err(too_large(None));
     }
     Ok(bytes)
 }
@@ -220,6 +218,9 @@ mod tests {
         let err = read_at_most(Path::new("/dev/zero"), 1 << 20, "file", "--max-rig-mb")
             .unwrap_err()
             .to_string();
-        assert!(err.contains("more than 1.0 MB"), "{err}");
+        assert!(
+            err.contains("does not end within the limit of 1.0 MB"),
+            "{err}"
+        );
     }
 }

@@ -321,34 +321,57 @@ impl Locator {
     }
 
     /// Locates the target in every pair, lazily, in order: a camera loop. A pair that is an
-    /// error stays one; the others go on.
+    /// error stays one; the others go on. The second look at 2x follows the stream's rule
+    /// ([`LocateParams::stream_second_look_every`]).
     pub fn stream<'a, I>(&'a self, pairs: I) -> impl Iterator<Item = Result<Frame>> + 'a
     where
         I: IntoIterator<Item = Result<StereoPair>> + 'a,
     {
-        pairs
-            .into_iter()
-            .map(move |pair| pair.and_then(|p| self.locate_pair(&p)))
+        let mut memory = StreamMemory::new(self.params.stream_second_look_every);
+        pairs.into_iter().map(move |pair| {
+            let pair = pair?;
+            let frame = self.locate_frame(
+                [&pair.left, &pair.right],
+                [&pair.names[0], &pair.names[1]],
+                memory.second_look(),
+            );
+            memory.record(frame.as_ref().ok());
+            frame
+        })
     }
 
-    /// Locates the target in every pair of a list of image files, lazily, in order. An item
-    /// is an error when the list cannot be read or a line is not two paths (either ends the
-    /// list); a pair whose files cannot be read or located is a [`ListedFrame`] whose `frame`
-    /// is the error.
+    /// Locates the target in every pair of a list of image files, lazily, in order, as
+    /// [`Locator::stream`] does, decoding each pair while the one before it is located (on a
+    /// thread of its own; the list is read here, so it need not be `Send`). An
+    /// item is an error when the list cannot be read or a line is not two paths (either ends
+    /// the list); a pair whose files cannot be read or located is a [`ListedFrame`] whose
+    /// `frame` is the error.
     pub fn stream_list<'a, R: BufRead + 'a>(
         &'a self,
-        list: PairList<R>,
+        mut list: PairList<R>,
     ) -> impl Iterator<Item = Result<ListedFrame>> + 'a {
-        list.map(move |paths| {
-            let paths = paths?;
-            let pair = StereoPair::load(&paths[0], &paths[1]);
+        let mut memory = StreamMemory::new(self.params.stream_second_look_every);
+        let mut next = list.next().map(|paths| paths.map(Decoding::start));
+        std::iter::from_fn(move || {
+            let (paths, pair) = match next.take()? {
+                Ok(decoding) => decoding.finish(),
+                Err(e) => return Some(Err(e)),
+            };
+            next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
-            let frame = pair.and_then(|p| self.locate_pair(&p));
-            Ok(ListedFrame {
+            let frame = pair.and_then(|p| {
+                self.locate_frame(
+                    [&p.left, &p.right],
+                    [&p.names[0], &p.names[1]],
+                    memory.second_look(),
+                )
+            });
+            memory.record(frame.as_ref().ok());
+            Some(Ok(ListedFrame {
                 paths,
                 decode_ms,
                 frame,
-            })
+            }))
         })
     }
 
@@ -359,6 +382,16 @@ impl Locator {
     /// target. When neither pass finds it, the native pass's reason is reported with the
     /// retry's.
     pub fn locate_named(&self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
+        self.locate_frame(images, names, SecondLook::Allowed)
+    }
+
+    /// [`Locator::locate_named`], with the second look allowed or deferred by a stream.
+    fn locate_frame(
+        &self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        second_look: SecondLook,
+    ) -> Result<Frame> {
         let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
         let rig = self.rig.for_images(size(0), size(1), &self.rig_name)?;
         let features_of = |i: usize, upsampled: bool| {
@@ -390,30 +423,37 @@ impl Locator {
         let wanted = p.upsampled_retry && p.method == Method::Default;
         if let (true, Outcome::NotFound(native)) = (wanted, &loc.outcome) {
             let native = Box::new(native.clone());
-            if !small {
-                loc.outcome = Outcome::NotFound(NotFound::TooLargeForSecondLook {
-                    native,
-                    max_pixels: p.upsampled_retry_max_pixels,
-                });
-            } else {
-                let t2 = Instant::now();
-                // One view after the other, each parallel inside: at 2x, a view's response
-                // layers take about 20 MB, and two at once would take `locate` over 50 MB
-                // resident.
-                let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
-                let retry = localisation::localise(&self.model, &ul, &ur, &rig, p);
-                timing.upsampled_retry = Some(elapsed_ms(t2));
-                match retry.outcome {
-                    Outcome::Found(_) => {
-                        loc = retry;
-                        features = [ul, ur];
-                        upsampled = true;
-                    }
-                    Outcome::NotFound(why) => {
-                        loc.outcome = Outcome::NotFound(NotFound::NorUpsampled {
-                            native,
-                            upsampled: Box::new(why),
-                        });
+            match (small, second_look) {
+                (false, _) => {
+                    loc.outcome = Outcome::NotFound(NotFound::TooLargeForSecondLook {
+                        native,
+                        max_pixels: p.upsampled_retry_max_pixels,
+                    });
+                }
+                (true, SecondLook::DeferredFor(next_in)) => {
+                    loc.outcome =
+                        Outcome::NotFound(NotFound::SecondLookDeferred { native, next_in });
+                }
+                (true, SecondLook::Allowed) => {
+                    let t2 = Instant::now();
+                    // One view after the other, each parallel inside: at 2x, a view's response
+                    // layers take about 20 MB, and two at once would take `locate` over 50 MB
+                    // resident.
+                    let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
+                    let retry = localisation::localise(&self.model, &ul, &ur, &rig, p);
+                    timing.upsampled_retry = Some(elapsed_ms(t2));
+                    match retry.outcome {
+                        Outcome::Found(_) => {
+                            loc = retry;
+                            features = [ul, ur];
+                            upsampled = true;
+                        }
+                        Outcome::NotFound(why) => {
+                            loc.outcome = Outcome::NotFound(NotFound::NorUpsampled {
+                                native,
+                                upsampled: Box::new(why),
+                            });
+                        }
                     }
                 }
             }
@@ -431,6 +471,85 @@ impl Locator {
             upsampled,
             timing,
         })
+    }
+}
+
+/// Whether a frame may take the second look at 2x.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum SecondLook {
+    Allowed,
+    /// Not on this frame; the stream's next one within this many frames.
+    DeferredFor(usize),
+}
+
+/// What a stream carries from one frame to the next: whether the last frame found the
+/// target, and the frames since its last second look (or since it last found the target).
+#[derive(Clone, Copy, Debug)]
+struct StreamMemory {
+    every: usize,
+    found_last: bool,
+    since_second_look: usize,
+}
+
+impl StreamMemory {
+    fn new(every: usize) -> Self {
+        StreamMemory {
+            every: every.max(1),
+            found_last: false,
+            // The stream's first frame may look again.
+            since_second_look: usize::MAX / 2,
+        }
+    }
+
+    /// The rule of [`LocateParams::stream_second_look_every`].
+    fn second_look(&self) -> SecondLook {
+        if self.found_last || self.since_second_look + 1 >= self.every {
+            SecondLook::Allowed
+        } else {
+            SecondLook::DeferredFor(self.every - 1 - self.since_second_look)
+        }
+    }
+
+    /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing).
+    fn record(&mut self, frame: Option<&Frame>) {
+        let Some(frame) = frame else { return };
+        self.found_last = frame.found().is_some();
+        if self.found_last || frame.upsampled_tried() {
+            self.since_second_look = 0;
+        } else {
+            self.since_second_look += 1;
+        }
+    }
+}
+
+/// A pair being decoded on a thread of its own while the caller works on the one before it.
+struct Decoding {
+    paths: [PathBuf; 2],
+    result: std::sync::mpsc::Receiver<Result<StereoPair>>,
+}
+
+impl Decoding {
+    fn start(paths: [PathBuf; 2]) -> Self {
+        let (send, result) = std::sync::mpsc::sync_channel(1);
+        let [l, r] = paths.clone();
+        // A thread of its own, not the pool's: the caller waits for it, and a pool task
+        // waited for from inside the pool could wait behind the waiting thread itself.
+        std::thread::spawn(move || {
+            // The receiver may be gone (the caller stopped reading): nothing to do then.
+            let _ = send.send(StereoPair::load(&l, &r));
+        });
+        Decoding { paths, result }
+    }
+
+    fn finish(self) -> ([PathBuf; 2], Result<StereoPair>) {
+        let pair = self.result.recv().unwrap_or_else(|_| {
+            Err(Error::inconsistent(format!(
+                "decoding {} and {} stopped without a result",
+                self.paths[0].display(),
+                self.paths[1].display()
+            )))
+        });
+        (self.paths, pair)
     }
 }
 

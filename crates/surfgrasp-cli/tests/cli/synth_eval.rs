@@ -490,3 +490,84 @@ fn bad_input_is_a_clear_error() {
     std::fs::write(d.join("manifest.json"), "{\"not\": 1}").unwrap();
     fail(&["eval", s(&d.join("manifest.json"))], "manifest.json");
 }
+
+/// `synth --sequence N`: N frames of one scene with the target on a smooth path, out of view
+/// for an eighth of them, with a pairs list in frame order. `locate --pairs` on it finds every
+/// frame with the target in view within 2 mm of the renderer's truth and none of the others,
+/// and `eval` reads the set as a stream with the same counts.
+#[test]
+fn a_rendered_sequence_is_located_frame_by_frame_against_its_truth() {
+    let tmp = temp_dir();
+    let d = tmp.path().join("seq");
+    ok(&["synth", "--out", s(&d), "--sequence", "16", "--seed", "5"]);
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["pairs"], "pairs.txt");
+    let scenes = m["scenes"].as_array().unwrap();
+    let list = std::fs::read_to_string(d.join("pairs.txt")).unwrap();
+    let lines: Vec<&str> = list.lines().collect();
+    assert_eq!(lines.len(), 16);
+    let present: Vec<bool> = scenes
+        .iter()
+        .map(|s| s["present"].as_bool().unwrap())
+        .collect();
+    let absent: Vec<usize> = (0..16).filter(|&i| !present[i]).collect();
+    assert_eq!(absent, [9, 10], "frames [0.55 n, 0.55 n + n / 8)");
+    for (i, sc) in scenes.iter().enumerate() {
+        assert_eq!(
+            lines[i],
+            format!(
+                "{} {}",
+                sc["left"].as_str().unwrap(),
+                sc["right"].as_str().unwrap()
+            )
+        );
+    }
+    // A smooth path: the truth moves by less than 5 cm between frames with the target.
+    let truth: Vec<Option<[f64; 3]>> = scenes
+        .iter()
+        .map(|s| {
+            s["camera_xyz_m"]
+                .as_array()
+                .map(|_| xyz(&s["camera_xyz_m"]))
+        })
+        .collect();
+    for w in truth.windows(2) {
+        if let [Some(a), Some(b)] = w {
+            assert!(dist(*a, *b) < 0.05, "{a:?} -> {b:?}");
+        }
+    }
+    let out = ok(&[
+        "locate",
+        "--target",
+        s(&d.join("target.png")),
+        "--rig",
+        s(&d.join("rig.yml")),
+        "--robot",
+        s(&d.join("robot.yaml")),
+        "--pairs",
+        s(&d.join("pairs.txt")),
+        "--json",
+    ]);
+    let frames: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(frames.len(), 16);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(
+            f["found"].as_bool(),
+            Some(present[i]),
+            "frame {i}: {}",
+            f["reason"]
+        );
+        if let Some(t) = truth[i] {
+            let e = dist(xyz(&f["camera_xyz_m"]), t);
+            assert!(e < 2e-3, "frame {i}: {e} m from the truth");
+        }
+    }
+    let v: Value =
+        serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
+    assert_eq!(v["summary"]["found"], 14, "{}", v["summary"]);
+    assert_eq!(v["summary"]["false_positives"], 0, "{}", v["summary"]);
+}

@@ -14,7 +14,7 @@ use surfgrasp::calib_io::{load_rig, load_robot};
 use surfgrasp::error::Result;
 use surfgrasp::geometry::rotation::{from_quaternion_xyzw, rotation_error_deg};
 use surfgrasp::localisation::LocateParams;
-use surfgrasp::locator::{Locator, StereoPair};
+use surfgrasp::locator::{Frame, Locator, StereoPair};
 use surfgrasp::model::TargetModel;
 
 /// One scene's outcome.
@@ -194,7 +194,8 @@ fn v3(a: Option<[f64; 3]>) -> Option<Vector3<f64>> {
     a.map(Vector3::from)
 }
 
-/// Runs `locate` on every scene of a manifest (scenes in parallel; results in manifest order)
+/// Runs `locate` on every scene of a manifest (scenes in parallel, or a sequence's frames in
+/// order as a stream; results in manifest order)
 /// with the manifest's rig, or with `rig_files` when given (a calibrated rig, to measure what
 /// calibration costs in accuracy). `progress` is called once per scene.
 pub fn evaluate(
@@ -215,21 +216,34 @@ pub fn evaluate(
     let (mut model, _) = TargetModel::load_or_build(base.join(&m.target), surf)?;
     model.target_size_m = Some(m.target_size_m);
     let locator = Locator::new(model, rig, params.clone())?.with_rig_name("the manifest's rig");
-    let rows = m
-        .scenes
-        .par_iter()
-        .map(|s| {
-            let r = one(base, s, &locator);
-            progress();
-            r
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let load = |s: &ManifestScene| StereoPair::load(&base.join(&s.left), &base.join(&s.right));
+    let rows = if m.pairs.is_some() {
+        // A sequence: the frames of one video, in order, through the stream (whose frames
+        // depend on the ones before them).
+        let frames = locator.stream(m.scenes.iter().map(load));
+        m.scenes
+            .iter()
+            .zip(frames)
+            .map(|(s, frame)| {
+                progress();
+                Ok(score(s, &frame?))
+            })
+            .collect::<Result<Vec<_>>>()?
+    } else {
+        m.scenes
+            .par_iter()
+            .map(|s| {
+                let r = load(s).and_then(|pair| locator.locate_pair(&pair));
+                progress();
+                Ok(score(s, &r?))
+            })
+            .collect::<Result<Vec<_>>>()?
+    };
     Ok((m, rows))
 }
 
-fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult> {
-    let pair = StereoPair::load(&base.join(&s.left), &base.join(&s.right))?;
-    let run = locator.locate_pair(&pair)?;
+/// One scene's result against its truth.
+fn score(s: &ManifestScene, run: &Frame) -> SceneResult {
     let (loc, time_ms) = (&run.localisation, run.timing.total);
     let found = loc.found();
     let camera = found.map(|f| f.camera_xyz);
@@ -241,7 +255,7 @@ fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult>
     };
     let ce: Option<[f64; 3]> = diff(camera, v3(s.camera_xyz_m));
     let ev = &loc.evidence;
-    Ok(SceneResult {
+    SceneResult {
         name: s.name.clone(),
         present: s.present,
         found: found.is_some(),
@@ -270,7 +284,7 @@ fn one(base: &Path, s: &ManifestScene, locator: &Locator) -> Result<SceneResult>
         inliers: [ev.left.inliers.len(), ev.right.inliers.len()],
         upsampled: run.upsampled,
         time_ms,
-    })
+    }
 }
 
 #[cfg(test)]

@@ -98,6 +98,13 @@ pub enum NotFound {
         native: Box<NotFound>,
         max_pixels: usize,
     },
+    /// Not found at the native resolution, and this frame of a stream had no second look at
+    /// 2x ([`LocateParams::stream_second_look_every`]).
+    SecondLookDeferred {
+        native: Box<NotFound>,
+        /// Frames until the stream's next second look at the latest.
+        next_in: usize,
+    },
     /// Found neither at the native resolution nor on the images upsampled 2x.
     NorUpsampled {
         native: Box<NotFound>,
@@ -110,6 +117,7 @@ impl NotFound {
     pub fn native(&self) -> &NotFound {
         match self {
             NotFound::TooLargeForSecondLook { native, .. }
+            | NotFound::SecondLookDeferred { native, .. }
             | NotFound::NorUpsampled { native, .. } => native.native(),
             other => other,
         }
@@ -144,6 +152,10 @@ impl fmt::Display for NotFound {
             NotFound::TooLargeForSecondLook { native, max_pixels } => write!(
                 f,
                 "{native}; no second look at 2x (images above {max_pixels} pixels)"
+            ),
+            NotFound::SecondLookDeferred { native, next_in } => write!(
+                f,
+                "{native}; no second look at 2x on this frame of the stream (within {next_in} frames)"
             ),
             NotFound::NorUpsampled { native, upsampled } => {
                 write!(f, "{native}; on the images upsampled 2x: {upsampled}")

@@ -82,6 +82,13 @@ pub struct LocateParams {
     /// four-fold (about 40 MB resident and 100 ms at 2 threads for a 640x480 pair), and
     /// larger sensors resolve far targets at their native resolution anyway.
     pub upsampled_retry_max_pixels: usize,
+    /// In a stream ([`crate::Locator::stream`], `locate --pairs`), the second look at 2x runs
+    /// on a frame where the target is not found only when the previous frame found it (it may
+    /// have moved off or away) or when this many frames have passed without one (default
+    /// **8**; 1: on every such frame, as for single pairs). An empty view then costs about
+    /// what a found one does, and a target that enters far away is still found within
+    /// this many frames.
+    pub stream_second_look_every: usize,
 }
 
 /// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
@@ -112,6 +119,7 @@ impl Default for LocateParams {
             transfer_min_inliers: 6,
             upsampled_retry: true,
             upsampled_retry_max_pixels: 2_100_000,
+            stream_second_look_every: 8,
         }
     }
 }

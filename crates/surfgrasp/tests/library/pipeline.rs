@@ -186,3 +186,79 @@ fn a_pair_list_line_that_never_ends_is_refused_after_a_bounded_read() {
     assert_eq!(pairs[0][1], std::path::Path::new("base/b.png"));
     assert_eq!(pairs[1][0], std::path::Path::new("base/c.png"));
 }
+
+/// In a stream, a frame without the target looks again at 2x only right after a frame that
+/// found it, or once `stream_second_look_every` frames have gone by without a look; the
+/// frames in between say so. The list reader (which decodes each pair while the one before is
+/// located) gives the same frames as the in-memory stream.
+#[test]
+fn a_stream_looks_again_after_losing_the_target_and_then_every_n_frames() {
+    use surfgrasp::locator::PairList;
+    use surfgrasp::StereoPair;
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let params = LocateParams {
+        stream_second_look_every: 4,
+        ..LocateParams::default()
+    };
+    let locator = Locator::new(model, s.rig.clone(), params).unwrap();
+    // The mirrored views hold no target (SURF's descriptors are not mirror-invariant).
+    let (empty_l, empty_r) = (s.left.mirrored(), s.right.mirrored());
+    let with_target: Vec<bool> = (0..14).map(|i| i == 0 || i == 11).collect();
+    let pair = |found: bool| {
+        let (l, r) = if found {
+            (s.left.clone(), s.right.clone())
+        } else {
+            (empty_l.clone(), empty_r.clone())
+        };
+        Ok(StereoPair::new(l, r, ["l".into(), "r".into()]))
+    };
+    let frames: Vec<_> = locator
+        .stream(with_target.iter().map(|&f| pair(f)))
+        .map(|f| f.unwrap())
+        .collect();
+    let found: Vec<bool> = frames.iter().map(|f| f.found().is_some()).collect();
+    assert_eq!(found, with_target);
+    let tried: Vec<usize> = (0..14).filter(|&i| frames[i].upsampled_tried()).collect();
+    assert_eq!(tried, [1, 5, 9, 12], "after a find, then every 4th frame");
+    let why = frames[2].localisation.not_found().unwrap().to_string();
+    assert!(
+        why.contains("no second look at 2x on this frame of the stream (within 3 frames)"),
+        "{why}"
+    );
+
+    let dir = crate::common::temp_dir();
+    let mut list = String::new();
+    for (i, &f) in with_target.iter().enumerate() {
+        let p = pair(f).unwrap();
+        for (side, img) in [("l", &p.left), ("r", &p.right)] {
+            let name = format!("{i}{side}.png");
+            let px = img.to_u8();
+            surfgrasp::image_io::save_gray_png(
+                &dir.path().join(&name),
+                img.width(),
+                img.height(),
+                &px,
+            )
+            .unwrap();
+            list.push_str(&name);
+            list.push(if side == "l" { ' ' } else { '\n' });
+        }
+    }
+    let listed: Vec<_> = locator
+        .stream_list(PairList::new(
+            std::io::Cursor::new(list),
+            dir.path().into(),
+            "list".into(),
+        ))
+        .map(|f| f.unwrap().frame.unwrap())
+        .collect();
+    assert_eq!(listed.len(), frames.len());
+    for (a, b) in listed.iter().zip(&frames) {
+        assert_eq!(a.upsampled_tried(), b.upsampled_tried());
+        assert_eq!(
+            a.found().map(|f| f.camera_xyz),
+            b.found().map(|f| f.camera_xyz)
+        );
+    }
+}
