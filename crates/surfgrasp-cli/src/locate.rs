@@ -72,6 +72,10 @@ pub struct LocateArgs {
     /// [default: 8]
     #[arg(long, value_name = "N")]
     pub second_look_every: Option<usize>,
+    /// With --pairs: locate every frame from scratch, without first looking where the frame
+    /// before found the target
+    #[arg(long)]
+    pub no_tracking: bool,
     #[command(flatten)]
     pub surf: SurfArgs,
     #[command(flatten)]
@@ -327,6 +331,7 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
         }
         params.stream_second_look_every = n;
     }
+    params.stream_tracking = !a.no_tracking;
     Ok((params, box_depth))
 }
 

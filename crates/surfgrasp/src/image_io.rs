@@ -34,6 +34,35 @@ pub enum GrayImage {
 }
 
 impl GrayImage {
+    /// The `w x h` window whose top-left pixel is `(x0, y0)`, clamped to the image (at least
+    /// one pixel).
+    pub fn crop(&self, x0: usize, y0: usize, w: usize, h: usize) -> GrayImage {
+        fn rows<T: Copy>(
+            px: &[T],
+            width: usize,
+            (x0, y0, w, h): (usize, usize, usize, usize),
+        ) -> Vec<T> {
+            (y0..y0 + h)
+                .flat_map(|y| px[y * width + x0..y * width + x0 + w].iter().copied())
+                .collect()
+        }
+        let (iw, ih) = (self.width(), self.height());
+        let (x0, y0) = (x0.min(iw - 1), y0.min(ih - 1));
+        let win = (x0, y0, w.clamp(1, iw - x0), h.clamp(1, ih - y0));
+        match self {
+            GrayImage::U8 { width, pixels, .. } => GrayImage::U8 {
+                width: win.2,
+                height: win.3,
+                pixels: rows(pixels, *width, win),
+            },
+            GrayImage::U16 { width, pixels, .. } => GrayImage::U16 {
+                width: win.2,
+                height: win.3,
+                pixels: rows(pixels, *width, win),
+            },
+        }
+    }
+
     /// An 8-bit image; errors when the buffer does not hold `width * height` pixels.
     pub fn from_u8(width: usize, height: usize, pixels: Vec<u8>) -> Result<Self> {
         if pixels.len() != width * height {

@@ -26,6 +26,7 @@ use surfgrasp_surf::Features;
 
 use crate::error::{Error, Result};
 use crate::features;
+use crate::geometry::Point;
 use crate::image_io::{load_gray, GrayImage};
 use crate::localisation::{self, Found, Localisation, LocateParams, Method, NotFound, Outcome};
 use crate::model::TargetModel;
@@ -40,6 +41,9 @@ pub struct PairTiming {
     pub recognition_and_triangulation: f64,
     /// The second look at 2x, features and recognition together, when it ran.
     pub upsampled_retry: Option<f64>,
+    /// In a stream, the search where the target was predicted, when it ran (found or not;
+    /// when not, the full detection's times follow it).
+    pub tracking: Option<f64>,
     /// Everything above.
     pub total: f64,
 }
@@ -63,6 +67,9 @@ pub struct Frame {
     pub images: [ImageInfo; 2],
     /// Whether the result is the second look's at 2x.
     pub upsampled: bool,
+    /// Whether the target was found by tracking (in the region where the stream predicted
+    /// it) rather than by the full detection.
+    pub tracked: bool,
     pub timing: PairTiming,
 }
 
@@ -327,13 +334,13 @@ impl Locator {
     where
         I: IntoIterator<Item = Result<StereoPair>> + 'a,
     {
-        let mut memory = StreamMemory::new(self.params.stream_second_look_every);
+        let mut memory = StreamMemory::new(&self.params);
         pairs.into_iter().map(move |pair| {
             let pair = pair?;
-            let frame = self.locate_frame(
+            let frame = self.locate_in_stream(
                 [&pair.left, &pair.right],
                 [&pair.names[0], &pair.names[1]],
-                memory.second_look(),
+                &memory,
             );
             memory.record(frame.as_ref().ok());
             frame
@@ -350,7 +357,7 @@ impl Locator {
         &'a self,
         mut list: PairList<R>,
     ) -> impl Iterator<Item = Result<ListedFrame>> + 'a {
-        let mut memory = StreamMemory::new(self.params.stream_second_look_every);
+        let mut memory = StreamMemory::new(&self.params);
         let mut next = list.next().map(|paths| paths.map(Decoding::start));
         std::iter::from_fn(move || {
             let (paths, pair) = match next.take()? {
@@ -360,11 +367,7 @@ impl Locator {
             next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
             let frame = pair.and_then(|p| {
-                self.locate_frame(
-                    [&p.left, &p.right],
-                    [&p.names[0], &p.names[1]],
-                    memory.second_look(),
-                )
+                self.locate_in_stream([&p.left, &p.right], [&p.names[0], &p.names[1]], &memory)
             });
             memory.record(frame.as_ref().ok());
             Some(Ok(ListedFrame {
@@ -412,6 +415,7 @@ impl Locator {
             features: features_ms,
             recognition_and_triangulation: elapsed_ms(t1),
             upsampled_retry: None,
+            tracking: None,
             total: 0.0,
         };
         let mut features = [lf, rf];
@@ -469,8 +473,169 @@ impl Locator {
             features,
             images: [info(0), info(1)],
             upsampled,
+            tracked: false,
             timing,
         })
+    }
+
+    /// One frame of a stream: tracked where the memory predicts the target, when it found it
+    /// in the frame before and tracking is on; otherwise (or when tracking does not find it)
+    /// the full detection, with the second look by the stream's rule.
+    fn locate_in_stream(
+        &self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        memory: &StreamMemory,
+    ) -> Result<Frame> {
+        let mut tried = None;
+        if let (true, Some(track)) = (self.params.stream_tracking, &memory.track) {
+            let t0 = Instant::now();
+            if let Some(frame) = self.locate_tracked(images, names, track)? {
+                return Ok(frame);
+            }
+            tried = Some(elapsed_ms(t0));
+        }
+        let mut frame = self.locate_frame(images, names, memory.second_look())?;
+        if let Some(ms) = tried {
+            frame.timing.tracking = Some(ms);
+            frame.timing.total += ms;
+        }
+        Ok(frame)
+    }
+
+    /// The target searched for only where `track` predicts it: the features of a window
+    /// around each view's predicted outline (aligned to 8 pixels, so that every octave's
+    /// samples fall where they fall in the whole image, and keypoints well inside the window
+    /// are the whole image's), matched against the model and put through every check of
+    /// [`localisation::localise`]. `None` when it does not find the target or the windows
+    /// would not save work.
+    fn locate_tracked(
+        &self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        track: &Track,
+    ) -> Result<Option<Frame>> {
+        let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
+        let rig = self.rig.for_images(size(0), size(1), &self.rig_name)?;
+        let windows = [0, 1].map(|v| track.window(v, images[v].width(), images[v].height()));
+        let [Some(wl), Some(wr)] = windows else {
+            return Ok(None);
+        };
+        let features_in = |v: usize, (x0, y0, w, h): (usize, usize, usize, usize)| {
+            let crop = images[v].crop(x0, y0, w, h);
+            let (mut f, _) = features::extract(&crop, &self.model.params, None)
+                .map_err(|e| Error::surf(names[v], e))?;
+            for k in &mut f.keypoints {
+                k.x += x0 as f32;
+                k.y += y0 as f32;
+            }
+            Ok::<_, Error>(f)
+        };
+        let t0 = Instant::now();
+        let (l, r) = rayon::join(|| features_in(0, wl), || features_in(1, wr));
+        let (lf, rf) = (l?, r?);
+        let features_ms = elapsed_ms(t0);
+        let t1 = Instant::now();
+        // Matched only against the features it was found by (when the memory says so); the
+        // matches then name the whole model's features.
+        let mut loc = match &track.model_features {
+            None => localisation::localise(&self.model, &lf, &rf, &rig, &self.params),
+            Some(ids) => {
+                let subset = self.model.subset(ids);
+                localisation::localise(&subset, &lf, &rf, &rig, &self.params)
+            }
+        };
+        if loc.found().is_none() {
+            return Ok(None);
+        }
+        if let Some(ids) = &track.model_features {
+            for d in [&mut loc.evidence.left, &mut loc.evidence.right] {
+                for m in &mut d.matches {
+                    m.target = ids[m.target];
+                }
+            }
+        }
+        let recognition = elapsed_ms(t1);
+        let total = elapsed_ms(t0);
+        let info = |i: usize| ImageInfo {
+            name: names[i].to_string(),
+            width: images[i].width(),
+            height: images[i].height(),
+        };
+        Ok(Some(Frame {
+            localisation: loc,
+            features: [lf, rf],
+            images: [info(0), info(1)],
+            upsampled: false,
+            tracked: true,
+            timing: PairTiming {
+                features: features_ms,
+                recognition_and_triangulation: recognition,
+                upsampled_retry: None,
+                tracking: Some(total),
+                total,
+            },
+        }))
+    }
+}
+
+/// Where a stream last found the target: each view's outline corners (left, right), how far
+/// they moved since the frame before (zero when that frame did not find it), and which model
+/// features it was found by.
+#[derive(Clone, Debug)]
+struct Track {
+    corners: [[Point; 4]; 2],
+    velocity: [[Point; 4]; 2],
+    /// The model features to match next: those that were inliers in either view (increasing
+    /// indices), or `None` for the whole model.
+    model_features: Option<Vec<usize>>,
+    /// The weaker view's inliers when the whole model was last matched.
+    reference_inliers: usize,
+}
+
+impl Track {
+    /// View `v`'s outline predicted at constant velocity.
+    fn predicted(&self, v: usize) -> [Point; 4] {
+        [0, 1, 2, 3].map(|i| {
+            let (c, d) = (self.corners[v][i], self.velocity[v][i]);
+            [c[0] + d[0], c[1] + d[1]]
+        })
+    }
+
+    /// The window of view `v` (`x0, y0, w, h`) to search in a `width x height` image: the box
+    /// of the outline predicted at constant velocity, widened by a quarter of its larger side
+    /// plus 24 px on every side (the prediction's error and the descriptors' support), its
+    /// corner aligned down to 8 pixels. `None` when the prediction is not finite or the window
+    /// would cover more than half the image.
+    fn window(
+        &self,
+        v: usize,
+        width: usize,
+        height: usize,
+    ) -> Option<(usize, usize, usize, usize)> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in self.predicted(v) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
+            return None;
+        }
+        let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 16.0;
+        let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
+        let (x0, y0) = (
+            clamp(lo[0] - margin, width) / 8 * 8,
+            clamp(lo[1] - margin, height) / 8 * 8,
+        );
+        let (x1, y1) = (
+            clamp(hi[0] + margin + 1.0, width),
+            clamp(hi[1] + margin + 1.0, height),
+        );
+        let (w, h) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
+        let useful = w >= 48 && h >= 48 && 2 * w * h <= width * height;
+        useful.then_some((x0, y0, w, h))
     }
 }
 
@@ -484,20 +649,25 @@ enum SecondLook {
 
 /// What a stream carries from one frame to the next: whether the last frame found the
 /// target, and the frames since its last second look (or since it last found the target).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct StreamMemory {
     every: usize,
+    /// Fewest model features worth matching alone: three times the fewest inliers.
+    min_subset: usize,
     found_last: bool,
     since_second_look: usize,
+    track: Option<Track>,
 }
 
 impl StreamMemory {
-    fn new(every: usize) -> Self {
+    fn new(params: &LocateParams) -> Self {
         StreamMemory {
-            every: every.max(1),
+            every: params.stream_second_look_every.max(1),
+            min_subset: 3 * params.detect.min_inliers,
             found_last: false,
             // The stream's first frame may look again.
             since_second_look: usize::MAX / 2,
+            track: None,
         }
     }
 
@@ -510,10 +680,56 @@ impl StreamMemory {
         }
     }
 
+    /// The model features the next frame's tracking matches, after `frame` found the target,
+    /// and the reference inlier count: the inliers' features, while matching only them keeps
+    /// at least half the support the whole model gave when it was last matched (a turning
+    /// face shows features the set lacks); otherwise the whole model, once, to renew them.
+    fn next_model_features(&self, frame: &Frame) -> (Option<Vec<usize>>, usize) {
+        let ev = &frame.localisation.evidence;
+        let inliers = ev.left.inliers.len().min(ev.right.inliers.len());
+        let mut ids: Vec<usize> = [&ev.left, &ev.right]
+            .iter()
+            .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        let ids = (ids.len() >= self.min_subset).then_some(ids);
+        match &self.track {
+            Some(t) if frame.tracked && t.model_features.is_some() => {
+                let keep = 2 * inliers >= t.reference_inliers;
+                (ids.filter(|_| keep), t.reference_inliers)
+            }
+            _ => (ids, inliers),
+        }
+    }
+
     /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing).
     fn record(&mut self, frame: Option<&Frame>) {
         let Some(frame) = frame else { return };
         self.found_last = frame.found().is_some();
+        let ev = &frame.localisation.evidence;
+        let outlines = (ev.left.outline(), ev.right.outline());
+        self.track = match (self.found_last, outlines) {
+            (true, (Some(l), Some(r))) => {
+                let corners = [l.corners, r.corners];
+                let velocity = self.track.as_ref().map_or([[[0.0; 2]; 4]; 2], |t| {
+                    [0, 1].map(|v| {
+                        [0, 1, 2, 3].map(|i| {
+                            let (a, b) = (corners[v][i], t.corners[v][i]);
+                            [a[0] - b[0], a[1] - b[1]]
+                        })
+                    })
+                });
+                let (model_features, reference_inliers) = self.next_model_features(frame);
+                Some(Track {
+                    corners,
+                    velocity,
+                    model_features,
+                    reference_inliers,
+                })
+            }
+            _ => None,
+        };
         if self.found_last || frame.upsampled_tried() {
             self.since_second_look = 0;
         } else {

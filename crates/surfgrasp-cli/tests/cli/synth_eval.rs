@@ -566,6 +566,35 @@ fn a_rendered_sequence_is_located_frame_by_frame_against_its_truth() {
             assert!(e < 2e-3, "frame {i}: {e} m from the truth");
         }
     }
+    // Tracked from the frame before wherever there was one (the first frame and the one the
+    // target comes back in are full detections); --no-tracking gives the same finds untracked.
+    let tracked: Vec<usize> = (0..16).filter(|&i| frames[i]["tracked"] == true).collect();
+    let followable: Vec<usize> = (1..16).filter(|&i| present[i] && present[i - 1]).collect();
+    assert!(
+        tracked.iter().all(|i| followable.contains(i)),
+        "{tracked:?}"
+    );
+    assert!(
+        tracked.len() + 2 >= followable.len(),
+        "{tracked:?} of {followable:?}"
+    );
+    let pairs = d.join("pairs.txt");
+    let out = ok(&[
+        "locate",
+        "--no-tracking",
+        "--target",
+        s(&d.join("target.png")),
+        "--rig",
+        s(&d.join("rig.yml")),
+        "--pairs",
+        s(&pairs),
+        "--json",
+    ]);
+    for (i, line) in out.lines().enumerate() {
+        let f: Value = serde_json::from_str(line).unwrap();
+        assert_eq!(f["found"].as_bool(), Some(present[i]), "frame {i}");
+        assert_eq!(f["tracked"], false);
+    }
     let v: Value =
         serde_json::from_str(&ok(&["eval", s(&d.join("manifest.json")), "--json"])).unwrap();
     assert_eq!(v["summary"]["found"], 14, "{}", v["summary"]);

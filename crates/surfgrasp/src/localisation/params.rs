@@ -89,6 +89,11 @@ pub struct LocateParams {
     /// what a found one does, and a target that enters far away is still found within
     /// this many frames.
     pub stream_second_look_every: usize,
+    /// In a stream, look for a target found in the previous frame first where it is predicted
+    /// to be now ([`crate::locator`]: features of the predicted region only), falling back to
+    /// the full detection in the same frame when that does not pass every check (default
+    /// **true**; `--no-tracking` turns it off).
+    pub stream_tracking: bool,
 }
 
 /// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
@@ -120,6 +125,7 @@ impl Default for LocateParams {
             upsampled_retry: true,
             upsampled_retry_max_pixels: 2_100_000,
             stream_second_look_every: 8,
+            stream_tracking: true,
         }
     }
 }

@@ -58,6 +58,34 @@ pub struct TargetModel {
 pub const TILTED_SIGMA_FACTOR: f64 = 4.0;
 
 impl TargetModel {
+    /// The model restricted to the features `indices` (increasing, each below the feature
+    /// count), kept in their order so that the plain features still come first. Matching a
+    /// scene against it gives, for those features, the matches the whole model gives (the
+    /// ratio test compares scene neighbours), at a fraction of the cost; feature `k` of the
+    /// subset is feature `indices[k]` of the model.
+    pub fn subset(&self, indices: &[usize]) -> TargetModel {
+        let f = &self.features;
+        let n = f.descriptor_len;
+        let features = Features {
+            keypoints: indices.iter().map(|&i| f.keypoints[i]).collect(),
+            descriptor_len: n,
+            descriptors: indices
+                .iter()
+                .flat_map(|&i| f.descriptors[i * n..(i + 1) * n].iter().copied())
+                .collect(),
+        };
+        TargetModel {
+            width: self.width,
+            height: self.height,
+            params: self.params.clone(),
+            features,
+            target_size_m: self.target_size_m,
+            plain_features: self
+                .plain_features
+                .map(|p| indices.iter().filter(|&&i| i < p).count()),
+        }
+    }
+
     /// The localisation-sigma factor of target feature `i` ([`TILTED_SIGMA_FACTOR`] for
     /// tilted-view features, else 1).
     pub fn sigma_factor(&self, i: usize) -> f64 {

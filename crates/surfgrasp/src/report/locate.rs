@@ -50,6 +50,9 @@ pub struct LocateTiming {
     pub features: f64,
     pub recognition_and_triangulation: f64,
     pub upsampled_retry: Option<f64>,
+    /// In a stream, the search where the target was predicted, when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<f64>,
     pub total: f64,
 }
 
@@ -300,6 +303,9 @@ pub struct LocateReport {
     pub timing_ms: LocateTiming,
     /// Whether the result is the second look's at 2x.
     pub upsampled: bool,
+    /// Whether the target was found by tracking it from the frame before (a stream only),
+    /// rather than by the full detection.
+    pub tracked: bool,
     pub pose: Option<PoseReport>,
     pub pose_reason: Option<String>,
     /// Present with a box depth: null without a pose.
@@ -377,9 +383,11 @@ impl LocateReport {
                 features: t.features,
                 recognition_and_triangulation: t.recognition_and_triangulation,
                 upsampled_retry: t.upsampled_retry,
+                tracking: t.tracking,
                 total: t.total,
             },
             upsampled: frame.upsampled,
+            tracked: frame.tracked,
             pose: pose.map(|p| PoseReport::new(p, in_robot)),
             pose_reason: found.and_then(|f| f.pose.as_ref().err().map(|e| e.to_string())),
             grasp: inputs.box_depth_m.map(|depth| {

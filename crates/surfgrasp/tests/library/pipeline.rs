@@ -262,3 +262,56 @@ fn a_stream_looks_again_after_losing_the_target_and_then_every_n_frames() {
         );
     }
 }
+
+/// Tracking in a stream: once found, the target is searched for first in a window around
+/// where it was, and found there (`tracked`) at the full detection's position; with tracking
+/// off, or when it leaves the view, every frame is a full detection.
+#[test]
+fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
+    use surfgrasp::StereoPair;
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let (empty_l, empty_r) = (s.left.mirrored(), s.right.mirrored());
+    let with_target = [true, true, true, false, true, true];
+    let pairs = || {
+        with_target.iter().map(|&f| {
+            let (l, r) = if f {
+                (s.left.clone(), s.right.clone())
+            } else {
+                (empty_l.clone(), empty_r.clone())
+            };
+            Ok(StereoPair::new(l, r, ["l".into(), "r".into()]))
+        })
+    };
+    let run = |tracking: bool| {
+        let params = LocateParams {
+            stream_tracking: tracking,
+            ..LocateParams::default()
+        };
+        let locator = Locator::new(model.clone(), s.rig.clone(), params).unwrap();
+        locator
+            .stream(pairs())
+            .map(|f| f.unwrap())
+            .collect::<Vec<_>>()
+    };
+    let (tracked, full) = (run(true), run(false));
+    let flags: Vec<bool> = tracked.iter().map(|f| f.tracked).collect();
+    assert_eq!(flags, [false, true, true, false, false, true]);
+    assert!(full.iter().all(|f| !f.tracked));
+    for (i, (t, f)) in tracked.iter().zip(&full).enumerate() {
+        assert_eq!(t.found().is_some(), with_target[i], "frame {i}");
+        assert_eq!(f.found().is_some(), with_target[i], "frame {i}");
+        if let (Some(a), Some(b)) = (t.found(), f.found()) {
+            assert!(
+                (a.camera_xyz - s.truth_camera_xyz).norm() < 2e-3,
+                "frame {i}"
+            );
+            assert!(
+                (a.camera_xyz - b.camera_xyz).norm() < 5e-4,
+                "frame {i}: tracked and full differ"
+            );
+        }
+    }
+    // A tracked frame's features are those of its window only.
+    assert!(tracked[1].features[0].len() < full[1].features[0].len());
+}
