@@ -17,6 +17,7 @@
 //! [`localisation::localise`] on its own, so "found" means the same in both passes.
 
 use crate::util::elapsed_ms;
+use std::borrow::Cow;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -54,6 +55,17 @@ pub struct ImageInfo {
     pub name: String,
     pub width: usize,
     pub height: usize,
+}
+
+impl ImageInfo {
+    /// The names and sizes of a pair's two images.
+    fn of(images: [&GrayImage; 2], names: [&str; 2]) -> [ImageInfo; 2] {
+        [0, 1].map(|i| ImageInfo {
+            name: names[i].to_string(),
+            width: images[i].width(),
+            height: images[i].height(),
+        })
+    }
 }
 
 /// The result of one stereo pair.
@@ -388,6 +400,12 @@ impl Locator {
         self.locate_frame(images, names, SecondLook::Allowed)
     }
 
+    /// The rig for images of these sizes (an error naming the image that does not fit).
+    fn rig_for(&self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Cow<'_, StereoRig>> {
+        let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
+        self.rig.for_images(size(0), size(1), &self.rig_name)
+    }
+
     /// [`Locator::locate_named`], with the second look allowed or deferred by a stream.
     fn locate_frame(
         &self,
@@ -395,8 +413,7 @@ impl Locator {
         names: [&str; 2],
         second_look: SecondLook,
     ) -> Result<Frame> {
-        let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
-        let rig = self.rig.for_images(size(0), size(1), &self.rig_name)?;
+        let rig = self.rig_for(images, names)?;
         let features_of = |i: usize, upsampled: bool| {
             let f = if upsampled {
                 features::extract_upsampled(images[i], &self.model.params)
@@ -463,15 +480,10 @@ impl Locator {
             }
         }
         timing.total = elapsed_ms(t0);
-        let info = |i: usize| ImageInfo {
-            name: names[i].to_string(),
-            width: images[i].width(),
-            height: images[i].height(),
-        };
         Ok(Frame {
             localisation: loc,
             features,
-            images: [info(0), info(1)],
+            images: ImageInfo::of(images, names),
             upsampled,
             tracked: false,
             timing,
@@ -515,8 +527,7 @@ impl Locator {
         names: [&str; 2],
         track: &Track,
     ) -> Result<Option<Frame>> {
-        let size = |i: usize| (images[i].width(), images[i].height(), names[i]);
-        let rig = self.rig.for_images(size(0), size(1), &self.rig_name)?;
+        let rig = self.rig_for(images, names)?;
         let windows = [0, 1].map(|v| track.window(v, images[v].width(), images[v].height()));
         let [Some(wl), Some(wr)] = windows else {
             return Ok(None);
@@ -557,15 +568,10 @@ impl Locator {
         }
         let recognition = elapsed_ms(t1);
         let total = elapsed_ms(t0);
-        let info = |i: usize| ImageInfo {
-            name: names[i].to_string(),
-            width: images[i].width(),
-            height: images[i].height(),
-        };
         Ok(Some(Frame {
             localisation: loc,
             features: [lf, rf],
-            images: [info(0), info(1)],
+            images: ImageInfo::of(images, names),
             upsampled: false,
             tracked: true,
             timing: PairTiming {
