@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
+use surfgrasp_synth::eval::objects::ObjectSummary;
 use surfgrasp_synth::eval::report::EvalReport;
 use surfgrasp_synth::eval::synthetic::{evaluate, subsets, SceneResult, Stats, Summary};
 
@@ -69,6 +70,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
         for (k, s) in &subs {
             print_summary(k, s);
         }
+        for (k, s) in report.objects.iter().flatten() {
+            print_objects(k, s);
+        }
         println!(
             "method {}; {} scenes in {:.1} s",
             params.method.name(),
@@ -117,6 +121,22 @@ fn print_tables(rows: &[SceneResult]) {
         }
         println!();
     }
+}
+
+/// One line of the instances' summary (a set with several targets).
+fn print_objects(name: &str, s: &ObjectSummary) {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+    println!(
+        "objects {name}: found {}/{} ({}), false positives {}; error mm: median {} p95 {} max {}; orientation deg: median {}",
+        s.found,
+        s.present,
+        s.recall.map_or("-".into(), |r| format!("{:.1} %", r * 100.0)),
+        s.false_positives,
+        f(s.error_mm.median),
+        f(s.error_mm.p95),
+        f(s.error_mm.max),
+        f(s.orientation_error_deg.median)
+    );
 }
 
 fn print_summary(name: &str, s: &Summary) {

@@ -38,9 +38,16 @@ pub enum CentreArg {
 
 #[derive(Args)]
 pub struct LocateArgs {
-    /// Target image, or a model saved by `surfgrasp model build`
-    #[arg(long)]
-    pub target: Option<PathBuf>,
+    /// Target image, or a model saved by `surfgrasp model build`. Repeatable: every target
+    /// is searched in the same features; the first is the one the single-target fields report
+    #[arg(long, value_name = "FILE")]
+    pub target: Vec<PathBuf>,
+    /// Every target image and `.model` file in a folder (in name order, after any --target)
+    #[arg(long, value_name = "DIR")]
+    pub targets: Option<PathBuf>,
+    /// Most instances of each target reported in `objects` [default: 8]
+    #[arg(long, value_name = "N")]
+    pub max_instances: Option<usize>,
     /// Left image
     #[arg(long)]
     pub left: Option<PathBuf>,
@@ -134,7 +141,8 @@ pub fn locate_params(
 
 /// The inputs, from files or from the built-in sample.
 struct Inputs {
-    model: TargetModel,
+    /// The targets, named; the first is the one the single-target fields report.
+    models: Vec<TargetModel>,
     /// The rig, its robot section set from `--robot` when given.
     rig: StereoRig,
     /// The images (absent with `--pairs`, whose images come one pair per frame).
@@ -148,7 +156,7 @@ struct Inputs {
 fn inputs(a: &LocateArgs) -> Result<Inputs> {
     let params = a.surf.params();
     let given = [
-        a.target.is_some(),
+        !a.target.is_empty() || a.targets.is_some(),
         a.left.is_some(),
         a.right.is_some(),
         !a.rig.is_empty(),
@@ -163,7 +171,6 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     } else if !given.iter().all(|g| *g) {
         bail!("give --target, --left, --right and --rig together, or none of them for the built-in sample");
     }
-    let tp = a.target.as_ref().expect("checked above");
     let rig_name = a
         .rig
         .iter()
@@ -175,21 +182,100 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
         rig.robot = Some(calib_io::load_robot(p)?);
     }
     let t0 = Instant::now();
-    let (model, _) = TargetModel::load_or_build(tp, &params)?;
+    let (models, target_name) = load_targets(a, &params)?;
     let target_ms = elapsed_ms(t0);
     let pair = match (a.left.as_deref(), a.right.as_deref()) {
         (Some(lp), Some(rp)) => Some(StereoPair::load(lp, rp)?),
         _ => None,
     };
     Ok(Inputs {
-        model,
+        models,
         rig,
         pair,
-        target_name: tp.display().to_string(),
+        target_name,
         rig_name,
         sample: None,
         target_ms,
     })
+}
+
+/// File endings `--targets` takes from a folder: the images `image_io` decodes, and models.
+const TARGET_ENDINGS: [&str; 8] = ["png", "jpg", "jpeg", "pgm", "ppm", "tif", "tiff", "model"];
+
+/// The files of `--target` (in order) and of `--targets DIR` (the folder's target files in
+/// name order).
+fn target_files(a: &LocateArgs) -> Result<Vec<PathBuf>> {
+    let mut files = a.target.clone();
+    if let Some(dir) = &a.targets {
+        let entries = std::fs::read_dir(dir)
+            .with_context(|| format!("{}: cannot read the targets folder", dir.display()))?;
+        let mut found = Vec::new();
+        for e in entries {
+            let path = e
+                .with_context(|| format!("{}: cannot read the targets folder", dir.display()))?
+                .path();
+            let ending = path
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_lowercase);
+            if path.is_file() && ending.is_some_and(|e| TARGET_ENDINGS.contains(&e.as_str())) {
+                found.push(path);
+            }
+        }
+        if found.is_empty() {
+            bail!(
+                "{}: no target in the folder (no file ending in {})",
+                dir.display(),
+                TARGET_ENDINGS.join(", ")
+            );
+        }
+        found.sort();
+        files.extend(found);
+    }
+    Ok(files)
+}
+
+/// Every target, loaded or built and named (the model's name, else the file's stem), and
+/// the name the report gives the first; an error naming the file for a target that cannot
+/// be loaded or a name given twice: nothing is located from a half-loaded set.
+fn load_targets(
+    a: &LocateArgs,
+    params: &surfgrasp_surf::SurfParams,
+) -> Result<(Vec<TargetModel>, String)> {
+    let files = target_files(a)?;
+    let mut models: Vec<TargetModel> = Vec::with_capacity(files.len());
+    for (i, path) in files.iter().enumerate() {
+        let (mut model, _) = TargetModel::load_or_build(path, params)?;
+        if model.name.is_none() {
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+            let name = stem.unwrap_or_else(|| format!("target {}", i + 1));
+            surfgrasp::model::check_name(&name)
+                .map_err(|why| anyhow::anyhow!("{}: the file's name {name:?} cannot name a target: {why} (give the model a name with `model build --name`)", path.display()))?;
+            model.name = Some(name);
+        }
+        if let Some(j) = models.iter().position(|m| m.name == model.name) {
+            bail!(
+                "{}: target name {:?} is also {}'s: each target needs its own name (`model build --name`)",
+                path.display(),
+                model.name.as_deref().unwrap_or_default(),
+                files[j].display()
+            );
+        }
+        if files.len() > 1
+            && model.params
+                != models
+                    .first()
+                    .map_or(model.params.clone(), |m| m.params.clone())
+        {
+            bail!(
+                "{}: the model was built with other SURF settings than {}: one scene's features cannot serve both",
+                path.display(),
+                files[0].display()
+            );
+        }
+        models.push(model);
+    }
+    Ok((models, files[0].display().to_string()))
 }
 
 /// The built-in sample: rendered images, rig and robot transform (`--robot` overrides it).
@@ -200,6 +286,7 @@ fn sample_inputs(a: &LocateArgs, params: &surfgrasp_surf::SurfParams) -> Result<
     let t1 = Instant::now();
     let mut model = TargetModel::build(&sample.target, params, "<built-in sample target>")?;
     model.target_size_m = Some(sample.target_size_m);
+    model.name = Some("target".into());
     let target_ms = elapsed_ms(t1);
     let mut rig = sample.rig.clone();
     if let Some(p) = &a.robot {
@@ -209,7 +296,7 @@ fn sample_inputs(a: &LocateArgs, params: &surfgrasp_surf::SurfParams) -> Result<
     let mut pair = StereoPair::new(sample.left.clone(), sample.right.clone(), names);
     pair.decode_ms = render_ms;
     Ok(Inputs {
-        model,
+        models: vec![model],
         rig,
         pair: Some(pair),
         target_name: "<built-in sample>".into(),
@@ -254,7 +341,8 @@ struct SampleFile {
 }
 
 pub fn run(a: LocateArgs) -> Result<()> {
-    if a.save_sample.is_some() && (a.target.is_some() || a.left.is_some()) {
+    if a.save_sample.is_some() && (!a.target.is_empty() || a.targets.is_some() || a.left.is_some())
+    {
         bail!("--save-sample writes the built-in sample: give it without --target/--left/--right/--rig");
     }
     let mut inp = inputs(&a)?;
@@ -266,7 +354,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
         rendered: inp.sample.is_some(),
         box_depth_m: box_depth,
     };
-    let locator = Locator::new(inp.model, inp.rig, params)?.with_rig_name(&inp.rig_name);
+    let locator = Locator::with_targets(inp.models, inp.rig, params)?.with_rig_name(&inp.rig_name);
     if let Some(list) = &a.pairs {
         return run_pairs(list, &locator, report_inputs);
     }
@@ -310,7 +398,10 @@ pub fn run(a: LocateArgs) -> Result<()> {
 /// The localisation settings and the box depth, checked; `--target-size` applied to the model.
 fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f64>)> {
     if let Some(t) = &a.target_size {
-        inp.model.target_size_m = Some(crate::model_cmd::parse_size(t)?);
+        let size = crate::model_cmd::parse_size(t)?;
+        for m in &mut inp.models {
+            m.target_size_m = Some(size);
+        }
     }
     if let Some(d) = a.box_depth {
         if !(d.is_finite() && d > 0.0) {
@@ -332,6 +423,15 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
         params.stream_second_look_every = n;
     }
     params.stream_tracking = !a.no_tracking;
+    if let Some(n) = a.max_instances {
+        if !(1..=surfgrasp::localisation::MAX_INSTANCES_LIMIT).contains(&n) {
+            bail!(
+                "--max-instances must be from 1 to {}, got {n}",
+                surfgrasp::localisation::MAX_INSTANCES_LIMIT
+            );
+        }
+        params.max_instances = n;
+    }
     Ok((params, box_depth))
 }
 

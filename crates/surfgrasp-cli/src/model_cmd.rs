@@ -24,6 +24,9 @@ pub struct BuildArgs {
     /// Physical size of the target face, WIDTHxHEIGHT in metres (for pose estimation)
     #[arg(long, value_name = "WxH")]
     pub target_size: Option<String>,
+    /// The target's name in `locate`'s outputs (default there: the model file's stem)
+    #[arg(long)]
+    pub name: Option<String>,
     #[command(flatten)]
     pub surf: SurfArgs,
 }
@@ -51,6 +54,11 @@ pub fn run(c: ModelCommand) -> Result<()> {
                 TargetModel::build(&img, &a.surf.params(), &a.target.display().to_string())?;
             if let Some(s) = &a.target_size {
                 m.target_size_m = Some(parse_size(s)?);
+            }
+            if let Some(name) = &a.name {
+                surfgrasp::model::check_name(name)
+                    .map_err(|why| anyhow::anyhow!("--name {name:?}: {why}"))?;
+                m.name = Some(name.clone());
             }
             m.save(&a.output)?;
             println!(

@@ -10,9 +10,7 @@ use surfgrasp_synth::calibration_views::render_board_views;
 use surfgrasp_synth::manifest::{write_calibration_views, write_set};
 use surfgrasp_synth::render::Texture;
 use surfgrasp_synth::sequence::{DEFAULT_SEQUENCE_DISTANCE_M, DEFAULT_SEQUENCE_TILT_DEG};
-use surfgrasp_synth::workspace::{
-    face_texture, render_set, scene_count, validate, Preset, SynthParams,
-};
+use surfgrasp_synth::workspace::{face_texture, scene_count, validate, Preset, SynthParams};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum PresetArg {
@@ -91,6 +89,14 @@ pub struct SynthArgs {
     /// into calibration/, for `calibrate stereo` [default: 0]
     #[arg(long, value_name = "N")]
     pub calibration_views: Option<usize>,
+    /// Scenes with several objects: this many different targets (their images in
+    /// targets/, for `locate --targets`), 1 to 4 boxes a scene, none covering another; the
+    /// manifest lists every box with its target's name [default: 0, one target]
+    #[arg(long, value_name = "K")]
+    pub targets: Option<usize>,
+    /// With --targets: most boxes of one target in a scene [default: 1]
+    #[arg(long, value_name = "M", requires = "targets")]
+    pub instances_max: Option<usize>,
     /// Print the manifest's summary as JSON
     #[arg(long)]
     pub json: bool,
@@ -138,8 +144,13 @@ pub fn params(a: &SynthArgs) -> Result<SynthParams> {
         box_depth_m: a.box_depth.unwrap_or(d.box_depth_m),
         right_rotation_deg: a.right_rotation.unwrap_or(d.right_rotation_deg),
         calibration_views: a.calibration_views.unwrap_or(d.calibration_views),
+        targets: a.targets.unwrap_or(d.targets),
+        instances_max: a.instances_max.unwrap_or(d.instances_max),
         ..d
     };
+    if a.targets == Some(0) {
+        bail!("--targets must be at least 1");
+    }
     if let Some(t) = &a.texture {
         p.texture = Some(texture_of(t)?);
     }
@@ -188,10 +199,10 @@ pub fn run(a: SynthArgs) -> Result<()> {
         )
         .expect("a valid template"),
     );
-    let scenes = render_set(&p, &|| bar.inc(1));
+    let scenes = surfgrasp_synth::set::render_set(&p, &|| bar.inc(1));
     let boards = render_board_views(&p, &|| bar.inc(1));
     bar.finish_and_clear();
-    let generator = json!({
+    let mut generator = json!({
         "preset": match p.preset { Preset::Paper => "paper", Preset::Random => "random", Preset::Sequence => "sequence" },
         "seed": p.seed, "count": n, "distance_m": p.distance_m, "max_tilt_deg": p.max_tilt_deg,
         "max_occlusion": p.max_occlusion, "occluder_centre_fraction": p.occluder_centre_fraction, "absent_fraction": p.absent_fraction, "distortion": p.distortion,
@@ -200,6 +211,10 @@ pub fn run(a: SynthArgs) -> Result<()> {
         "texture": a.texture.as_ref().map(|t| t.display().to_string()),
         "tool": concat!("surfgrasp ", env!("CARGO_PKG_VERSION")),
     });
+    if p.targets > 0 {
+        generator["targets"] = json!(p.targets);
+        generator["instances_max"] = json!(p.instances_max);
+    }
     let face = face_texture(&p);
     let calibration = (!boards.is_empty())
         .then(|| write_calibration_views(&a.out, &boards))

@@ -178,6 +178,7 @@ pub fn render_board_view(p: &SynthParams, sheet: &Texture, index: usize) -> Boar
             side_px_per_m: 100.0,
             shade: [1.0; 6],
         }),
+        boxes: Vec::new(),
         surfaces: vec![Surface {
             centre: Vector3::new(0.0, 0.0, wall_z),
             ax: Vector3::x(),

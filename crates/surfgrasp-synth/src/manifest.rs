@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::calibration_views::{BoardView, CalibrationSet, BOARD, SQUARE_M};
 use super::render::Texture;
-use super::workspace::{preset_robot, set_rig, Preset, RenderedScene, SynthParams};
+use super::workspace::{preset_robot, set_rig, ObjectTruth, Preset, RenderedScene, SynthParams};
 use surfgrasp::calib_io::opencv::rig_yaml;
 use surfgrasp::calib_io::robot::robot_yaml;
 use surfgrasp::error::{Error, Result};
@@ -32,6 +32,31 @@ pub struct ManifestScene {
     /// Whether the face's centre is hidden from the left camera (by an occluder in front).
     #[serde(default)]
     pub centre_hidden: bool,
+    /// In a set with several targets, every box of the scene (the fields above then describe
+    /// the first target's nearest box).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<ManifestObject>,
+}
+
+/// One box of a scene with several objects.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ManifestObject {
+    /// The target's name (see [`Manifest::targets`]).
+    pub target: String,
+    pub camera_xyz_m: [f64; 3],
+    pub robot_xyz_m: [f64; 3],
+    pub camera_quaternion_xyzw: [f64; 4],
+    pub distance_m: f64,
+    pub tilt_deg: f64,
+    pub spin_deg: f64,
+}
+
+/// A target of a set with several.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ManifestTarget {
+    pub name: String,
+    /// Its image, relative to the manifest.
+    pub image: String,
 }
 
 /// The whole manifest.
@@ -53,6 +78,10 @@ pub struct Manifest {
     /// its scenes are then the frames of one video, in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pairs: Option<String>,
+    /// A set with several targets: each one's name and image (all in one folder, for
+    /// `locate --targets`); `target` is then the first one's image.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub targets: Vec<ManifestTarget>,
 }
 
 impl Manifest {
@@ -90,6 +119,7 @@ pub fn write_set(
         .map(|v| v.round().clamp(0.0, 255.0) as u8)
         .collect();
     save_gray_png(&dir.join("target.png"), face.width, face.height, &face_u8)?;
+    let targets = write_targets(dir, p)?;
     let rig = set_rig(p);
     let rig_path = dir.join("rig.yml");
     std::fs::write(&rig_path, rig_yaml(&rig, &[])).map_err(io(&rig_path))?;
@@ -119,6 +149,11 @@ pub fn write_set(
             spin_deg: t.spin_deg,
             occlusion: t.occlusion,
             centre_hidden: t.centre_hidden,
+            objects: t
+                .objects
+                .iter()
+                .map(|o| object_entry(o, &targets))
+                .collect(),
         });
     }
     let mut m = Manifest {
@@ -134,6 +169,7 @@ pub fn write_set(
         generator,
         calibration,
         pairs: None,
+        targets,
     };
     if p.preset == Preset::Sequence {
         m.pairs = Some("pairs.txt".into());
@@ -152,6 +188,41 @@ pub fn write_set(
     )
     .map_err(io(&mp))?;
     Ok(m)
+}
+
+/// The images of a set's several targets in `dir/targets/` (none for a set of one).
+fn write_targets(dir: &Path, p: &SynthParams) -> Result<Vec<ManifestTarget>> {
+    if p.targets == 0 {
+        return Ok(Vec::new());
+    }
+    let sub = dir.join("targets");
+    std::fs::create_dir_all(&sub).map_err(io(&sub))?;
+    let mut out = Vec::new();
+    for (k, t) in crate::several::target_textures(p).iter().enumerate() {
+        let name = crate::several::target_name(k);
+        let image = format!("targets/{name}.png");
+        let px: Vec<u8> = t
+            .pixels
+            .iter()
+            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .collect();
+        save_gray_png(&dir.join(&image), t.width, t.height, &px)?;
+        out.push(ManifestTarget { name, image });
+    }
+    Ok(out)
+}
+
+fn object_entry(o: &ObjectTruth, targets: &[ManifestTarget]) -> ManifestObject {
+    let v = |v: &nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+    ManifestObject {
+        target: targets[o.target].name.clone(),
+        camera_xyz_m: v(&o.camera_xyz),
+        robot_xyz_m: v(&o.robot_xyz),
+        camera_quaternion_xyzw: surfgrasp::geometry::rotation::quaternion_xyzw(&o.camera_rotation),
+        distance_m: o.camera_xyz.norm(),
+        tilt_deg: o.tilt_deg,
+        spin_deg: o.spin_deg,
+    }
 }
 
 /// Writes calibration views into `dir/calibration/` (`left_01.png`, `right_01.png`, ...) and

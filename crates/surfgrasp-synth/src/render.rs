@@ -79,6 +79,9 @@ pub struct Surface {
 pub struct World {
     pub textures: Vec<Texture>,
     pub target: Option<BoxObject>,
+    /// More boxes: the other objects of a scene with several (their faces are other targets'
+    /// or more instances of one).
+    pub boxes: Vec<BoxObject>,
     /// Table, wall, clutter, occluders.
     pub surfaces: Vec<Surface>,
     /// Value where a ray hits nothing.
@@ -229,11 +232,16 @@ impl World {
                 }
             }
         }
-        if let Some(b) = &self.target {
-            if let Some((t, v)) = b.hit(self, o, d, nearest.map_or(f64::INFINITY, |n| n.0)) {
-                let _ = t;
-                return v;
+        let mut before = nearest.map_or(f64::INFINITY, |n| n.0);
+        let mut hit = None;
+        for b in self.target.iter().chain(&self.boxes) {
+            if let Some((t, v)) = b.hit(self, o, d, before) {
+                before = t;
+                hit = Some(v);
             }
+        }
+        if let Some(v) = hit {
+            return v;
         }
         match nearest {
             Some((_, i, x, y)) => self.surfaces[i].shade(self, x, y),
@@ -316,6 +324,7 @@ mod tests {
                 side_px_per_m: 100.0,
                 shade: [1.0; 6],
             }),
+            boxes: vec![],
             surfaces: vec![],
             background: 0.0,
         };

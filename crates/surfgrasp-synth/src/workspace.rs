@@ -7,7 +7,6 @@
 //! regenerated alone.
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
-use rayon::prelude::*;
 
 use super::placement::{box_lowest_y, face_inside_both, facing, tilted_facing};
 use super::render::{render, BoxObject, Surface, Texture, World};
@@ -72,6 +71,12 @@ pub struct SynthParams {
     pub right_rotation_deg: f64,
     /// Chessboard views to render for `calibrate stereo` (default 0: none).
     pub calibration_views: usize,
+    /// Different targets in a scene with several objects (default 0: the classic scene of
+    /// one target; `random` only): 1 to 4 boxes a scene, each showing one of them
+    /// ([`crate::several`]).
+    pub targets: usize,
+    /// Most boxes of one target in such a scene (default 1).
+    pub instances_max: usize,
 }
 
 impl Default for SynthParams {
@@ -95,6 +100,8 @@ impl Default for SynthParams {
             supersample: 3,
             right_rotation_deg: 0.0,
             calibration_views: 0,
+            targets: 0,
+            instances_max: 1,
         }
     }
 }
@@ -119,9 +126,48 @@ pub struct SceneTruth {
     pub occlusion: f64,
     /// Whether the face's centre is hidden from the left camera.
     pub centre_hidden: bool,
+    /// In a scene with several objects, every box (empty otherwise); the fields above then
+    /// describe the first target's nearest box.
+    pub objects: Vec<ObjectTruth>,
+}
+
+/// One box of a scene with several objects (left camera frame).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectTruth {
+    /// Which target's face it shows (its index in the set's list).
+    pub target: usize,
+    /// Centre of the face.
+    pub camera_xyz: Vector3<f64>,
+    pub robot_xyz: Vector3<f64>,
+    /// The face's frame, as [`SceneTruth::camera_rotation`].
+    pub camera_rotation: Rotation3<f64>,
+    pub tilt_deg: f64,
+    pub spin_deg: f64,
 }
 
 impl SceneTruth {
+    /// The truth of a scene with several objects: `objects`, with the single-target fields
+    /// taken from the first target's nearest box (absent when it has none).
+    pub fn of_objects(name: String, objects: Vec<ObjectTruth>) -> SceneTruth {
+        let first = objects
+            .iter()
+            .filter(|o| o.target == 0)
+            .min_by(|a, b| a.camera_xyz.norm().total_cmp(&b.camera_xyz.norm()));
+        SceneTruth {
+            name,
+            present: first.is_some(),
+            camera_xyz: first.map(|o| o.camera_xyz),
+            robot_xyz: first.map(|o| o.robot_xyz),
+            camera_rotation: first.map(|o| o.camera_rotation),
+            distance_m: first.map(|o| o.camera_xyz.norm()),
+            tilt_deg: first.map(|o| o.tilt_deg),
+            spin_deg: first.map(|o| o.spin_deg),
+            occlusion: 0.0,
+            centre_hidden: false,
+            objects,
+        }
+    }
+
     pub fn quaternion_xyzw(&self) -> Option<[f64; 4]> {
         self.camera_rotation.as_ref().map(quaternion_xyzw)
     }
@@ -193,6 +239,12 @@ pub fn face_texture(p: &SynthParams) -> Texture {
     })
 }
 
+/// Most targets of a set with several.
+pub const MAX_TARGETS: usize = 64;
+
+/// Most boxes in one scene of a set with several targets.
+pub const MAX_OBJECTS: usize = 4;
+
 /// A synthetic-set setting outside its range; the message names the flag.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -228,6 +280,18 @@ pub fn validate(p: &SynthParams) -> std::result::Result<(), InvalidSetting> {
     if !(p.noise >= 0.0 && p.blur >= 0.0 && p.supersample >= 1 && p.supersample <= 8) {
         return bad("noise and blur must be >= 0, supersample 1-8".into());
     }
+    if p.targets > MAX_TARGETS {
+        return bad(format!("--targets {}: at most {MAX_TARGETS}", p.targets));
+    }
+    if p.targets > 0 && p.preset != Preset::Random {
+        return bad("--targets: several targets need the random preset".into());
+    }
+    if !(1..=MAX_OBJECTS).contains(&p.instances_max) {
+        return bad(format!(
+            "--instances-max {}: need 1-{}",
+            p.instances_max, MAX_OBJECTS
+        ));
+    }
     if p.right_rotation_deg.is_nan() || p.right_rotation_deg.abs() > 10.0 {
         return bad(format!(
             "--right-rotation {}: need at most 10 degrees (the views must overlap)",
@@ -262,7 +326,7 @@ pub(crate) fn clutter(seed: u64, w: usize, h: usize) -> Texture {
 
 /// A scene with its textures and nothing in it yet. Textures: 0 the face, 1 the box sides,
 /// 2 the wall, 3 the table, 4 clutter, 5 a decoy face.
-fn empty_world(p: &SynthParams, face: &Texture, rng: &mut Rng) -> World {
+pub(crate) fn empty_world(p: &SynthParams, face: &Texture, rng: &mut Rng) -> World {
     let wall = if p.backgrounds.is_empty() {
         clutter(rng.next_u64(), 512, 512)
     } else {
@@ -278,6 +342,7 @@ fn empty_world(p: &SynthParams, face: &Texture, rng: &mut Rng) -> World {
             clutter(rng.next_u64(), 320, 240),
         ],
         target: None,
+        boxes: Vec::new(),
         surfaces: Vec::new(),
         background: 60.0,
     }
@@ -293,7 +358,7 @@ pub fn sequence_path(p: &SynthParams) -> sequence::Path {
 }
 
 /// The random stream of scene `index` of a set.
-fn scene_rng(p: &SynthParams, index: usize) -> Rng {
+pub(crate) fn scene_rng(p: &SynthParams, index: usize) -> Rng {
     Rng::new(
         p.seed
             .wrapping_mul(0x9E37_79B9)
@@ -414,6 +479,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
             spin_deg: present.then_some(spin),
             occlusion: if present { occlusion } else { 0.0 },
             centre_hidden,
+            objects: Vec::new(),
         },
         left: to_u8(left),
         right: to_u8(right),
@@ -423,7 +489,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
 /// The scene's lighting: its gain and the direction towards the light (camera frame: up is
 /// -y, towards the camera -z). The paper's lab is evenly lit; random scenes vary in gain and
 /// direction.
-fn lighting(p: &SynthParams, rng: &mut Rng) -> (f64, Vector3<f64>) {
+pub(crate) fn lighting(p: &SynthParams, rng: &mut Rng) -> (f64, Vector3<f64>) {
     match p.preset {
         Preset::Paper => (1.0, Vector3::new(0.3, -0.8, -0.5).normalize()),
         Preset::Random | Preset::Sequence => (
@@ -478,7 +544,12 @@ fn add_box_and_table(
 
 /// The wall behind everything, at a random distance behind the box at `centre`, and a few
 /// textured panels on the wall side of the box (clutter).
-fn add_wall_and_clutter(world: &mut World, centre: &Vector3<f64>, gain: f64, rng: &mut Rng) {
+pub(crate) fn add_wall_and_clutter(
+    world: &mut World,
+    centre: &Vector3<f64>,
+    gain: f64,
+    rng: &mut Rng,
+) {
     let wall_z = centre.z + 0.35 + rng.range(0.0, 0.5);
     world.surfaces.push(Surface {
         centre: Vector3::new(0.0, 0.0, wall_z),
@@ -511,7 +582,7 @@ fn add_wall_and_clutter(world: &mut World, centre: &Vector3<f64>, gain: f64, rng
 
 /// The face's tilt (its normal against the line of sight) and spin (its x axis against the
 /// camera's, seen along the line of sight), degrees.
-fn face_angles(centre: &Vector3<f64>, axes: &Rotation3<f64>) -> (f64, f64) {
+pub(crate) fn face_angles(centre: &Vector3<f64>, axes: &Rotation3<f64>) -> (f64, f64) {
     let line_of_sight = centre.normalize();
     let normal_in = axes.matrix().column(2).into_owned();
     let tilt = normal_in
@@ -532,21 +603,8 @@ fn face_angles(centre: &Vector3<f64>, axes: &Rotation3<f64>) -> (f64, f64) {
     (tilt, spin)
 }
 
-/// Renders every scene of a set (scenes in parallel; each scene is deterministic alone).
-pub fn render_set(p: &SynthParams, progress: &(dyn Fn() + Sync)) -> Vec<RenderedScene> {
-    let face = face_texture(p);
-    (0..scene_count(p))
-        .into_par_iter()
-        .map(|i| {
-            let s = render_scene(p, &face, i);
-            progress();
-            s
-        })
-        .collect()
-}
-
 /// A random face pose whose front corners lie inside both images (6 px margin).
-fn random_pose(
+pub(crate) fn random_pose(
     p: &SynthParams,
     rig: &StereoRig,
     rng: &mut Rng,

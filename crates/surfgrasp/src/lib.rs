@@ -73,6 +73,7 @@ pub mod locator;
 pub mod matching;
 pub mod model;
 pub mod npy;
+pub mod objects;
 pub mod pose;
 pub mod report;
 pub mod stereo;

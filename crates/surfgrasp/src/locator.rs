@@ -18,8 +18,10 @@
 
 use crate::util::elapsed_ms;
 use std::borrow::Cow;
+use std::fmt;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -29,8 +31,12 @@ use crate::error::{Error, Result};
 use crate::features;
 use crate::geometry::Point;
 use crate::image_io::{load_gray, GrayImage};
-use crate::localisation::{self, Found, Localisation, LocateParams, Method, NotFound, Outcome};
+use crate::localisation::{
+    self, Found, Localisation, LocateParams, Method, NotFound, Outcome, MAX_INSTANCES_LIMIT,
+};
+use crate::matching::index::TargetIndex;
 use crate::model::TargetModel;
+use crate::objects::{locate_objects, Object, Objects, Search};
 use crate::stereo::rig::StereoRig;
 
 /// Wall-clock times of one pair, milliseconds, decoding excluded.
@@ -83,6 +89,9 @@ pub struct Frame {
     /// it) rather than by the full detection.
     pub tracked: bool,
     pub timing: PairTiming,
+    /// Every instance of every target located ([`crate::objects`]; a tracked frame holds
+    /// only the tracked instance), and the sightings rejected.
+    pub objects: Objects,
 }
 
 impl Frame {
@@ -285,21 +294,56 @@ pub struct ListedFrame {
 /// # Ok(())
 /// # }
 /// ```
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct Locator {
-    model: TargetModel,
+    /// The targets; the first is the one the single-target fields report.
+    targets: Vec<TargetModel>,
+    names: Vec<String>,
+    /// Every target's features, for the search of several instances.
+    index: Arc<TargetIndex>,
     rig: StereoRig,
     params: LocateParams,
     rig_name: String,
+}
+
+impl fmt::Debug for Locator {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Locator")
+            .field("targets", &self.names)
+            .field("rig", &self.rig)
+            .field("params", &self.params)
+            .field("rig_name", &self.rig_name)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Locator {
     /// A locator for `model` seen by `rig` (whose robot section, when present, gives the
     /// robot frame), with `params`. Errors for settings no localisation can work with.
     pub fn new(model: TargetModel, rig: StereoRig, params: LocateParams) -> Result<Self> {
+        Self::with_targets(vec![model], rig, params)
+    }
+
+    /// A locator for several targets ([`crate::objects`]): each frame's features are computed
+    /// once and searched for every instance of each. The first target is the one the
+    /// single-target results ([`Frame::localisation`]) report. Each target is named by its
+    /// [`TargetModel::name`] (`target 1`, `target 2`, ... when it has none). Errors for no
+    /// targets, two of one name, or targets whose SURF settings differ (one scene's features
+    /// cannot serve them all).
+    pub fn with_targets(
+        targets: Vec<TargetModel>,
+        rig: StereoRig,
+        params: LocateParams,
+    ) -> Result<Self> {
         check_params(&params)?;
+        let names = target_names(&targets)?;
+        let all: Vec<&Features> = targets.iter().map(|t| &t.features).collect();
+        let gate = params.detect.matching.laplacian_gate;
+        let index = Arc::new(TargetIndex::new(&all, gate));
         Ok(Locator {
-            model,
+            targets,
+            names,
+            index,
             rig,
             params,
             rig_name: "the rig".into(),
@@ -312,8 +356,19 @@ impl Locator {
         self
     }
 
+    /// The first target's model.
     pub fn model(&self) -> &TargetModel {
-        &self.model
+        &self.targets[0]
+    }
+
+    /// Every target's model, in order.
+    pub fn targets(&self) -> &[TargetModel] {
+        &self.targets
+    }
+
+    /// Every target's name, in order.
+    pub fn target_names(&self) -> &[String] {
+        &self.names
     }
 
     pub fn rig(&self) -> &StereoRig {
@@ -416,9 +471,9 @@ impl Locator {
         let rig = self.rig_for(images, names)?;
         let features_of = |i: usize, upsampled: bool| {
             let f = if upsampled {
-                features::extract_upsampled(images[i], &self.model.params)
+                features::extract_upsampled(images[i], &self.targets[0].params)
             } else {
-                features::extract(images[i], &self.model.params, None)
+                features::extract(images[i], &self.targets[0].params, None)
             };
             f.map(|f| f.0).map_err(|e| Error::surf(names[i], e))
         };
@@ -427,7 +482,7 @@ impl Locator {
         let (lf, rf) = (l?, r?);
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
-        let mut loc = localisation::localise(&self.model, &lf, &rf, &rig, &self.params);
+        let mut loc = localisation::localise(self.model(), &lf, &rf, &rig, &self.params);
         let mut timing = PairTiming {
             features: features_ms,
             recognition_and_triangulation: elapsed_ms(t1),
@@ -461,7 +516,7 @@ impl Locator {
                     // layers take about 20 MB, and two at once would take `locate` over 50 MB
                     // resident.
                     let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
-                    let retry = localisation::localise(&self.model, &ul, &ur, &rig, p);
+                    let retry = localisation::localise(self.model(), &ul, &ur, &rig, p);
                     timing.upsampled_retry = Some(elapsed_ms(t2));
                     match retry.outcome {
                         Outcome::Found(_) => {
@@ -479,6 +534,9 @@ impl Locator {
                 }
             }
         }
+        let t3 = Instant::now();
+        let (loc, objects) = self.all_objects(loc, [&features[0], &features[1]], upsampled, &rig);
+        timing.recognition_and_triangulation += elapsed_ms(t3);
         timing.total = elapsed_ms(t0);
         Ok(Frame {
             localisation: loc,
@@ -487,7 +545,62 @@ impl Locator {
             upsampled,
             tracked: false,
             timing,
+            objects,
         })
+    }
+
+    /// Every instance of every target ([`crate::objects::locate_objects`]) besides `first`,
+    /// the first target's single-target result, which stays the frame's result and is one of
+    /// the instances when found; when it was not found and the search found an instance of
+    /// the first target, that instance (the best supported) becomes the frame's result. A
+    /// result of the second look at 2x stands alone: its features are not the native ones.
+    fn all_objects(
+        &self,
+        first: Localisation,
+        features: [&Features; 2],
+        upsampled: bool,
+        rig: &StereoRig,
+    ) -> (Localisation, Objects) {
+        let primary = first.found().is_some().then(|| Object {
+            target: 0,
+            instance: 0,
+            localisation: first.clone(),
+            primary: true,
+        });
+        if upsampled {
+            let objects = primary.into_iter().collect();
+            return (
+                first,
+                Objects {
+                    objects,
+                    rejected: Vec::new(),
+                },
+            );
+        }
+        let search = Search {
+            targets: &self.targets,
+            index: &self.index,
+            rig,
+            params: &self.params,
+        };
+        let had_first = primary.is_some();
+        let mut objects = locate_objects(&search, features, primary);
+        if had_first {
+            return (first, objects);
+        }
+        let best = objects
+            .objects
+            .iter_mut()
+            .filter(|o| o.target == 0)
+            .max_by_key(|o| (o.support(), std::cmp::Reverse(o.instance)));
+        match best {
+            Some(o) => {
+                o.primary = true;
+                let loc = o.localisation.clone();
+                (loc, objects)
+            }
+            None => (first, objects),
+        }
     }
 
     /// One frame of a stream: tracked where the memory predicts the target, when it found it
@@ -500,7 +613,8 @@ impl Locator {
         memory: &StreamMemory,
     ) -> Result<Frame> {
         let mut tried = None;
-        if let (true, Some(track)) = (self.params.stream_tracking, &memory.track) {
+        let tracking = self.params.stream_tracking && self.targets.len() == 1;
+        if let (true, Some(track)) = (tracking, &memory.track) {
             let t0 = Instant::now();
             if let Some(frame) = self.locate_tracked(images, names, track)? {
                 return Ok(frame);
@@ -534,7 +648,7 @@ impl Locator {
         };
         let features_in = |v: usize, (x0, y0, w, h): (usize, usize, usize, usize)| {
             let crop = images[v].crop(x0, y0, w, h);
-            let (mut f, _) = features::extract(&crop, &self.model.params, None)
+            let (mut f, _) = features::extract(&crop, &self.targets[0].params, None)
                 .map_err(|e| Error::surf(names[v], e))?;
             for k in &mut f.keypoints {
                 k.x += x0 as f32;
@@ -550,9 +664,9 @@ impl Locator {
         // Matched only against the features it was found by (when the memory says so); the
         // matches then name the whole model's features.
         let mut loc = match &track.model_features {
-            None => localisation::localise(&self.model, &lf, &rf, &rig, &self.params),
+            None => localisation::localise(self.model(), &lf, &rf, &rig, &self.params),
             Some(ids) => {
-                let subset = self.model.subset(ids);
+                let subset = self.model().subset(ids);
                 localisation::localise(&subset, &lf, &rf, &rig, &self.params)
             }
         };
@@ -568,7 +682,17 @@ impl Locator {
         }
         let recognition = elapsed_ms(t1);
         let total = elapsed_ms(t0);
+        let tracked = Object {
+            target: 0,
+            instance: 0,
+            localisation: loc.clone(),
+            primary: true,
+        };
         Ok(Some(Frame {
+            objects: Objects {
+                objects: vec![tracked],
+                rejected: Vec::new(),
+            },
             localisation: loc,
             features: [lf, rf],
             images: ImageInfo::of(images, names),
@@ -776,6 +900,37 @@ impl Decoding {
 }
 
 /// Settings no localisation can work with: a non-positive or non-finite threshold.
+/// The targets' names ([`Locator::with_targets`]), or the error that forbids the set.
+fn target_names(targets: &[TargetModel]) -> Result<Vec<String>> {
+    let Some(first) = targets.first() else {
+        return Err(Error::Inconsistent {
+            problem: "no target to locate".into(),
+        });
+    };
+    let mut names: Vec<String> = Vec::with_capacity(targets.len());
+    for (i, t) in targets.iter().enumerate() {
+        let name = t
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("target {}", i + 1));
+        if names.contains(&name) {
+            return Err(Error::Inconsistent {
+                problem: format!("two targets are named {name:?}: each target needs its own name"),
+            });
+        }
+        if t.params != first.params {
+            return Err(Error::Inconsistent {
+                problem: format!(
+                    "target {name:?} was built with other SURF settings than target {:?}: one scene's features cannot serve both (build both models with the same settings)",
+                    names.first().map_or(name.as_str(), String::as_str)
+                ),
+            });
+        }
+        names.push(name);
+    }
+    Ok(names)
+}
+
 fn check_params(p: &LocateParams) -> Result<()> {
     let positive = |name: &'static str, v: f64, unit: &'static str| {
         if v.is_finite() && v > 0.0 {
@@ -802,5 +957,13 @@ fn check_params(p: &LocateParams) -> Result<()> {
         "detect.matching.ratio",
         p.detect.matching.ratio as f64,
         "a positive number",
-    )
+    )?;
+    if !(1..=MAX_INSTANCES_LIMIT).contains(&p.max_instances) {
+        return Err(Error::Parameter {
+            name: "max_instances",
+            expected: "a count from 1 to 256",
+            value: p.max_instances.to_string(),
+        });
+    }
+    Ok(())
 }

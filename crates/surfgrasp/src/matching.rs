@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
+pub mod index;
 mod screen;
 use screen::Screen;
 

@@ -8,4 +8,5 @@ mod calibrate_robot;
 mod calibrate_stereo;
 mod detect_match;
 mod locate;
+mod objects;
 mod synth_eval;

@@ -36,6 +36,7 @@ fn edge_errors(cam: &Camera) -> (f64, f64, usize) {
             side_px_per_m: 100.0,
             shade: [1.0; 6],
         }),
+        boxes: vec![],
         surfaces: vec![],
         background: 0.0,
     };

@@ -9,6 +9,7 @@ use surfgrasp::localisation::Method;
 use surfgrasp::{Error, Result};
 use surfgrasp_viz::plot::{Marker, Plot, Series};
 
+use super::objects::{summarise, ObjectSummary, SceneObjects};
 use super::synthetic::{subsets, SceneResult, Summary};
 
 /// `eval --json`: the summary, the subsets' summaries and every scene.
@@ -21,6 +22,10 @@ pub struct EvalReport {
     pub summary: Summary,
     pub subsets: BTreeMap<String, Summary>,
     pub time_s: f64,
+    /// A set with several targets: recall, false positives and errors of the instances, over
+    /// all targets (`"all"`) and per target.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub objects: Option<BTreeMap<String, ObjectSummary>>,
     pub scenes: Vec<SceneResult>,
 }
 
@@ -33,6 +38,8 @@ impl EvalReport {
         time_s: f64,
     ) -> Self {
         let subs = subsets(&rows);
+        let per_scene: Vec<SceneObjects> = rows.iter().filter_map(|r| r.objects.clone()).collect();
+        let objects = (!per_scene.is_empty()).then(|| summarise(&per_scene));
         EvalReport {
             manifest: manifest.display().to_string(),
             method,
@@ -40,6 +47,7 @@ impl EvalReport {
             summary: subs[0].1.clone(),
             subsets: subs.into_iter().collect(),
             time_s,
+            objects,
             scenes: rows,
         }
     }

@@ -9,6 +9,8 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::objects::{score_objects, SceneObjects};
+pub use super::stats::Stats;
 use crate::manifest::{Manifest, ManifestScene};
 use surfgrasp::calib_io::{load_rig, load_robot};
 use surfgrasp::error::Result;
@@ -54,39 +56,9 @@ pub struct SceneResult {
     pub upsampled: bool,
     /// Features + recognition + triangulation, decoding excluded.
     pub time_ms: f64,
-}
-
-/// Mean, median, 95th percentile and maximum.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct Stats {
-    pub n: usize,
-    pub mean: Option<f64>,
-    pub median: Option<f64>,
-    pub p95: Option<f64>,
-    pub max: Option<f64>,
-}
-
-impl Stats {
-    /// The statistics of `v`; percentiles by linear interpolation between order statistics.
-    pub fn of(v: &[f64]) -> Stats {
-        if v.is_empty() {
-            return Stats::default();
-        }
-        let mut s = v.to_vec();
-        s.sort_by(f64::total_cmp);
-        let q = |p: f64| {
-            let x = p * (s.len() - 1) as f64;
-            let (i, f) = (x.floor() as usize, x.fract());
-            s[i] + f * (s[(i + 1).min(s.len() - 1)] - s[i])
-        };
-        Stats {
-            n: s.len(),
-            mean: Some(s.iter().sum::<f64>() / s.len() as f64),
-            median: Some(q(0.5)),
-            p95: Some(q(0.95)),
-            max: Some(s[s.len() - 1]),
-        }
-    }
+    /// A set with several targets: every box against the instances located.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub objects: Option<SceneObjects>,
 }
 
 /// Detection and accuracy over a set of scenes.
@@ -213,9 +185,30 @@ pub fn evaluate(
     };
     let mut rig = rig;
     rig.robot = Some(load_robot(base.join(&m.robot))?);
-    let (mut model, _) = TargetModel::load_or_build(base.join(&m.target), surf)?;
-    model.target_size_m = Some(m.target_size_m);
-    let locator = Locator::new(model, rig, params.clone())?.with_rig_name("the manifest's rig");
+    let mut models = Vec::new();
+    let files: Vec<(Option<String>, String)> = match m.targets.is_empty() {
+        true => vec![(None, m.target.clone())],
+        false => m
+            .targets
+            .iter()
+            .map(|t| (Some(t.name.clone()), t.image.clone()))
+            .collect(),
+    };
+    for (name, file) in files {
+        let (mut model, _) = TargetModel::load_or_build(base.join(file), surf)?;
+        model.target_size_m = Some(m.target_size_m);
+        model.name = name;
+        models.push(model);
+    }
+    let several = models.len() > 1 || !m.targets.is_empty();
+    let locator =
+        Locator::with_targets(models, rig, params.clone())?.with_rig_name("the manifest's rig");
+    let names = several.then(|| locator.target_names().to_vec());
+    let score = |s: &ManifestScene, f: &Frame| {
+        let mut r = score(s, f);
+        r.objects = names.as_ref().map(|n| score_objects(s, f, n));
+        r
+    };
     let load = |s: &ManifestScene| StereoPair::load(&base.join(&s.left), &base.join(&s.right));
     let rows = if m.pairs.is_some() {
         // A sequence: the frames of one video, in order, through the stream (whose frames
@@ -284,22 +277,6 @@ fn score(s: &ManifestScene, run: &Frame) -> SceneResult {
         inliers: [ev.left.inliers.len(), ev.right.inliers.len()],
         upsampled: run.upsampled,
         time_ms,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stats_of_a_known_sample() {
-        let s = Stats::of(&[4.0, 1.0, 3.0, 2.0, 5.0]);
-        assert_eq!(s.n, 5);
-        assert_eq!(s.mean, Some(3.0));
-        assert_eq!(s.median, Some(3.0));
-        assert_eq!(s.max, Some(5.0));
-        // p95 of 1..5: position 0.95 * 4 = 3.8 -> 4 + 0.8.
-        assert!((s.p95.unwrap() - 4.8).abs() < 1e-12);
-        assert_eq!(Stats::of(&[]).n, 0);
+        objects: None,
     }
 }

@@ -85,8 +85,59 @@ pub fn keypoints_inside(f: &Features, corners: &[Point; 4]) -> Vec<usize> {
         .collect()
 }
 
+/// `q`'s corners moved away from their mean by `factor` and then `px` pixels more (a convex
+/// outline grown to take in the keypoints on its edge).
+pub fn grown(q: &[Point; 4], factor: f64, px: f64) -> [Point; 4] {
+    let c = [
+        q.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+        q.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+    ];
+    q.map(|p| {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        let n = dx.hypot(dy);
+        let k = if n > 0.0 { factor + px / n } else { factor };
+        [c[0] + k * dx, c[1] + k * dy]
+    })
+}
+
+/// The area two convex polygons share, as a fraction of the smaller one's (0 when either has
+/// no area): Sutherland and Hodgman's clipping of one by each edge of the other ("Reentrant
+/// polygon clipping", CACM 1974), exact for convex clip polygons.
+pub fn overlap_share(a: &[Point], b: &[Point]) -> f64 {
+    let (aa, ab) = (signed_area(a).abs(), signed_area(b).abs());
+    if aa <= 0.0 || ab <= 0.0 || !(aa.is_finite() && ab.is_finite()) {
+        return 0.0;
+    }
+    // Clipping keeps the side of each edge that the clip polygon's interior is on.
+    let sense = signed_area(b).signum();
+    let mut poly: Vec<Point> = a.to_vec();
+    for i in 0..b.len() {
+        let (e0, e1) = (b[i], b[(i + 1) % b.len()]);
+        let side = |p: Point| {
+            sense * ((e1[0] - e0[0]) * (p[1] - e0[1]) - (e1[1] - e0[1]) * (p[0] - e0[0]))
+        };
+        let mut out = Vec::with_capacity(poly.len() + 1);
+        for k in 0..poly.len() {
+            let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
+            let (sp, sq) = (side(p), side(q));
+            if sp >= 0.0 {
+                out.push(p);
+            }
+            if (sp >= 0.0) != (sq >= 0.0) {
+                let t = sp / (sp - sq);
+                out.push([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]);
+            }
+        }
+        poly = out;
+        if poly.len() < 3 {
+            return 0.0;
+        }
+    }
+    signed_area(&poly).abs() / aa.min(ab)
+}
+
 /// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
-fn inside_convex(q: &[Point; 4], p: Point) -> bool {
+pub fn inside_convex(q: &[Point; 4], p: Point) -> bool {
     let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
     let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
     s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
@@ -95,6 +146,21 @@ fn inside_convex(q: &[Point; 4], p: Point) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two unit squares shifted by half a side share half; one inside a larger one shares
+    /// all of the smaller; apart, nothing; either corner order.
+    #[test]
+    fn overlap_of_squares() {
+        let sq = |x: f64, y: f64, s: f64| [[x, y], [x + s, y], [x + s, y + s], [x, y + s]];
+        assert!((overlap_share(&sq(0.0, 0.0, 1.0), &sq(0.5, 0.0, 1.0)) - 0.5).abs() < 1e-12);
+        assert!((overlap_share(&sq(0.2, 0.2, 0.5), &sq(0.0, 0.0, 2.0)) - 1.0).abs() < 1e-12);
+        assert_eq!(overlap_share(&sq(0.0, 0.0, 1.0), &sq(3.0, 0.0, 1.0)), 0.0);
+        let mut rev = sq(0.5, 0.5, 1.0);
+        rev.reverse();
+        assert!((overlap_share(&sq(0.0, 0.0, 1.0), &rev) - 0.25).abs() < 1e-12);
+        let g = grown(&sq(0.0, 0.0, 2.0), 1.0, 2f64.sqrt());
+        assert!((g[0][0] + 1.0).abs() < 1e-12 && (g[2][1] - 3.0).abs() < 1e-12);
+    }
 
     #[test]
     fn outline_checks() {

@@ -28,7 +28,9 @@ pub use centre::{
     EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_FACE_PAIRS, MIN_WINDOW_SUPPORT,
     PLANAR_SPREAD_PX,
 };
-pub use params::{Centre, LocateParams, Method, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO};
+pub use params::{
+    Centre, LocateParams, Method, MAX_INSTANCES_LIMIT, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO,
+};
 
 use crate::detection::{detect_target, Detection, Miss, Outline};
 use crate::geometry::View;
@@ -92,6 +94,13 @@ pub enum NotFound {
     },
     /// The two centres are not on each other's epipolar lines.
     EpipolarError { error_px: f64, max_px: f64 },
+    /// The disparity is below [`LocateParams::min_disparity_px`]: the point lies too far for
+    /// stereo to place it (or the two images show the same view).
+    TooFar {
+        disparity_px: f64,
+        min_px: f64,
+        distance_m: f64,
+    },
     /// Not found at the native resolution, and the images are too large for the second look
     /// at 2x.
     TooLargeForSecondLook {
@@ -149,6 +158,14 @@ impl fmt::Display for NotFound {
                 f,
                 "epipolar error {error_px:.2} px exceeds {max_px} px: the two views disagree (a wrong detection in one image, or a rig file that does not belong to these images)"
             ),
+            NotFound::TooFar {
+                disparity_px,
+                min_px,
+                distance_m,
+            } => write!(
+                f,
+                "disparity {disparity_px:.3} px is below the {min_px} px a located target needs (the point would lie {distance_m:.1} m away, where a pixel of disparity error moves it by more than its distance; the same view in both images?)"
+            ),
             NotFound::TooLargeForSecondLook { native, max_pixels } => write!(
                 f,
                 "{native}; no second look at 2x (images above {max_pixels} pixels)"
@@ -197,6 +214,21 @@ impl Evidence {
     /// The evidence of an outline carried over from the other view, when one was.
     pub fn transferred(&self) -> Option<&TransferNote> {
         self.transfer.as_ref().and_then(|t| t.as_ref().ok())
+    }
+
+    /// Renames the scene features the evidence names: feature `k` of the features it was
+    /// found among is feature `left[k]` (`right[k]`) of the view's full set (localisation run
+    /// on a region's features, reported against the frame's).
+    pub fn rename_scene_features(&mut self, left: &[usize], right: &[usize]) {
+        for m in &mut self.left.matches {
+            m.scene = left[m.scene];
+        }
+        for m in &mut self.right.matches {
+            m.scene = right[m.scene];
+        }
+        for (l, r) in &mut self.surface_pairs {
+            (*l, *r) = (left[*l], right[*r]);
+        }
     }
 
     /// Why `view` has no outline (`None` when it has one).
@@ -560,7 +592,15 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFoun
     }
     let epipolar = p.epipolar_error_px;
     let camera_xyz = p.camera_xyz;
+    let disparity_px = p.disparity_px;
     ev.point = Some(p);
+    if disparity_px < params.min_disparity_px {
+        return Err(Box::new(NotFound::TooFar {
+            disparity_px,
+            min_px: params.min_disparity_px,
+            distance_m: camera_xyz.norm(),
+        }));
+    }
     if epipolar > params.max_epipolar_px {
         return Err(Box::new(NotFound::EpipolarError {
             error_px: epipolar,

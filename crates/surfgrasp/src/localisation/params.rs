@@ -57,6 +57,11 @@ pub struct LocateParams {
     /// well under a pixel; two views that recognised different things, or a rig file that
     /// belongs to another camera, leave many).
     pub max_epipolar_px: f64,
+    /// Smallest disparity of a located target, pixels (default **1**): below it the depth
+    /// `Z = f B / d` changes by more than itself for a pixel of error (with the synthetic
+    /// rig, f = 800 px and B = 6 cm, a disparity of 1 px is 48 m), so such a point is
+    /// reported as too far rather than placed.
+    pub min_disparity_px: f64,
     /// Fewest homography inliers in the weaker view when the stronger one has at least
     /// `detect.min_inliers` and the two outlines agree: every corner on its partner's epipolar
     /// line within `3 max_epipolar_px`, at a positive disparity (default **5**). Four corners
@@ -94,7 +99,14 @@ pub struct LocateParams {
     /// the full detection in the same frame when that does not pass every check (default
     /// **true**; `--no-tracking` turns it off).
     pub stream_tracking: bool,
+    /// Most instances of each target reported in one frame ([`crate::objects`]; default
+    /// **8**, `--max-instances`): after an instance is accepted its region leaves the search
+    /// and the search runs again, so each instance costs one more verification.
+    pub max_instances: usize,
 }
+
+/// The largest [`LocateParams::max_instances`] accepted.
+pub const MAX_INSTANCES_LIMIT: usize = 256;
 
 /// Fewest homography inliers per view in stereo (default **8**, against 12 for one image): a
 /// stereo detection is corroborated by the other view (both must find the target, and their
@@ -119,6 +131,7 @@ impl Default for LocateParams {
             method: Method::Default,
             centre: Centre::Local,
             max_epipolar_px: 2.0,
+            min_disparity_px: 1.0,
             weak_min_inliers: 5,
             weak_min_inlier_ratio: 0.06,
             transfer_min_inliers: 6,
@@ -126,6 +139,7 @@ impl Default for LocateParams {
             upsampled_retry_max_pixels: 2_100_000,
             stream_second_look_every: 8,
             stream_tracking: true,
+            max_instances: 8,
         }
     }
 }

@@ -42,6 +42,10 @@ fn bounded(v: f32) -> bool {
     v.abs() <= MAX_ABS
 }
 
+/// Largest `k` of [`Screen::candidates_k`] (a larger one is taken as this: fewer
+/// candidates, so callers keep `k` within it).
+pub(super) const MAX_K: usize = 2 * LANES;
+
 /// Rows per block: one vector of eight lanes.
 const LANES: usize = 8;
 
@@ -88,19 +92,46 @@ impl Screen {
         a.clear();
         a.resize(self.norms.len(), 0.0);
         dots(q, &self.blocks, self.len, a);
-        select(a, &self.norms, qn, out);
+        select(a, &self.norms, qn, 2, out);
+        true
+    }
+}
+
+impl Screen {
+    /// Writes to `out` the rows that can be among the `k` nearest of `q`, in increasing
+    /// order (the bound of the module documentation with the `k`-th smallest upper end in
+    /// place of the second: the `k`-th smallest exact distance is at most it, so every row
+    /// among the `k` nearest reaches down to it); false (and nothing written) when `q` is
+    /// outside the screened range. `a` is scratch.
+    pub(super) fn candidates_k(
+        &self,
+        q: &[f32],
+        k: usize,
+        a: &mut Vec<f32>,
+        out: &mut Vec<usize>,
+    ) -> bool {
+        out.clear();
+        if k == 0 || q.len() != self.len || !q.iter().all(|&v| bounded(v)) {
+            return false;
+        }
+        let qn: f32 = q.iter().map(|v| v * v).sum();
+        a.clear();
+        a.resize(self.norms.len(), 0.0);
+        dots(q, &self.blocks, self.len, a);
+        select(a, &self.norms, qn, k.clamp(1, MAX_K), out);
         true
     }
 }
 
 /// Turns the dot products `a` into the rows whose interval `[A_j - delta_j, A_j + delta_j]`
-/// reaches down to the second smallest upper end, written to `out` in increasing order. In
-/// lanes of eight (a padding row's infinite norm makes its upper end infinite and its lower
-/// end NaN, which no comparison passes): the two smallest upper ends of each lane, then of
-/// the sixteen (the second smallest overall is some lane's smallest or second smallest),
-/// then a compare per lane.
+/// reaches down to a bound on the `k`-th smallest upper end (`k` at most [`MAX_K`]), written
+/// to `out` in increasing order. In lanes of eight (a padding row's infinite norm makes its
+/// upper end infinite and its lower end NaN, which no comparison passes): the two smallest
+/// upper ends of each lane, sixteen values of sixteen different rows, whose `k`-th smallest
+/// is at least the `k`-th smallest overall, and exactly it for `k <= 2` (the two smallest
+/// overall are some lanes' smallest or second smallest); then a compare per lane.
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn select(a: &mut [f32], norms: &[f32], qn: f32, out: &mut Vec<usize>) {
+fn select(a: &mut [f32], norms: &[f32], qn: f32, k: usize, out: &mut Vec<usize>) {
     let (mut m1, mut m2) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
     for (ac, nc) in a.chunks_exact_mut(LANES).zip(norms.chunks_exact(LANES)) {
         for l in 0..LANES {
@@ -115,19 +146,15 @@ fn select(a: &mut [f32], norms: &[f32], qn: f32, out: &mut Vec<usize>) {
             m1[l] = if m1[l] < hi { m1[l] } else { hi };
         }
     }
-    let (mut u1, mut u2) = (f32::INFINITY, f32::INFINITY);
-    for u in m1.into_iter().chain(m2) {
-        if u < u1 {
-            u2 = u1;
-            u1 = u;
-        } else if u < u2 {
-            u2 = u;
-        }
-    }
+    let mut ends = [f32::INFINITY; 2 * LANES];
+    ends[..LANES].copy_from_slice(&m1);
+    ends[LANES..].copy_from_slice(&m2);
+    ends.sort_unstable_by(f32::total_cmp);
+    let bound = ends[k.clamp(1, 2 * LANES) - 1];
     for (c, ac) in a.chunks_exact(LANES).enumerate() {
         let mut mask = 0u32;
         for (l, &lo) in ac.iter().enumerate() {
-            mask |= ((lo <= u2) as u32) << l;
+            mask |= ((lo <= bound) as u32) << l;
         }
         while mask != 0 {
             out.push(c * LANES + mask.trailing_zeros() as usize);

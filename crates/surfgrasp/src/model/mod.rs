@@ -50,6 +50,9 @@ pub struct TargetModel {
     /// all.
     #[serde(default)]
     pub plain_features: Option<usize>,
+    /// The target's name (`model build --name`); `None`: callers name it after its file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
 }
 
 /// How much less precise, as a factor on the localisation sigma, a tilted-view feature's
@@ -83,6 +86,7 @@ impl TargetModel {
             plain_features: self
                 .plain_features
                 .map(|p| indices.iter().filter(|&&i| i < p).count()),
+            name: self.name.clone(),
         }
     }
 
@@ -94,6 +98,28 @@ impl TargetModel {
             _ => 1.0,
         }
     }
+}
+
+/// Longest target name accepted, in characters.
+pub const MAX_NAME_CHARS: usize = 128;
+
+/// Whether `name` can name a target: 1 to [`MAX_NAME_CHARS`] characters, none of them a
+/// control character or whitespace other than a space, not only spaces (it labels overlays
+/// and outputs, and other tools build frame and topic names from it).
+pub fn check_name(name: &str) -> std::result::Result<(), String> {
+    let chars = name.chars().count();
+    if name.trim().is_empty() || chars > MAX_NAME_CHARS {
+        return Err(format!(
+            "a name has 1 to {MAX_NAME_CHARS} characters, not all spaces"
+        ));
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| c.is_control() || (c.is_whitespace() && *c != ' '))
+    {
+        return Err(format!("contains the character {c:?}"));
+    }
+    Ok(())
 }
 
 impl TargetModel {
@@ -160,6 +186,7 @@ impl TargetModel {
             features: f,
             target_size_m: None,
             plain_features: Some(plain),
+            name: None,
         })
     }
 
@@ -226,6 +253,11 @@ impl TargetModel {
                 m.plain_features,
                 f.keypoints.len()
             )));
+        }
+        if let Some(name) = &m.name {
+            if let Err(why) = check_name(name) {
+                return Err(bad(format!("name {name:?}: {why}")));
+            }
         }
         if let Some([w, h]) = m.target_size_m {
             if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) {

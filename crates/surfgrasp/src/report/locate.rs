@@ -3,23 +3,14 @@
 use serde::Serialize;
 use surfgrasp_surf::SurfParams;
 
-use super::{xyz, DetectionReport, ImageReport};
+use super::objects::{ObjectReport, RejectedReport};
+use super::parts::{GraspReport, PoseReport, SideReport};
+use super::{xyz, ImageReport};
 use crate::geometry::rotation::{quaternion_xyzw, rotation_error_deg};
-use crate::geometry::{Point, Rigid, View};
 use crate::localisation::{
     Agreement, Centre, Found, LocateParams, Method, PlaneCentre, MAX_AGREEMENT_SIGMA,
 };
-use crate::locator::{Frame, ImageInfo, Locator};
-use crate::pose::{grasp, PoseEstimate};
-
-/// One view of a located frame: its detection, the image point triangulated and the image.
-#[derive(Clone, Debug, Serialize)]
-pub struct SideReport {
-    #[serde(flatten)]
-    pub detection: DetectionReport,
-    pub image_point: Option<Point>,
-    pub image: ImageReport,
-}
+use crate::locator::{Frame, Locator};
 
 /// The rig a frame was located with.
 #[derive(Clone, Debug, Serialize)]
@@ -54,129 +45,6 @@ pub struct LocateTiming {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<f64>,
     pub total: f64,
-}
-
-/// A pose in one frame.
-#[derive(Clone, Debug, Serialize)]
-pub struct PoseSide {
-    pub position_m: [f64; 3],
-    pub quaternion_xyzw: [f64; 4],
-}
-
-impl PoseSide {
-    pub fn new(p: &Rigid) -> Self {
-        PoseSide {
-            position_m: xyz(&p.translation.vector),
-            quaternion_xyzw: quaternion_xyzw(&p.rotation),
-        }
-    }
-}
-
-/// The monocular cross-check of the pose and how far it is from the stereo pose.
-#[derive(Clone, Debug, Serialize)]
-pub struct MonocularReport {
-    pub camera: PoseSide,
-    pub position_difference_m: f64,
-    pub rotation_difference_deg: f64,
-}
-
-/// The face's 6-DoF pose: target frame to camera frame (and robot frame), its uncertainty
-/// and the points it rests on.
-#[derive(Clone, Debug, Serialize)]
-pub struct PoseReport {
-    pub camera: PoseSide,
-    pub robot: Option<PoseSide>,
-    pub std_position_m: [f64; 3],
-    pub std_rotation_deg: [f64; 3],
-    pub reprojection_rms_px: [f64; 2],
-    pub points_triangulated: usize,
-    pub points_used: usize,
-    pub monocular: Option<MonocularReport>,
-}
-
-impl PoseReport {
-    /// The report of `p`, with the same pose in the robot frame when known.
-    pub fn new(p: &PoseEstimate, in_robot: Option<&Rigid>) -> Self {
-        PoseReport {
-            camera: PoseSide::new(&p.camera),
-            robot: in_robot.map(PoseSide::new),
-            std_position_m: p.std_position_m,
-            std_rotation_deg: p.std_rotation_deg,
-            reprojection_rms_px: p.reprojection_rms_px,
-            points_triangulated: p.points_triangulated,
-            points_used: p.points_used,
-            monocular: p.monocular.as_ref().map(|m| MonocularReport {
-                camera: PoseSide::new(m),
-                position_difference_m: (m.translation.vector - p.camera.translation.vector).norm(),
-                rotation_difference_deg: rotation_error_deg(&m.rotation, &p.camera.rotation),
-            }),
-        }
-    }
-}
-
-/// The box's axes in the grasp's frame.
-#[derive(Clone, Debug, Serialize)]
-pub struct Axes {
-    pub x: [f64; 3],
-    pub y: [f64; 3],
-    pub z: [f64; 3],
-}
-
-/// A parallel gripper's contacts and jaw opening.
-#[derive(Clone, Debug, Serialize)]
-pub struct ParallelGrasp {
-    pub contacts_m: [[f64; 3]; 2],
-    pub width_m: f64,
-}
-
-/// A three-finger hand's contacts.
-#[derive(Clone, Debug, Serialize)]
-pub struct ThreeFingerGrasp {
-    pub contacts_m: [[f64; 3]; 3],
-}
-
-/// Grasp points on the box behind the face, in the robot frame (the camera frame without a
-/// robot transform, as `frame` says).
-#[derive(Clone, Debug, Serialize)]
-pub struct GraspReport {
-    pub frame: &'static str,
-    pub box_depth_m: f64,
-    pub box_centre_m: [f64; 3],
-    pub axes: Axes,
-    pub approach: [f64; 3],
-    pub parallel: ParallelGrasp,
-    pub three_finger: ThreeFingerGrasp,
-}
-
-impl GraspReport {
-    /// The grasp of a box of face `size_m` and depth `depth_m` at the face's pose in the
-    /// robot frame when known (`in_robot`), else in the camera frame (`p.camera`).
-    pub fn new(p: &PoseEstimate, in_robot: Option<&Rigid>, size_m: [f64; 2], depth_m: f64) -> Self {
-        let (pose, frame) = match in_robot {
-            Some(r) => (*r, "robot"),
-            None => (p.camera, "camera"),
-        };
-        let g = grasp(&pose, size_m, depth_m);
-        let col = |k: usize| xyz(&g.axes.column(k).into_owned());
-        GraspReport {
-            frame,
-            box_depth_m: depth_m,
-            box_centre_m: xyz(&g.box_centre),
-            axes: Axes {
-                x: col(0),
-                y: col(1),
-                z: col(2),
-            },
-            approach: xyz(&g.approach),
-            parallel: ParallelGrasp {
-                contacts_m: g.parallel.map(|c| xyz(&c)),
-                width_m: g.parallel_width_m,
-            },
-            three_finger: ThreeFingerGrasp {
-                contacts_m: g.three_finger.map(|c| xyz(&c)),
-            },
-        }
-    }
 }
 
 /// The built-in sample's truth and the errors against it.
@@ -329,6 +197,11 @@ pub struct LocateReport {
     /// The frame's number in a stream, from 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frame: Option<usize>,
+    /// Every instance of every target located, ordered by target and instance (with one
+    /// target, its first instance is the one the fields above report, `primary`).
+    pub objects: Vec<ObjectReport>,
+    /// The sightings that did not become instances, and why.
+    pub rejected: Vec<RejectedReport>,
 }
 
 impl LocateReport {
@@ -339,16 +212,7 @@ impl LocateReport {
         let (model, rig, params) = (locator.model(), locator.rig(), locator.params());
         let found = loc.found();
         let point = ev.point.as_ref();
-        let side = |i: usize, view: View, d, info: &ImageInfo| SideReport {
-            detection: DetectionReport::with_reason(d, ev.view_miss(view).map(|m| m.to_string())),
-            image_point: ev.image_points.map(|p| p[i]),
-            image: ImageReport {
-                path: info.name.clone(),
-                width: info.width,
-                height: info.height,
-                keypoints: frame.features[i].len(),
-            },
-        };
+        let [left, right] = super::parts::sides(loc, frame);
         let t = &frame.timing;
         let pose = loc.pose();
         let in_robot = found.and_then(|f| f.robot_pose.as_ref());
@@ -357,8 +221,8 @@ impl LocateReport {
             reason: loc.not_found().map(|n| n.to_string()),
             method: loc.method,
             centre: params.centre,
-            left: side(0, View::Left, &ev.left, &frame.images[0]),
-            right: side(1, View::Right, &ev.right, &frame.images[1]),
+            left,
+            right,
             transferred: ev.transferred().map(|n| n.to_string()),
             disparity_px: point.map(|p| p.disparity_px),
             epipolar_error_px: point.map(|p| p.epipolar_error_px),
@@ -402,6 +266,18 @@ impl LocateReport {
             centre_agreement: found
                 .and_then(|f| f.centre.pose_agreement.as_ref().map(CentreAgreement::new)),
             frame: None,
+            objects: frame
+                .objects
+                .objects
+                .iter()
+                .filter_map(|o| ObjectReport::new(o, frame, locator, inputs.box_depth_m))
+                .collect(),
+            rejected: frame
+                .objects
+                .rejected
+                .iter()
+                .map(|r| RejectedReport::new(r, locator))
+                .collect(),
         }
     }
 }

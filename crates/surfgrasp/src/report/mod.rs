@@ -8,15 +8,21 @@
 
 mod calibration;
 mod locate;
+mod objects;
+mod parts;
 
 pub use calibration::{
     CameraReport, CameraStdReport, RectificationReport, RmsReport, RobotCalibrationReport,
     RotationReport, StereoCalibrationReport, ViewErrorReport, ViewReport, ViewRmsReport,
 };
 pub use locate::{
-    Axes, CentreAgreement, FaceFitReport, FrameError, GraspReport, LocateInputs,
-    LocateParamsReport, LocateReport, LocateTiming, MonocularReport, ParallelGrasp, PathOnly,
-    PathReport, PoseReport, PoseSide, RigReport, SampleTruth, SideReport, ThreeFingerGrasp,
+    CentreAgreement, FaceFitReport, FrameError, LocateInputs, LocateParamsReport, LocateReport,
+    LocateTiming, PathOnly, PathReport, RigReport, SampleTruth,
+};
+pub use objects::{ObjectReport, RejectedReport};
+pub use parts::{
+    Axes, GraspReport, MonocularReport, ParallelGrasp, PoseReport, PoseSide, SideReport,
+    ThreeFingerGrasp,
 };
 
 use serde::Serialize;
