@@ -29,6 +29,11 @@ pub struct BenchArgs {
     /// then null), for quicker comparisons
     #[arg(long, requires = "locate")]
     pub found_only: bool,
+    /// With --locate: time the found frame against catalogues of these many targets (the
+    /// sample's target and others, procedural, that the scene does not hold), side by side in
+    /// one run, e.g. 1,4,16,64
+    #[arg(long, requires = "locate", value_name = "N,...", value_delimiter = ',')]
+    pub targets: Vec<usize>,
     #[command(flatten)]
     pub surf: SurfArgs,
 }
@@ -67,6 +72,76 @@ fn bench_locate(a: &BenchArgs) -> Result<()> {
             "median_ms": {"features": median(&mut feat), "recognition_triangulation_pose": median(&mut loc), "total": median(&mut total)},
             "min_ms": {"features": min(&feat), "recognition_triangulation_pose": min(&loc), "total": min(&total)},
             "not_found_frame": absent}})
+    );
+    Ok(())
+}
+
+/// Most targets `bench --locate --targets` builds.
+const MAX_BENCH_TARGETS: usize = 256;
+
+/// Medians of the found frame of the built-in sample located against catalogues of
+/// `a.targets` targets each: the sample's target first, then targets with procedural faces of
+/// the same size that the scene does not hold. The catalogues are timed in rounds, one frame
+/// of each per round, so that they share the machine's moments alike.
+fn bench_targets(a: &BenchArgs) -> Result<()> {
+    let params = a.surf.params();
+    let s = synth::stereo_sample::paper_sample()?;
+    let most = a.targets.iter().copied().max().unwrap_or(1);
+    if a.targets.contains(&0) || most > MAX_BENCH_TARGETS {
+        anyhow::bail!("--targets takes counts from 1 to {MAX_BENCH_TARGETS}");
+    }
+    let mut models = Vec::with_capacity(most);
+    let (tw, th) = (s.target.width(), s.target.height());
+    for k in 0..most {
+        let img = if k == 0 {
+            s.target.clone()
+        } else {
+            GrayImage::from_u8(tw, th, synth::texture::texture_u8(tw, th, 1000 + k as u64))?
+        };
+        let mut m = surfgrasp::model::TargetModel::build(&img, &params, "<bench target>")?;
+        m.target_size_m = Some(s.target_size_m);
+        m.name = Some(format!("target {k}"));
+        models.push(m);
+    }
+    let locators = a
+        .targets
+        .iter()
+        .map(|&n| {
+            Locator::with_targets(models[..n].to_vec(), s.rig.clone(), LocateParams::default())
+        })
+        .collect::<surfgrasp::Result<Vec<_>>>()?;
+    let runs = a.runs.max(1);
+    let mut times = vec![(Vec::new(), Vec::new()); locators.len()];
+    let mut found = vec![0usize; locators.len()];
+    for i in 0..runs + 2 {
+        for (k, locator) in locators.iter().enumerate() {
+            let run =
+                locator.locate_named([&s.left, &s.right], ["<sample left>", "<sample right>"])?;
+            found[k] = run.objects.objects.len();
+            if i >= 2 {
+                times[k].0.push(run.timing.recognition_and_triangulation);
+                times[k].1.push(run.timing.total);
+            }
+        }
+    }
+    let base = median(&mut times[0].1.clone());
+    let rows: Vec<serde_json::Value> = a
+        .targets
+        .iter()
+        .zip(times.iter_mut())
+        .zip(&found)
+        .map(|((&n, (rec, total)), &objects)| {
+            let features: usize = models[..n].iter().map(|m| m.features.len()).sum();
+            let t = median(total);
+            json!({"targets": n, "target_features": features, "objects_found": objects,
+                "median_ms": {"recognition_triangulation_pose": median(rec), "total": t},
+                "min_ms": {"total": min(total)}, "total_over_first": t / base})
+        })
+        .collect();
+    println!(
+        "{}",
+        json!({"locate_targets": {"image": "<built-in stereo sample 640x480>", "threads": rayon::current_num_threads(),
+            "runs": runs, "catalogues": rows}})
     );
     Ok(())
 }
@@ -121,6 +196,9 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    if a.locate && !a.targets.is_empty() {
+        return bench_targets(&a);
+    }
     if a.locate {
         return bench_locate(&a);
     }

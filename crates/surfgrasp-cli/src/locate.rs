@@ -364,14 +364,28 @@ pub fn run(a: LocateArgs) -> Result<()> {
     let pair = inp.pair.expect("inputs() loads the pair without --pairs");
     let frame = locator.locate_pair(&pair)?;
     if let Some(out) = &a.overlay {
-        surfgrasp_viz::draw::locate_overlay(
-            &pair.left,
-            locator.rig(),
-            locator.model(),
-            &frame.localisation,
-        )
-        .save(out)
-        .with_context(|| format!("{}: cannot write the overlay", out.display()))?;
+        let objects = &frame.objects.objects;
+        // One instance of one target is drawn as before; several are labelled by name.
+        let labelled = locator.targets().len() > 1 || objects.len() > 1;
+        let image = if labelled {
+            surfgrasp_viz::draw::objects_overlay(
+                &pair.left,
+                locator.rig(),
+                locator.targets(),
+                locator.target_names(),
+                objects,
+            )
+        } else {
+            surfgrasp_viz::draw::locate_overlay(
+                &pair.left,
+                locator.rig(),
+                locator.model(),
+                &frame.localisation,
+            )
+        };
+        image
+            .save(out)
+            .with_context(|| format!("{}: cannot write the overlay", out.display()))?;
     }
     if a.json {
         let mut report = LocateReport::new(&frame, &locator, &report_inputs);
@@ -384,6 +398,8 @@ pub fn run(a: LocateArgs) -> Result<()> {
             ));
         }
         crate::print_json(&report)?;
+    } else if locator.targets().len() > 1 || frame.objects.objects.len() > 1 {
+        print_objects(&frame, &locator);
     } else {
         print_human(&frame, inp.sample.as_ref());
         if frame.upsampled {
@@ -473,6 +489,47 @@ fn run_pairs(list: &Path, locator: &Locator, mut inputs: LocateInputs) -> Result
         );
     }
     Ok(())
+}
+
+/// Every instance located, one line each, then the rejected sightings' count.
+fn print_objects(frame: &Frame, locator: &Locator) {
+    let names = locator.target_names();
+    let objects = &frame.objects.objects;
+    println!(
+        "{} instance(s) of {} target(s) located",
+        objects.len(),
+        names.len()
+    );
+    for o in objects {
+        let Some(f) = o.localisation.found() else {
+            continue;
+        };
+        let (c, ev) = (f.camera_xyz, &o.localisation.evidence);
+        let robot = f.robot_xyz.map_or(String::new(), |r| {
+            format!(
+                ", robot ({:+.1}, {:+.1}, {:+.1}) mm",
+                r.x * 1e3,
+                r.y * 1e3,
+                r.z * 1e3
+            )
+        });
+        println!(
+            "  {} #{}: camera ({:+.1}, {:+.1}, {:+.1}) mm{robot}, {} / {} inliers",
+            names[o.target],
+            o.instance,
+            c.x * 1e3,
+            c.y * 1e3,
+            c.z * 1e3,
+            ev.left.inliers.len(),
+            ev.right.inliers.len()
+        );
+    }
+    if !frame.objects.rejected.is_empty() {
+        println!(
+            "{} sighting(s) rejected (see --json)",
+            frame.objects.rejected.len()
+        );
+    }
 }
 
 fn print_human(frame: &Frame, sample: Option<&StereoSample>) {

@@ -56,8 +56,21 @@ def test_the_sample_located_from_python_as_the_cli_locates_it(cli, sample):
     # to_dict() is the CLI's JSON, but for the inputs' names and the timings.
     got = result.to_dict()
     assert set(got) == set(expected)
-    for key in set(expected) - {"timing_ms", "target", "left", "right", "rig"}:
+    for key in set(expected) - {"timing_ms", "target", "left", "right", "rig", "objects"}:
         assert got[key] == expected[key], key
+    # Every instance too, but for the inputs' names: the images' and the target's (the
+    # CLI's is its file's stem; an array has none).
+    def unnamed(objects):
+        out = []
+        for o in objects:
+            o = {k: v for k, v in o.items() if k != "target"}
+            for side in ("left", "right"):
+                o[side] = {k: v for k, v in o[side].items() if k != "image"}
+            out.append(o)
+        return out
+    assert len(got["objects"]) == len(expected["objects"]) == 1
+    assert unnamed(got["objects"]) == unnamed(expected["objects"])
+    assert got["objects"][0]["camera_xyz_m"] == got["camera_xyz_m"]
     for side in ("left", "right"):
         assert set(got[side]) == set(expected[side])
         for key in set(expected[side]) - {"image"}:

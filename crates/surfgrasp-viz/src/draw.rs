@@ -6,6 +6,7 @@ use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut, draw_line_segme
 use surfgrasp::detection::Detection;
 use surfgrasp::geometry::RigidExt;
 use surfgrasp::localisation::Localisation;
+use surfgrasp::objects::Object;
 use surfgrasp::{GrayImage, StereoRig, TargetModel};
 use surfgrasp_surf::{Features, Keypoint};
 
@@ -150,12 +151,41 @@ pub fn locate_overlay(
     loc: &Localisation,
 ) -> RgbImage {
     let mut img = gray_to_rgb(left.width(), left.height(), &left.to_u8());
+    draw_localisation(&mut img, rig, model, loc);
+    img
+}
+
+/// Every located instance drawn on the left image as [`locate_overlay`] draws one, each
+/// labelled with its target's name and instance number (`names`, indexed by
+/// [`Object::target`]) beside its outline's first corner.
+pub fn objects_overlay(
+    left: &GrayImage,
+    rig: &StereoRig,
+    models: &[TargetModel],
+    names: &[String],
+    objects: &[Object],
+) -> RgbImage {
+    let mut img = gray_to_rgb(left.width(), left.height(), &left.to_u8());
+    for o in objects {
+        let loc = &o.localisation;
+        draw_localisation(&mut img, rig, &models[o.target], loc);
+        if let Some(c) = loc.evidence.left.corners() {
+            let label = format!("{} #{}", names[o.target], o.instance);
+            let (x, y) = (c[0][0].round() as i32 + 2, c[0][1].round() as i32 - 10);
+            crate::plot::draw_text(&mut img, x, y.max(0), &label, 1, [255, 220, 0]);
+        }
+    }
+    img
+}
+
+/// One localisation's outline, centre and (with a pose) axes drawn onto `img`.
+fn draw_localisation(img: &mut RgbImage, rig: &StereoRig, model: &TargetModel, loc: &Localisation) {
     let ev = &loc.evidence;
     if let Some(c) = ev.left.corners() {
         for i in 0..4 {
             let (a, b) = (c[i], c[(i + 1) % 4]);
             draw_line_segment_mut(
-                &mut img,
+                img,
                 (a[0] as f32, a[1] as f32),
                 (b[0] as f32, b[1] as f32),
                 Rgb([255, 220, 0]),
@@ -164,7 +194,7 @@ pub fn locate_overlay(
     }
     if let Some(ip) = ev.image_points {
         draw_cross_mut(
-            &mut img,
+            img,
             Rgb([255, 0, 255]),
             ip[0][0].round() as i32,
             ip[0][1].round() as i32,
@@ -182,7 +212,7 @@ pub fn locate_overlay(
             if let (Some(a), Some(b)) = (o, rig.left.project(&p.camera.apply(&e))) {
                 if sane(&a) && sane(&b) {
                     draw_line_segment_mut(
-                        &mut img,
+                        img,
                         (a[0] as f32, a[1] as f32),
                         (b[0] as f32, b[1] as f32),
                         Rgb(colour),
@@ -191,5 +221,4 @@ pub fn locate_overlay(
             }
         }
     }
-    img
 }

@@ -66,6 +66,7 @@ pub mod error;
 pub mod features;
 pub mod geometry;
 pub mod homography;
+pub mod identities;
 pub mod image_io;
 pub mod limits;
 pub mod localisation;

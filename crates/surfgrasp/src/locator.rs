@@ -30,6 +30,7 @@ use surfgrasp_surf::Features;
 use crate::error::{Error, Result};
 use crate::features;
 use crate::geometry::Point;
+use crate::identities::Identities;
 use crate::image_io::{load_gray, GrayImage};
 use crate::localisation::{
     self, Found, Localisation, LocateParams, Method, NotFound, Outcome, MAX_INSTANCES_LIMIT,
@@ -404,12 +405,12 @@ impl Locator {
         let mut memory = StreamMemory::new(&self.params);
         pairs.into_iter().map(move |pair| {
             let pair = pair?;
-            let frame = self.locate_in_stream(
+            let mut frame = self.locate_in_stream(
                 [&pair.left, &pair.right],
                 [&pair.names[0], &pair.names[1]],
                 &memory,
             );
-            memory.record(frame.as_ref().ok());
+            memory.record(frame.as_mut().ok());
             frame
         })
     }
@@ -433,10 +434,10 @@ impl Locator {
             };
             next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
-            let frame = pair.and_then(|p| {
+            let mut frame = pair.and_then(|p| {
                 self.locate_in_stream([&p.left, &p.right], [&p.names[0], &p.names[1]], &memory)
             });
-            memory.record(frame.as_ref().ok());
+            memory.record(frame.as_mut().ok());
             Some(Ok(ListedFrame {
                 paths,
                 decode_ms,
@@ -496,7 +497,9 @@ impl Locator {
         let small = images
             .iter()
             .all(|im| im.width() * im.height() <= p.upsampled_retry_max_pixels);
-        let wanted = p.upsampled_retry && p.method == Method::Default;
+        // With several targets, the second look is not taken: it would serve the first
+        // target alone at the cost of a frame's features four times over.
+        let wanted = p.upsampled_retry && p.method == Method::Default && self.targets.len() == 1;
         if let (true, Outcome::NotFound(native)) = (wanted, &loc.outcome) {
             let native = Box::new(native.clone());
             match (small, second_look) {
@@ -566,6 +569,7 @@ impl Locator {
             instance: 0,
             localisation: first.clone(),
             primary: true,
+            track_id: None,
         });
         if upsampled {
             let objects = primary.into_iter().collect();
@@ -687,6 +691,7 @@ impl Locator {
             instance: 0,
             localisation: loc.clone(),
             primary: true,
+            track_id: None,
         };
         Ok(Some(Frame {
             objects: Objects {
@@ -787,6 +792,8 @@ struct StreamMemory {
     found_last: bool,
     since_second_look: usize,
     track: Option<Track>,
+    /// Which instance is which across the frames.
+    identities: Identities,
 }
 
 impl StreamMemory {
@@ -798,6 +805,7 @@ impl StreamMemory {
             // The stream's first frame may look again.
             since_second_look: usize::MAX / 2,
             track: None,
+            identities: Identities::default(),
         }
     }
 
@@ -833,9 +841,11 @@ impl StreamMemory {
         }
     }
 
-    /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing).
-    fn record(&mut self, frame: Option<&Frame>) {
+    /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing),
+    /// giving its instances their track ids.
+    fn record(&mut self, frame: Option<&mut Frame>) {
         let Some(frame) = frame else { return };
+        self.identities.assign(&mut frame.objects.objects);
         self.found_last = frame.found().is_some();
         let ev = &frame.localisation.evidence;
         let outlines = (ev.left.outline(), ev.right.outline());

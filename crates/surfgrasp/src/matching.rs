@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use surfgrasp_surf::Features;
 
 pub mod index;
+pub mod kmeans_tree;
 mod screen;
 use screen::Screen;
 

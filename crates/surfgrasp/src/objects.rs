@@ -62,6 +62,8 @@ pub struct Object {
     /// Whether it is the frame's single-target result (the first target's best-supported
     /// instance, which the frame's top-level fields report).
     pub primary: bool,
+    /// In a stream, the id this instance keeps from frame to frame ([`crate::identities`]).
+    pub track_id: Option<u64>,
 }
 
 impl Object {
@@ -388,6 +390,7 @@ fn localise_candidate(
         instance: 0,
         localisation: loc,
         primary: false,
+        track_id: None,
     };
     match overlapping(&object, claimed) {
         Some(r) => Err(reject(r)),

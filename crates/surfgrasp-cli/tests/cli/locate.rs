@@ -432,10 +432,15 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
     );
     let truth: Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("truth.json")).unwrap()).unwrap();
+    // A stream's frame is a single call's, but for its number, its timing and the ids its
+    // instances keep across frames.
     let strip = |mut v: Value| {
         let o = v.as_object_mut().unwrap();
         o.remove("timing_ms");
         o.remove("frame");
+        for inst in o["objects"].as_array_mut().unwrap() {
+            inst.as_object_mut().unwrap().remove("track_id");
+        }
         v
     };
     let single = strip(json(&[

@@ -252,3 +252,65 @@ fn bad_target_sets_are_refused_by_name() {
         assert_eq!(o["target"], "cereal box");
     }
 }
+
+/// `--pairs` with several targets: each instance keeps its `track_id` while it stays where
+/// it was (the same pair three times), and the boxes of another scene, elsewhere, get new ids.
+#[test]
+fn a_stream_keeps_each_instance_id() {
+    let tmp = temp_dir();
+    let (d, m) = three_target_set(&tmp);
+    let pair = |k: usize| {
+        let sc = &m["scenes"][k];
+        format!(
+            "{} {}\n",
+            sc["left"].as_str().unwrap(),
+            sc["right"].as_str().unwrap()
+        )
+    };
+    let list = d.join("list.txt");
+    std::fs::write(&list, [pair(0), pair(0), pair(0), pair(1)].concat()).unwrap();
+    let out = ok(&[
+        "locate",
+        "--targets",
+        s(&d.join("targets")),
+        "--rig",
+        s(&d.join("rig.yml")),
+        "--pairs",
+        s(&list),
+        "--json",
+    ]);
+    let frames: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let ids = |f: &Value| -> Vec<(String, u64)> {
+        let mut v: Vec<(String, u64)> = f["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| {
+                (
+                    o["target"].as_str().unwrap().to_string(),
+                    o["track_id"].as_u64().unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let first = ids(&frames[0]);
+    assert_eq!(first.len(), 3, "{first:?}");
+    let distinct: std::collections::BTreeSet<u64> = first.iter().map(|x| x.1).collect();
+    assert_eq!(distinct.len(), 3, "one id per instance");
+    for f in &frames[1..3] {
+        assert_eq!(ids(f), first);
+    }
+    let later = ids(&frames[3]);
+    assert!(!later.is_empty());
+    for (_, id) in &later {
+        assert!(
+            !distinct.contains(id),
+            "scene 2's boxes are new: {later:?} after {first:?}"
+        );
+    }
+}

@@ -20,6 +20,10 @@
 use rayon::prelude::*;
 use surfgrasp_surf::Features;
 
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::kmeans_tree::KMeansTree;
 use super::screen::Screen;
 use super::{dist2_bounded, Match, MatchParams};
 
@@ -28,6 +32,16 @@ use super::{dist2_bounded, Match, MatchParams};
 /// (a lower bound: the test is then stricter, never looser).
 pub const K: usize = 8;
 const _: () = assert!(K <= super::screen::MAX_K);
+
+/// Rows of one sign above which the search runs in a [`KMeansTree`] (default **4096**,
+/// about three targets' features of one sign): below, the exact scan costs less than the
+/// tree saves, and small catalogues keep exact matches.
+pub const TREE_MIN_ROWS: usize = 4096;
+
+/// Rows a tree search compares exactly (default **384**, FLANN's "checks"): on
+/// descriptors of the synthetic targets it finds the exact nearest neighbour of about 95 % of
+/// the queries that have a near one (docs/measurements.md).
+pub const TREE_CHECKS: usize = 384;
 
 /// How far apart, in the target image's pixels, two target features must lie to count as
 /// different points: 1.5 times the nearest feature's scale, at least 4 pixels (a blob's
@@ -45,6 +59,16 @@ struct Group {
     points: Vec<[f32; 3]>,
     descriptors: Vec<f32>,
     screen: Option<Screen>,
+    /// Above [`TREE_MIN_ROWS`] rows, the tree the search runs in instead of the exact scan.
+    tree: Option<KMeansTree>,
+}
+
+/// Scratch of one worker's queries.
+#[derive(Default)]
+struct Scratch {
+    approx: Vec<f32>,
+    candidates: Vec<usize>,
+    queue: BinaryHeap<Reverse<(u32, u32)>>,
 }
 
 /// The features of several targets in one index ([`TargetIndex::match_scene`]).
@@ -76,6 +100,7 @@ impl TargetIndex {
                             points: Vec::new(),
                             descriptors: Vec::new(),
                             screen: None,
+                            tree: None,
                         });
                         groups.len() - 1
                     }
@@ -87,7 +112,11 @@ impl TargetIndex {
             }
         }
         for g in &mut groups {
-            g.screen = Screen::new(&g.descriptors, descriptor_len);
+            if g.rows.len() > TREE_MIN_ROWS {
+                g.tree = Some(KMeansTree::build(&g.descriptors, descriptor_len));
+            } else {
+                g.screen = Screen::new(&g.descriptors, descriptor_len);
+            }
         }
         TargetIndex {
             groups,
@@ -115,29 +144,26 @@ impl TargetIndex {
         let found: Vec<Option<(usize, Match)>> = pool
             .par_iter()
             .with_min_len(16)
-            .map_init(
-                || (Vec::new(), Vec::new()),
-                |(a, cand), &j| {
-                    let sign = if params.laplacian_gate {
-                        scene.keypoints[j].laplacian_sign
-                    } else {
-                        0
+            .map_init(Scratch::default, |scratch, &j| {
+                let sign = if params.laplacian_gate {
+                    scene.keypoints[j].laplacian_sign
+                } else {
+                    0
+                };
+                let g = self.groups.iter().find(|g| g.sign == sign)?;
+                let near = self.nearest(g, scene.descriptor(j), scratch);
+                let &(d1, row) = near.as_slice().first()?;
+                let d2 = distinct_second(g, &near)?;
+                let (t, i) = g.rows[row];
+                (d1 < r2 * d2).then(|| {
+                    let m = Match {
+                        target: i as usize,
+                        scene: j,
+                        distance: d1.sqrt(),
                     };
-                    let g = self.groups.iter().find(|g| g.sign == sign)?;
-                    let near = self.nearest(g, scene.descriptor(j), a, cand);
-                    let &(d1, row) = near.as_slice().first()?;
-                    let d2 = distinct_second(g, &near)?;
-                    let (t, i) = g.rows[row];
-                    (d1 < r2 * d2).then(|| {
-                        let m = Match {
-                            target: i as usize,
-                            scene: j,
-                            distance: d1.sqrt(),
-                        };
-                        (t as usize, m)
-                    })
-                },
-            )
+                    (t as usize, m)
+                })
+            })
             .collect();
         for (t, m) in found.into_iter().flatten() {
             out[t].push(m);
@@ -146,23 +172,32 @@ impl TargetIndex {
     }
 
     /// The [`K`] nearest rows of `q` in `g`, nearest first (ties to the lower row).
-    fn nearest(&self, g: &Group, q: &[f32], a: &mut Vec<f32>, cand: &mut Vec<usize>) -> Nearest {
+    /// Exact below [`TREE_MIN_ROWS`] rows; above, among the rows of the tree's search.
+    fn nearest(&self, g: &Group, q: &[f32], scratch: &mut Scratch) -> Nearest {
         let n = self.descriptor_len;
-        let screened = g
-            .screen
-            .as_ref()
-            .is_some_and(|s| s.candidates_k(q, K, a, cand));
-        if !screened {
-            cand.clear();
-            cand.extend(0..g.rows.len());
-        }
         let mut best = Nearest::default();
-        for &r in cand.iter() {
+        let mut consider = |r: usize| {
             let bound = best.bound();
             let d = dist2_bounded(q, &g.descriptors[r * n..(r + 1) * n], bound);
             if d < bound {
                 best.insert(d, r);
             }
+        };
+        if let Some(tree) = &g.tree {
+            tree.search(q, TREE_CHECKS, &mut scratch.queue, &mut consider);
+            return best;
+        }
+        let cand = &mut scratch.candidates;
+        let screened = g
+            .screen
+            .as_ref()
+            .is_some_and(|s| s.candidates_k(q, K, &mut scratch.approx, cand));
+        if !screened {
+            cand.clear();
+            cand.extend(0..g.rows.len());
+        }
+        for &r in cand.iter() {
+            consider(r);
         }
         best
     }
@@ -329,7 +364,7 @@ mod tests {
         let g = &index.groups[0];
         for _ in 0..20 {
             let q: Vec<f32> = (0..64).map(|_| next()).collect();
-            let got = index.nearest(g, &q, &mut Vec::new(), &mut Vec::new());
+            let got = index.nearest(g, &q, &mut Scratch::default());
             let got = got.as_slice().to_vec();
             let mut all: Vec<(f32, usize)> = (0..n)
                 .map(|r| (crate::matching::dist2(&q, t.descriptor(r)), r))

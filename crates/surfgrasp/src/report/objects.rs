@@ -18,6 +18,9 @@ pub struct ObjectReport {
     pub instance: usize,
     /// Whether it is the result the frame's single-target fields report.
     pub primary: bool,
+    /// In a stream (`--pairs`), the id the instance keeps from frame to frame while it stays
+    /// in view; null for a single pair.
+    pub track_id: Option<u64>,
     pub left: SideReport,
     pub right: SideReport,
     /// The evidence for an outline carried over from the other view.
@@ -56,6 +59,7 @@ impl ObjectReport {
             target: locator.target_names()[o.target].clone(),
             instance: o.instance,
             primary: o.primary,
+            track_id: o.track_id,
             left,
             right,
             transferred: ev.transferred().map(|n| n.to_string()),

@@ -315,3 +315,50 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
     // A tracked frame's features are those of its window only.
     assert!(tracked[1].features[0].len() < full[1].features[0].len());
 }
+
+/// A catalogue large enough for the descriptor index's tree (24 targets: over 4096 features
+/// of each Laplacian sign), the sample's target last: the one instance in the scene is found
+/// by the search of every target, within 2 mm of the truth, under its name; the decoys, which
+/// the scene does not hold, are not reported; two catalogues of one name, or none, are refused.
+#[test]
+fn a_catalogue_of_targets_finds_the_one_in_the_scene() {
+    let s = paper_sample().unwrap();
+    let (w, h) = (s.target.width(), s.target.height());
+    let mut models: Vec<TargetModel> = (1..24u64)
+        .map(|k| {
+            let px = surfgrasp_synth::texture::texture_u8(w, h, 500 + k);
+            let img = GrayImage::from_u8(w, h, px).unwrap();
+            let mut m = TargetModel::build(&img, &Default::default(), "decoy").unwrap();
+            m.name = Some(format!("decoy {k}"));
+            m
+        })
+        .collect();
+    let mut target = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    target.name = Some("sample".into());
+    target.target_size_m = Some(s.target_size_m);
+    models.push(target);
+    let features: usize = models.iter().map(|m| m.features.len()).sum();
+    assert!(
+        features > 2 * 4096,
+        "{features} features: the tree must be in use"
+    );
+    let locator =
+        Locator::with_targets(models.clone(), s.rig.clone(), LocateParams::default()).unwrap();
+    let frame = locator.locate(&s.left, &s.right).unwrap();
+    let objects = &frame.objects.objects;
+    assert_eq!(
+        objects.len(),
+        1,
+        "{:?}",
+        objects.iter().map(|o| o.target).collect::<Vec<_>>()
+    );
+    assert_eq!(locator.target_names()[objects[0].target], "sample");
+    let f = objects[0].localisation.found().unwrap();
+    assert!((f.camera_xyz - s.truth_camera_xyz).norm() < 2e-3);
+    // The first target (a decoy) is what the single-target fields report: not found.
+    assert!(frame.found().is_none());
+    models[3].name = Some("decoy 1".into());
+    let twice = Locator::with_targets(models, s.rig.clone(), LocateParams::default());
+    assert!(twice.unwrap_err().to_string().contains("\"decoy 1\""));
+    assert!(Locator::with_targets(Vec::new(), s.rig.clone(), LocateParams::default()).is_err());
+}
