@@ -80,9 +80,57 @@ fn bench(c: &mut Criterion) {
     );
 }
 
+/// The scene's features against catalogues of 1, 4, 16 and 64 whole target models (the image,
+/// its reductions and tilted views, about 1500 features each; the first is the pasted one),
+/// through the one index over all of them, beside matching the one model from its side.
+fn bench_index(c: &mut Criterion) {
+    use surfgrasp::matching::index::TargetIndex;
+    let (_, sf) = setup();
+    let models: Vec<TargetModel> = (0..64u64)
+        .map(|k| {
+            let t = texture_f32(320, 240, if k == 0 { 11 } else { 100 + k });
+            let img = GrayImage::from_u8(320, 240, t.iter().map(|v| v.round() as u8).collect());
+            TargetModel::build(&img.unwrap(), &SurfParams::default(), "t").unwrap()
+        })
+        .collect();
+    let p = DetectParams::default();
+    let pool: Vec<usize> = (0..sf.len()).collect();
+    c.bench_function(
+        &format!("match_model_{}x{}", models[0].features.len(), sf.len()),
+        |b| b.iter(|| match_features(&models[0].features, &sf, &p.matching)),
+    );
+    for n in [1usize, 4, 16, 64] {
+        let all: Vec<&surfgrasp_surf::Features> = models[..n].iter().map(|m| &m.features).collect();
+        let index = TargetIndex::new(&all, true);
+        let rows: usize = all.iter().map(|f| f.len()).sum();
+        c.bench_function(&format!("index_{n}_targets_{rows}x{}", sf.len()), |b| {
+            b.iter(|| index.match_scene(&sf, &pool, &p.matching))
+        });
+        // How many of the exact search's matches the index keeps (the tree is approximate).
+        let exact = TargetIndex::with_tree_above(&all, true, usize::MAX);
+        let (want, got) = (
+            exact.match_scene(&sf, &pool, &p.matching),
+            index.match_scene(&sf, &pool, &p.matching),
+        );
+        let kept: usize = want
+            .iter()
+            .zip(&got)
+            .map(|(w, g)| w.iter().filter(|m| g.contains(m)).count())
+            .sum();
+        let total: usize = want.iter().map(Vec::len).sum();
+        let extra: usize = got.iter().map(Vec::len).sum::<usize>() - kept;
+        eprintln!(
+            "index_{n}_targets: keeps {kept} of the exact search's {total} matches ({:.1} %), {extra} others; the pasted target's: {} of {}",
+            100.0 * kept as f64 / total.max(1) as f64,
+            want[0].iter().filter(|m| got[0].contains(m)).count(),
+            want[0].len()
+        );
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = bench
+    targets = bench, bench_index
 }
 criterion_main!(benches);

@@ -209,6 +209,29 @@ fn dist2_bounded_fixed<const N: usize>(a: &[f32; N], b: &[f32; N], bound: f32) -
     acc.to_array().iter().sum()
 }
 
+/// [`dist2_bounded_fixed`] of one query against four rows at once, never abandoned: four
+/// independent accumulators keep the vector unit busy where one row's chain of additions
+/// would wait on itself. Each row's value is computed in exactly that function's order, so a
+/// value it returns is the same to the bit, and one it abandons (at or above its bound) is
+/// here at or above that bound too.
+#[inline(always)]
+fn dist2_fixed4<const N: usize>(a: &[f32; N], rows: [&[f32; N]; 4]) -> [f32; 4] {
+    use wide::f32x8;
+    let chunk = |v: &[f32; N], c: usize| -> f32x8 {
+        let x: [f32; 8] = v[c * 8..c * 8 + 8].try_into().expect("8 values");
+        f32x8::from(x)
+    };
+    let mut acc = [f32x8::ZERO; 4];
+    for c in 0..N / 8 {
+        let q = chunk(a, c);
+        for (acc, row) in acc.iter_mut().zip(rows) {
+            let d = q - chunk(row, c);
+            *acc += d * d;
+        }
+    }
+    acc.map(|v| v.to_array().iter().sum())
+}
+
 /// The screen's buffers (its approximate distances and the candidate rows), reused across
 /// the queries of one worker rather than allocated per query.
 type Scratch = (Vec<f32>, Vec<usize>);

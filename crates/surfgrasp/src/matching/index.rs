@@ -25,7 +25,7 @@ use std::collections::BinaryHeap;
 
 use super::kmeans_tree::KMeansTree;
 use super::screen::Screen;
-use super::{dist2_bounded, Match, MatchParams};
+use super::{dist2_bounded, dist2_bounded_fixed, dist2_fixed4, Match, MatchParams};
 
 /// How many nearest rows a query keeps to find its distinct second neighbour. When all of
 /// them are the nearest's point, the `K`-th distance stands in for the second neighbour's
@@ -33,15 +33,17 @@ use super::{dist2_bounded, Match, MatchParams};
 pub const K: usize = 8;
 const _: () = assert!(K <= super::screen::MAX_K);
 
-/// Rows of one sign above which the search runs in a [`KMeansTree`] (default **4096**,
-/// about three targets' features of one sign): below, the exact scan costs less than the
-/// tree saves, and small catalogues keep exact matches.
-pub const TREE_MIN_ROWS: usize = 4096;
+/// Rows of one sign above which the search runs in a [`KMeansTree`] (default **1024**: a
+/// single target model, about 700 features of a sign, keeps the exact search; from two
+/// targets on the tree costs less, 6.7 ms against 8 ms for four targets' 5436 features and a
+/// 1500-feature scene, and its share grows with the catalogue: `cargo bench -p
+/// surfgrasp-synth --bench recognition`, docs/measurements.md).
+pub const TREE_MIN_ROWS: usize = 1024;
 
-/// Rows a tree search compares exactly (default **384**, FLANN's "checks"): on
-/// descriptors of the synthetic targets it finds the exact nearest neighbour of about 95 % of
-/// the queries that have a near one (docs/measurements.md).
-pub const TREE_CHECKS: usize = 384;
+/// Rows a tree search compares exactly (default **256**, FLANN's "checks"): the index then
+/// keeps 99.4 % of the exact search's matches with 4 targets, 94.2 % with 16 and 86.5 % with
+/// 64 (384 checks: 99.4, 96.5 and 89.0 %, for 25-35 % more time).
+pub const TREE_CHECKS: usize = 256;
 
 /// How far apart, in the target image's pixels, two target features must lie to count as
 /// different points: 1.5 times the nearest feature's scale, at least 4 pixels (a blob's
@@ -83,6 +85,13 @@ impl TargetIndex {
     /// length is left out: nothing can match it). `gate` splits the rows by the sign of the
     /// Laplacian, as [`MatchParams::laplacian_gate`] does.
     pub fn new(targets: &[&Features], gate: bool) -> TargetIndex {
+        Self::with_tree_above(targets, gate, TREE_MIN_ROWS)
+    }
+
+    /// [`TargetIndex::new`] with the tree used above `tree_min_rows` rows of a sign instead
+    /// of [`TREE_MIN_ROWS`] (`usize::MAX`: the exact search everywhere, to measure the tree
+    /// against).
+    pub fn with_tree_above(targets: &[&Features], gate: bool, tree_min_rows: usize) -> TargetIndex {
         let descriptor_len = targets.first().map_or(0, |t| t.descriptor_len);
         let mut groups: Vec<Group> = Vec::new();
         for (t, f) in targets.iter().enumerate() {
@@ -112,7 +121,7 @@ impl TargetIndex {
             }
         }
         for g in &mut groups {
-            if g.rows.len() > TREE_MIN_ROWS {
+            if g.rows.len() > tree_min_rows {
                 g.tree = Some(KMeansTree::build(&g.descriptors, descriptor_len));
             } else {
                 g.screen = Screen::new(&g.descriptors, descriptor_len);
@@ -151,18 +160,14 @@ impl TargetIndex {
                     0
                 };
                 let g = self.groups.iter().find(|g| g.sign == sign)?;
-                let near = self.nearest(g, scene.descriptor(j), scratch);
-                let &(d1, row) = near.as_slice().first()?;
-                let d2 = distinct_second(g, &near)?;
+                let (d1, row) = self.ratio_test(g, scene.descriptor(j), r2, scratch)?;
                 let (t, i) = g.rows[row];
-                (d1 < r2 * d2).then(|| {
-                    let m = Match {
-                        target: i as usize,
-                        scene: j,
-                        distance: d1.sqrt(),
-                    };
-                    (t as usize, m)
-                })
+                let m = Match {
+                    target: i as usize,
+                    scene: j,
+                    distance: d1.sqrt(),
+                };
+                Some((t as usize, m))
             })
             .collect();
         for (t, m) in found.into_iter().flatten() {
@@ -172,33 +177,61 @@ impl TargetIndex {
     }
 
     /// The [`K`] nearest rows of `q` in `g`, nearest first (ties to the lower row).
-    /// Exact below [`TREE_MIN_ROWS`] rows; above, among the rows of the tree's search.
-    fn nearest(&self, g: &Group, q: &[f32], scratch: &mut Scratch) -> Nearest {
+    /// The nearest row of `q` in `g` and its squared distance, when it passes the ratio test
+    /// (`r2`: the ratio squared) against the nearest distinct point. The two nearest rows
+    /// decide most queries: when the second is a distinct point its distance is the test's,
+    /// and when even it is far enough the distinct point, no nearer, is too. Only a query
+    /// whose second nearest is the same point, and too near, looks further ([`K`] rows).
+    fn ratio_test(
+        &self,
+        g: &Group,
+        q: &[f32],
+        r2: f32,
+        scratch: &mut Scratch,
+    ) -> Option<(f32, usize)> {
+        let near = self.nearest(g, q, 2, scratch);
+        let &(d1, first) = near.as_slice().first()?;
+        let &(d2, second) = near.as_slice().get(1)?;
+        if d1 < r2 * d2 {
+            return Some((d1, first));
+        }
+        if distinct(g, first, second) {
+            return None;
+        }
+        // A tree visits the same rows for any count: its list already holds them.
+        let near = if g.tree.is_some() {
+            near
+        } else {
+            self.nearest(g, q, K, scratch)
+        };
+        let d2 = distinct_second(g, &near)?;
+        (d1 < r2 * d2).then_some((d1, first))
+    }
+
+    /// The nearest rows of `q` in `g`, nearest first: exact among the rows the screen keeps
+    /// for the `k` nearest below [`TREE_MIN_ROWS`] rows (the first `k` are then the exact
+    /// `k` nearest); above, among the rows of the tree's search.
+    fn nearest(&self, g: &Group, q: &[f32], k: usize, scratch: &mut Scratch) -> Nearest {
         let n = self.descriptor_len;
         let mut best = Nearest::default();
-        let mut consider = |r: usize| {
-            let bound = best.bound();
-            let d = dist2_bounded(q, &g.descriptors[r * n..(r + 1) * n], bound);
-            if d < bound {
-                best.insert(d, r);
-            }
-        };
-        if let Some(tree) = &g.tree {
-            tree.search(q, TREE_CHECKS, &mut scratch.queue, &mut consider);
-            return best;
-        }
         let cand = &mut scratch.candidates;
-        let screened = g
-            .screen
-            .as_ref()
-            .is_some_and(|s| s.candidates_k(q, K, &mut scratch.approx, cand));
-        if !screened {
-            cand.clear();
-            cand.extend(0..g.rows.len());
+        if let Some(tree) = &g.tree {
+            let rows = tree.sorted_rows();
+            tree.search(q, TREE_CHECKS, &mut scratch.queue, |a, b| {
+                keep_nearest_in(q, rows, n, a..b, |k| tree.row_at(k), &mut best);
+            });
+            return best;
+        } else {
+            let screened = g
+                .screen
+                .as_ref()
+                .is_some_and(|s| s.candidates_k(q, k, &mut scratch.approx, cand));
+            if !screened {
+                cand.clear();
+                cand.extend(0..g.rows.len());
+            }
         }
-        for &r in cand.iter() {
-            consider(r);
-        }
+        keep_nearest(q, &g.descriptors, n, cand, &mut best);
         best
     }
 }
@@ -248,6 +281,103 @@ impl Nearest {
     }
 }
 
+/// The rows at positions `range` of `rows` (of `len` values) offered to `best` in order, as
+/// the rows `row_of(position)`, at their exact squared distances to `q` ([`keep_nearest`]).
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn keep_nearest_in(
+    q: &[f32],
+    rows: &[f32],
+    len: usize,
+    range: std::ops::Range<usize>,
+    row_of: impl Fn(usize) -> usize,
+    best: &mut Nearest,
+) {
+    #[inline(always)]
+    fn fixed<const N: usize>(
+        q: &[f32],
+        rows: &[f32],
+        range: std::ops::Range<usize>,
+        row_of: &impl Fn(usize) -> usize,
+        best: &mut Nearest,
+    ) {
+        let q: &[f32; N] = q.try_into().expect("length checked");
+        let row =
+            |k: usize| -> &[f32; N] { rows[k * N..(k + 1) * N].try_into().expect("N values") };
+        let mut k = range.start;
+        // Four rows at a time, then offered in order: the same decisions as one by one.
+        while k + 4 <= range.end {
+            let d = dist2_fixed4(q, [row(k), row(k + 1), row(k + 2), row(k + 3)]);
+            for (i, &d) in d.iter().enumerate() {
+                if d < best.bound() {
+                    best.insert(d, row_of(k + i));
+                }
+            }
+            k += 4;
+        }
+        for k in k..range.end {
+            let bound = best.bound();
+            let d = dist2_bounded_fixed(q, row(k), bound);
+            if d < bound {
+                best.insert(d, row_of(k));
+            }
+        }
+    }
+    match (len, q.len()) {
+        (64, 64) => fixed::<64>(q, rows, range, &row_of, best),
+        (128, 128) => fixed::<128>(q, rows, range, &row_of, best),
+        _ => {
+            for k in range {
+                let bound = best.bound();
+                let d = dist2_bounded(q, &rows[k * len..(k + 1) * len], bound);
+                if d < bound {
+                    best.insert(d, row_of(k));
+                }
+            }
+        }
+    }
+}
+
+/// The rows `ids` of `rows` (of `len` values) offered to `best` in order, at their exact
+/// squared distances to `q` (abandoned early beyond `best`'s bound). SURF's two descriptor
+/// lengths get the unrolled eight-lane distance, compiled for the CPU's vector instructions
+/// where it has them (the same values as the general one, bit for bit).
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn keep_nearest(q: &[f32], rows: &[f32], len: usize, ids: &[usize], best: &mut Nearest) {
+    // Inlined into each compiled version, so that its vectors use that version's width.
+    #[inline(always)]
+    fn fixed<const N: usize>(q: &[f32], rows: &[f32], ids: &[usize], best: &mut Nearest) {
+        let q: &[f32; N] = q.try_into().expect("length checked");
+        for &r in ids {
+            let row: &[f32; N] = rows[r * N..(r + 1) * N].try_into().expect("N values");
+            let bound = best.bound();
+            let d = dist2_bounded_fixed(q, row, bound);
+            if d < bound {
+                best.insert(d, r);
+            }
+        }
+    }
+    match (len, q.len()) {
+        (64, 64) => fixed::<64>(q, rows, ids, best),
+        (128, 128) => fixed::<128>(q, rows, ids, best),
+        _ => {
+            for &r in ids {
+                let bound = best.bound();
+                let d = dist2_bounded(q, &rows[r * len..(r + 1) * len], bound);
+                if d < bound {
+                    best.insert(d, r);
+                }
+            }
+        }
+    }
+}
+
+/// Whether rows `a` and `b` of `g` are different points: of different targets, or farther
+/// apart in their target's image than [`distinct_px`] of `a`'s scale.
+fn distinct(g: &Group, a: usize, b: usize) -> bool {
+    let (pa, pb) = (g.points[a], g.points[b]);
+    g.rows[a].0 != g.rows[b].0 || (pb[0] - pa[0]).hypot(pb[1] - pa[1]) > distinct_px(pa[2])
+}
+
 /// The squared distance of the nearest row in `near` that is a different point from the
 /// nearest (another target, or farther than [`distinct_px`] in the same target's image); the
 /// last distance when there is none among them but the list is full; `None` (no test
@@ -255,12 +385,7 @@ impl Nearest {
 fn distinct_second(g: &Group, near: &Nearest) -> Option<f32> {
     let near = near.as_slice();
     let &(_, first) = near.first()?;
-    let (t0, p0) = (g.rows[first].0, g.points[first]);
-    let limit = distinct_px(p0[2]);
-    let distinct = near.iter().skip(1).find(|&&(_, r)| {
-        let (t, p) = (g.rows[r].0, g.points[r]);
-        t != t0 || (p[0] - p0[0]).hypot(p[1] - p0[1]) > limit
-    });
+    let distinct = near.iter().skip(1).find(|&&(_, r)| distinct(g, first, r));
     match distinct {
         Some(&(d, _)) => Some(d),
         None if near.len() == K => near.last().map(|&(d, _)| d),
@@ -364,7 +489,7 @@ mod tests {
         let g = &index.groups[0];
         for _ in 0..20 {
             let q: Vec<f32> = (0..64).map(|_| next()).collect();
-            let got = index.nearest(g, &q, &mut Scratch::default());
+            let got = index.nearest(g, &q, K, &mut Scratch::default());
             let got = got.as_slice().to_vec();
             let mut all: Vec<(f32, usize)> = (0..n)
                 .map(|r| (crate::matching::dist2(&q, t.descriptor(r)), r))

@@ -45,6 +45,8 @@ pub struct KMeansTree {
     nodes: Vec<Node>,
     /// Row indices, each leaf's contiguous.
     order: Vec<u32>,
+    /// The rows copied in that order, so that a leaf's rows are read one after the other.
+    sorted: Vec<f32>,
     len: usize,
 }
 
@@ -65,11 +67,21 @@ impl KMeansTree {
         let mut tree = KMeansTree {
             nodes: Vec::new(),
             order: (0..n as u32).collect(),
+            sorted: Vec::new(),
             len,
         };
         if n > 0 {
             tree.split(rows, 0, n, &mut Rng::new(0x6B6D_6561_6E73));
         }
+        tree.sorted = tree
+            .order
+            .iter()
+            .flat_map(|&r| {
+                rows[r as usize * len..(r as usize + 1) * len]
+                    .iter()
+                    .copied()
+            })
+            .collect();
         tree
     }
 
@@ -128,14 +140,25 @@ impl KMeansTree {
         id
     }
 
-    /// Calls `visit` with the rows of the leaves nearest `q`, best bin first, until at
-    /// least `checks` rows were visited (or all were). `queue` is scratch.
+    /// The row index of position `k` of the tree's order ([`KMeansTree::sorted_rows`]).
+    pub fn row_at(&self, k: usize) -> usize {
+        self.order[k] as usize
+    }
+
+    /// The rows in the tree's order, each leaf's contiguous.
+    pub fn sorted_rows(&self) -> &[f32] {
+        &self.sorted
+    }
+
+    /// Calls `visit(start, end)` with the positions (in [`KMeansTree::sorted_rows`]) of the
+    /// leaves nearest `q`, best bin first, until at least `checks` rows were visited (or all
+    /// were). `queue` is scratch.
     pub fn search(
         &self,
         q: &[f32],
         checks: usize,
         queue: &mut BinaryHeap<Queued>,
-        mut visit: impl FnMut(usize),
+        mut visit: impl FnMut(usize, usize),
     ) {
         queue.clear();
         if self.nodes.is_empty() {
@@ -148,26 +171,12 @@ impl KMeansTree {
             loop {
                 match &self.nodes[node as usize] {
                     Node::Leaf { start, end } => {
-                        for &r in &self.order[*start as usize..*end as usize] {
-                            visit(r as usize);
-                        }
+                        visit(*start as usize, *end as usize);
                         visited += (end - start) as usize;
                         break;
                     }
                     Node::Inner { centres, children } => {
-                        let mut best = (u32::MAX, u32::MAX);
-                        for (c, &child) in children.iter().enumerate() {
-                            let d = key(dist2(q, &centres[c * self.len..(c + 1) * self.len]));
-                            if (d, child) < best {
-                                if best.1 != u32::MAX {
-                                    queue.push(Reverse(best));
-                                }
-                                best = (d, child);
-                            } else {
-                                queue.push(Reverse((d, child)));
-                            }
-                        }
-                        node = best.1;
+                        node = descend(q, centres, children, self.len, queue);
                     }
                 }
             }
@@ -175,6 +184,59 @@ impl KMeansTree {
                 break;
             }
         }
+    }
+}
+
+/// The child whose centre is nearest `q` (ties to the lower node); the others are queued.
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn descend(
+    q: &[f32],
+    centres: &[f32],
+    children: &[u32],
+    len: usize,
+    queue: &mut BinaryHeap<Queued>,
+) -> u32 {
+    let mut best = (u32::MAX, u32::MAX);
+    let distances = centre_distances(q, centres, len);
+    for (&d, &child) in distances.iter().zip(children) {
+        let d = key(d);
+        if (d, child) < best {
+            if best.1 != u32::MAX {
+                queue.push(Reverse(best));
+            }
+            best = (d, child);
+        } else {
+            queue.push(Reverse((d, child)));
+        }
+    }
+    best.1
+}
+
+/// The squared distances of `q` to each centre (at most [`BRANCHING`]), four centres at a
+/// time for SURF's descriptor lengths.
+#[inline(always)]
+fn centre_distances(q: &[f32], centres: &[f32], len: usize) -> Vec<f32> {
+    #[inline(always)]
+    fn fixed<const N: usize>(q: &[f32], centres: &[f32]) -> Vec<f32> {
+        let q: &[f32; N] = q.try_into().expect("length checked");
+        let row = |k: usize| -> &[f32; N] { centres[k * N..(k + 1) * N].try_into().expect("N") };
+        let n = centres.len() / N;
+        let mut out = Vec::with_capacity(n);
+        let mut k = 0;
+        while k + 4 <= n {
+            out.extend(super::dist2_fixed4(
+                q,
+                [row(k), row(k + 1), row(k + 2), row(k + 3)],
+            ));
+            k += 4;
+        }
+        out.extend((k..n).map(|k| dist2(q, row(k))));
+        out
+    }
+    match (len, q.len()) {
+        (64, 64) => fixed::<64>(q, centres),
+        (128, 128) => fixed::<128>(q, centres),
+        _ => centres.chunks_exact(len).map(|c| dist2(q, c)).collect(),
     }
 }
 
@@ -279,7 +341,11 @@ mod tests {
         let tree = KMeansTree::build(&rows, len);
         let mut seen = vec![0usize; n];
         let mut queue = BinaryHeap::new();
-        tree.search(&rows[..len], n, &mut queue, |r| seen[r] += 1);
+        tree.search(&rows[..len], n, &mut queue, |a, b| {
+            for k in a..b {
+                seen[tree.row_at(k)] += 1;
+            }
+        });
         assert!(seen.iter().all(|&c| c == 1), "every row once");
         let mut hits = 0;
         for t in 0..200 {
@@ -298,7 +364,9 @@ mod tests {
                 })
                 .unwrap();
             let mut found = false;
-            tree.search(&q, 256, &mut queue, |r| found |= r == exact);
+            tree.search(&q, 256, &mut queue, |a, b| {
+                found |= (a..b).any(|k| tree.row_at(k) == exact)
+            });
             hits += found as usize;
         }
         assert!(hits >= 190, "{hits} of 200 nearest neighbours found");
