@@ -617,7 +617,9 @@ impl Locator {
         memory: &StreamMemory,
     ) -> Result<Frame> {
         let mut tried = None;
-        let tracking = self.params.stream_tracking && self.targets.len() == 1;
+        let tracking = self.params.stream_tracking
+            && self.targets.len() == 1
+            && memory.may_track(&self.params);
         if let (true, Some(track)) = (tracking, &memory.track) {
             let t0 = Instant::now();
             if let Some(frame) = self.locate_tracked(images, names, track)? {
@@ -794,6 +796,9 @@ struct StreamMemory {
     track: Option<Track>,
     /// Which instance is which across the frames.
     identities: Identities,
+    /// Frames tracked since the last full detection, and the instances that one found.
+    since_full: usize,
+    full_instances: usize,
 }
 
 impl StreamMemory {
@@ -806,7 +811,18 @@ impl StreamMemory {
             since_second_look: usize::MAX / 2,
             track: None,
             identities: Identities::default(),
+            since_full: 0,
+            full_instances: 0,
         }
+    }
+
+    /// Whether the next frame may be tracked: a tracked frame follows one instance only, so
+    /// the full detection runs while the last one found several, and, when more than one
+    /// instance is wanted, at least every [`LocateParams::stream_search_every`] frames, so
+    /// that an instance entering the view is found.
+    fn may_track(&self, params: &LocateParams) -> bool {
+        let every = params.stream_search_every.max(1);
+        params.max_instances == 1 || (self.full_instances <= 1 && self.since_full + 1 < every)
     }
 
     /// The rule of [`LocateParams::stream_second_look_every`].
@@ -846,6 +862,12 @@ impl StreamMemory {
     fn record(&mut self, frame: Option<&mut Frame>) {
         let Some(frame) = frame else { return };
         self.identities.assign(&mut frame.objects.objects);
+        if frame.tracked {
+            self.since_full += 1;
+        } else {
+            self.since_full = 0;
+            self.full_instances = frame.objects.objects.len();
+        }
         self.found_last = frame.found().is_some();
         let ev = &frame.localisation.evidence;
         let outlines = (ev.left.outline(), ev.right.outline());

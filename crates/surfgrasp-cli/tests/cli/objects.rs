@@ -314,3 +314,48 @@ fn a_stream_keeps_each_instance_id() {
         );
     }
 }
+
+/// One target seen twice, in a stream: tracking follows one instance, so while the full
+/// detection finds two, every frame is searched in full and both keep their ids.
+#[test]
+fn a_stream_of_one_target_seen_twice_reports_both_every_frame() {
+    let tmp = temp_dir();
+    let (d, m) = three_target_set(&tmp);
+    let sc = &m["scenes"][0];
+    let line = format!(
+        "{} {}\n",
+        sc["left"].as_str().unwrap(),
+        sc["right"].as_str().unwrap()
+    );
+    let list = d.join("twice.txt");
+    std::fs::write(&list, line.repeat(4)).unwrap();
+    let out = ok(&[
+        "locate",
+        "--target",
+        s(&d.join("targets/t2.png")),
+        "--rig",
+        s(&d.join("rig.yml")),
+        "--pairs",
+        s(&list),
+        "--json",
+    ]);
+    let frames: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let ids = |f: &Value| -> Vec<u64> {
+        let mut v: Vec<u64> = f["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["track_id"].as_u64().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(ids(&frames[0]), [0, 1]);
+    for f in &frames[1..] {
+        assert_eq!(f["tracked"], false);
+        assert_eq!(ids(f), [0, 1]);
+    }
+}

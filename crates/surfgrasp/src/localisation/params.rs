@@ -99,6 +99,12 @@ pub struct LocateParams {
     /// the full detection in the same frame when that does not pass every check (default
     /// **true**; `--no-tracking` turns it off).
     pub stream_tracking: bool,
+    /// In a stream that tracks, the full detection (the search of the whole frame for every
+    /// instance) runs at least every this many frames (default **8**), so that an instance
+    /// entering the view is found while another is tracked; and on every frame while the
+    /// last full detection found several instances (tracking follows one). With
+    /// [`LocateParams::max_instances`] 1 a found instance is tracked for as long as it can be.
+    pub stream_search_every: usize,
     /// Most instances of each target reported in one frame ([`crate::objects`]; default
     /// **8**, `--max-instances`): after an instance is accepted its region leaves the search
     /// and the search runs again, so each instance costs one more verification.
@@ -139,6 +145,7 @@ impl Default for LocateParams {
             upsampled_retry_max_pixels: 2_100_000,
             stream_second_look_every: 8,
             stream_tracking: true,
+            stream_search_every: 8,
             max_instances: 8,
         }
     }

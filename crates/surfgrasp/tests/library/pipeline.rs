@@ -316,6 +316,41 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
     assert!(tracked[1].features[0].len() < full[1].features[0].len());
 }
 
+/// While one instance is tracked, the whole frame is still searched every
+/// `stream_search_every` frames (another instance may have come into view); with one
+/// instance wanted, never again while tracking holds.
+#[test]
+fn a_tracked_stream_searches_the_whole_frame_every_n_frames() {
+    use surfgrasp::StereoPair;
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let flags = |params: LocateParams| -> Vec<bool> {
+        let pairs = (0..10).map(|_| {
+            Ok(StereoPair::new(
+                s.left.clone(),
+                s.right.clone(),
+                ["l".into(), "r".into()],
+            ))
+        });
+        let locator = Locator::new(model.clone(), s.rig.clone(), params).unwrap();
+        locator.stream(pairs).map(|f| f.unwrap().tracked).collect()
+    };
+    let every4 = LocateParams {
+        stream_search_every: 4,
+        ..LocateParams::default()
+    };
+    let t = [false, true, true, true];
+    assert_eq!(flags(every4), [&t[..], &t[..], &t[..2]].concat());
+    let one = LocateParams {
+        stream_search_every: 4,
+        max_instances: 1,
+        ..LocateParams::default()
+    };
+    let mut all = vec![true; 10];
+    all[0] = false;
+    assert_eq!(flags(one), all);
+}
+
 /// A catalogue large enough for the descriptor index's tree (24 targets: over 4096 features
 /// of each Laplacian sign), the sample's target last: the one instance in the scene is found
 /// by the search of every target, within 2 mm of the truth, under its name; the decoys, which
