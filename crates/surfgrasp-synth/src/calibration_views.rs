@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::placement::{face_inside_both, tilted_facing};
-use super::render::{render, BoxObject, Surface, Texture, World};
+use super::render::{render_stereo, BoxObject, Surface, Texture, World};
 use super::workspace::{clutter, sensor, set_rig, to_u8, SynthParams};
 use surfgrasp::calibration::chessboard::BoardSize;
 use surfgrasp::stereo::rig::StereoRig;
@@ -191,18 +191,7 @@ pub fn render_board_view(p: &SynthParams, sheet: &Texture, index: usize) -> Boar
         background: 100.0,
     };
     let ss = p.supersample;
-    let mut left = render(
-        &world,
-        &rig.left,
-        (&Rotation3::identity(), &Vector3::zeros()),
-        ss,
-    );
-    let mut right = render(
-        &world,
-        &rig.right,
-        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
-        ss,
-    );
+    let (mut left, mut right) = render_stereo(&world, &rig, ss);
     let w = rig.left.width;
     sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);
     sensor(&mut right, w, p.blur, p.noise, 0.96, 4.0, &mut rng);

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use surfgrasp::geometry::interpolate;
 
 use surfgrasp::geometry::camera::Camera;
+use surfgrasp::stereo::rig::StereoRig;
 
 /// A grey texture, row-major, values in `[0, 255]`.
 #[derive(Clone, Debug)]
@@ -257,6 +258,24 @@ impl World {
             .iter()
             .any(|s| s.intersect(&o, p).is_some_and(|(t, _, _)| t < 1.0 - 1e-9))
     }
+}
+
+/// Renders the world through both cameras of `rig` (left, right), `ss x ss` sub-samples a
+/// pixel ([`render`]).
+pub fn render_stereo(world: &World, rig: &StereoRig, ss: usize) -> (Vec<f32>, Vec<f32>) {
+    let left = render(
+        world,
+        &rig.left,
+        (&Rotation3::identity(), &Vector3::zeros()),
+        ss,
+    );
+    let right = render(
+        world,
+        &rig.right,
+        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
+        ss,
+    );
+    (left, right)
 }
 
 /// Renders the world through `cam`, whose frame is `X_cam = rotation X_left + translation`;

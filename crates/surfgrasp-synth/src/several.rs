@@ -8,7 +8,7 @@ use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::util::Rng;
 
 use crate::placement::box_lowest_y;
-use crate::render::{render, BoxObject, Surface, Texture};
+use crate::render::{render_stereo, BoxObject, Surface, Texture};
 use crate::texture::texture_f32;
 use crate::workspace::{
     add_wall_and_clutter, empty_world, face_angles, face_texture, lighting, preset_robot,
@@ -175,18 +175,7 @@ pub fn render_scene(p: &SynthParams, faces: &[Texture], index: usize) -> Rendere
         shade: shade(-Vector3::y()),
     });
     add_wall_and_clutter(&mut world, &far, gain, &mut rng);
-    let mut left = render(
-        &world,
-        &rig.left,
-        (&Rotation3::identity(), &Vector3::zeros()),
-        p.supersample,
-    );
-    let mut right = render(
-        &world,
-        &rig.right,
-        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
-        p.supersample,
-    );
+    let (mut left, mut right) = render_stereo(&world, &rig, p.supersample);
     let (rg, ro) = (rng.range(0.88, 1.12), rng.range(-8.0, 8.0));
     let w = rig.left.width;
     sensor(&mut left, w, p.blur, p.noise, 1.0, 0.0, &mut rng);

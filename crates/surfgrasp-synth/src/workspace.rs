@@ -9,7 +9,7 @@
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 use super::placement::{box_lowest_y, face_inside_both, facing, tilted_facing};
-use super::render::{render, BoxObject, Surface, Texture, World};
+use super::render::{render_stereo, BoxObject, Surface, Texture, World};
 use super::sequence;
 use super::texture::texture_f32;
 
@@ -442,18 +442,7 @@ pub fn render_scene(p: &SynthParams, face: &Texture, index: usize) -> RenderedSc
         occlusion = add_occluder(&mut world, &centre, &axes, [fw, fh], want, &mut rng, gain);
     }
     let centre_hidden = present && world.occluded_from_left(&centre);
-    let mut left = render(
-        &world,
-        &rig.left,
-        (&Rotation3::identity(), &Vector3::zeros()),
-        p.supersample,
-    );
-    let mut right = render(
-        &world,
-        &rig.right,
-        (&rig.extrinsics.rotation, &rig.extrinsics.translation.vector),
-        p.supersample,
-    );
+    let (mut left, mut right) = render_stereo(&world, &rig, p.supersample);
     let (rg, ro) = match p.preset {
         Preset::Paper => (0.97, 2.0),
         Preset::Random | Preset::Sequence => (rng.range(0.88, 1.12), rng.range(-8.0, 8.0)),

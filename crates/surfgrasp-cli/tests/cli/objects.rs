@@ -33,6 +33,33 @@ fn three_target_set(tmp: &tempfile::TempDir) -> (std::path::PathBuf, Value) {
     (d, m)
 }
 
+/// `locate --pairs LIST --json` on the set with `targets`: one value per frame.
+fn stream(d: &std::path::Path, targets: &[&str], list: &std::path::Path) -> Vec<Value> {
+    let rig = d.join("rig.yml");
+    let mut args: Vec<&str> = vec!["locate"];
+    args.extend_from_slice(targets);
+    args.extend_from_slice(&["--rig", s(&rig), "--pairs", s(list), "--json"]);
+    ok(&args)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// A frame's instances as (target, track id), sorted.
+fn track_ids(f: &Value) -> Vec<(String, u64)> {
+    let mut v: Vec<(String, u64)> = f["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            let t = o["target"].as_str().unwrap().to_string();
+            (t, o["track_id"].as_u64().unwrap())
+        })
+        .collect();
+    v.sort();
+    v
+}
+
 /// `locate --json` of scene `k` of the set with `targets` (flags before the images).
 fn locate_scene(d: &std::path::Path, m: &Value, k: usize, targets: &[&str]) -> Value {
     let sc = &m["scenes"][k];
@@ -269,35 +296,9 @@ fn a_stream_keeps_each_instance_id() {
     };
     let list = d.join("list.txt");
     std::fs::write(&list, [pair(0), pair(0), pair(0), pair(1)].concat()).unwrap();
-    let out = ok(&[
-        "locate",
-        "--targets",
-        s(&d.join("targets")),
-        "--rig",
-        s(&d.join("rig.yml")),
-        "--pairs",
-        s(&list),
-        "--json",
-    ]);
-    let frames: Vec<Value> = out
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let ids = |f: &Value| -> Vec<(String, u64)> {
-        let mut v: Vec<(String, u64)> = f["objects"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|o| {
-                (
-                    o["target"].as_str().unwrap().to_string(),
-                    o["track_id"].as_u64().unwrap(),
-                )
-            })
-            .collect();
-        v.sort();
-        v
-    };
+    let targets = d.join("targets");
+    let frames = stream(&d, &["--targets", s(&targets)], &list);
+    let ids = track_ids;
     let first = ids(&frames[0]);
     assert_eq!(first.len(), 3, "{first:?}");
     let distinct: std::collections::BTreeSet<u64> = first.iter().map(|x| x.1).collect();
@@ -329,30 +330,9 @@ fn a_stream_of_one_target_seen_twice_reports_both_every_frame() {
     );
     let list = d.join("twice.txt");
     std::fs::write(&list, line.repeat(4)).unwrap();
-    let out = ok(&[
-        "locate",
-        "--target",
-        s(&d.join("targets/t2.png")),
-        "--rig",
-        s(&d.join("rig.yml")),
-        "--pairs",
-        s(&list),
-        "--json",
-    ]);
-    let frames: Vec<Value> = out
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let ids = |f: &Value| -> Vec<u64> {
-        let mut v: Vec<u64> = f["objects"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|o| o["track_id"].as_u64().unwrap())
-            .collect();
-        v.sort();
-        v
-    };
+    let t2 = d.join("targets/t2.png");
+    let frames = stream(&d, &["--target", s(&t2)], &list);
+    let ids = |f: &Value| -> Vec<u64> { track_ids(f).into_iter().map(|x| x.1).collect() };
     assert_eq!(ids(&frames[0]), [0, 1]);
     for f in &frames[1..] {
         assert_eq!(f["tracked"], false);
