@@ -8,12 +8,12 @@ use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::util::Rng;
 
 use crate::placement::box_lowest_y;
-use crate::render::{render_stereo, BoxObject, Surface, Texture};
+use crate::render::{render_stereo, BoxObject, Texture};
 use crate::texture::texture_f32;
 use crate::workspace::{
     add_wall_and_clutter, empty_world, face_angles, face_texture, lighting, preset_robot,
-    random_pose, scene_rng, sensor, set_rig, to_u8, ObjectTruth, RenderedScene, SceneTruth,
-    SynthParams, MAX_OBJECTS,
+    random_pose, scene_rng, sensor, set_rig, table_at, to_u8, ObjectTruth, RenderedScene,
+    SceneTruth, SynthParams, MAX_OBJECTS,
 };
 
 /// Pixels between any two boxes' silhouettes, in both views.
@@ -165,15 +165,9 @@ pub fn render_scene(p: &SynthParams, faces: &[Texture], index: usize) -> Rendere
             far = c;
         }
     }
-    world.surfaces.push(Surface {
-        centre: Vector3::new(0.0, lowest + 0.0005, far.z),
-        ax: Vector3::x(),
-        ay: Vector3::z(),
-        half_size: None,
-        texture: 3,
-        px_per_m: 700.0,
-        shade: shade(-Vector3::y()),
-    });
+    world
+        .surfaces
+        .push(table_at(lowest, far.z, shade(-Vector3::y())));
     add_wall_and_clutter(&mut world, &far, gain, &mut rng);
     let (mut left, mut right) = render_stereo(&world, &rig, p.supersample);
     let (rg, ro) = (rng.range(0.88, 1.12), rng.range(-8.0, 8.0));

@@ -520,15 +520,23 @@ fn add_box_and_table(
     // top stays below the cameras (y > 0.04 m) so that they never look at its underside: the
     // paper's L08-L09 lift the box 6-8 cm above the table level of L01.
     let low = table.unwrap_or_else(|| box_lowest_y(centre, axes, size).max(0.04));
-    world.surfaces.push(Surface {
-        centre: Vector3::new(0.0, low + 0.0005, centre.z),
+    world
+        .surfaces
+        .push(table_at(low, centre.z, shade(-Vector3::y())));
+}
+
+/// The table: a horizontal plane half a millimetre below `low` (camera y, down), its texture
+/// (3) centred at depth `z`, with brightness `shade`.
+pub(crate) fn table_at(low: f64, z: f64, shade: f32) -> Surface {
+    Surface {
+        centre: Vector3::new(0.0, low + 0.0005, z),
         ax: Vector3::x(),
         ay: Vector3::z(),
         half_size: None,
         texture: 3,
         px_per_m: 700.0,
-        shade: shade(-Vector3::y()),
-    });
+        shade,
+    }
 }
 
 /// The wall behind everything, at a random distance behind the box at `centre`, and a few
