@@ -168,6 +168,20 @@ impl Features {
         self.keypoints.is_empty()
     }
 
+    /// The features `ids` (indices, in their order; each below [`Features::len`]): feature
+    /// `k` of the result is feature `ids[k]` of these.
+    pub fn select(&self, ids: &[usize]) -> Features {
+        let n = self.descriptor_len;
+        Features {
+            keypoints: ids.iter().map(|&i| self.keypoints[i]).collect(),
+            descriptor_len: n,
+            descriptors: ids
+                .iter()
+                .flat_map(|&i| self.descriptors[i * n..(i + 1) * n].iter().copied())
+                .collect(),
+        }
+    }
+
     /// The descriptor of feature `i`.
     pub fn descriptor(&self, i: usize) -> &[f32] {
         &self.descriptors[i * self.descriptor_len..(i + 1) * self.descriptor_len]

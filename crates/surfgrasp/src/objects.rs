@@ -345,19 +345,6 @@ fn free_features(
         .collect()
 }
 
-/// `f` restricted to the features `ids` (in their order).
-fn subset(f: &Features, ids: &[usize]) -> Features {
-    let n = f.descriptor_len;
-    Features {
-        keypoints: ids.iter().map(|&i| f.keypoints[i]).collect(),
-        descriptor_len: n,
-        descriptors: ids
-            .iter()
-            .flat_map(|&i| f.descriptors[i * n..(i + 1) * n].iter().copied())
-            .collect(),
-    }
-}
-
 /// The candidate localised on the features of its regions ([`localise`]), and checked
 /// against the instances already accepted.
 fn localise_candidate(
@@ -371,7 +358,7 @@ fn localise_candidate(
         let region = region_of(&rect, cand, v, s.params.max_epipolar_px);
         free_features(features[v], claimed, v, Some(&*region))
     });
-    let (l, r) = (subset(features[0], &ids[0]), subset(features[1], &ids[1]));
+    let (l, r) = (features[0].select(&ids[0]), features[1].select(&ids[1]));
     let model = &s.targets[cand.target];
     let mut loc = localise(model, &l, &r, s.rig, s.params);
     let reject = |reason| {

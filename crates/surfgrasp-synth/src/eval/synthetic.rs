@@ -200,7 +200,7 @@ pub fn evaluate(
         model.name = name;
         models.push(model);
     }
-    let several = models.len() > 1 || !m.targets.is_empty();
+    let several = !m.targets.is_empty();
     let locator =
         Locator::with_targets(models, rig, params.clone())?.with_rig_name("the manifest's rig");
     let names = several.then(|| locator.target_names().to_vec());

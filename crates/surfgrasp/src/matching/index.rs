@@ -214,24 +214,26 @@ impl TargetIndex {
     fn nearest(&self, g: &Group, q: &[f32], k: usize, scratch: &mut Scratch) -> Nearest {
         let n = self.descriptor_len;
         let mut best = Nearest::default();
-        let cand = &mut scratch.candidates;
         if let Some(tree) = &g.tree {
             let rows = tree.sorted_rows();
             tree.search(q, TREE_CHECKS, &mut scratch.queue, |a, b| {
                 keep_nearest_in(q, rows, n, a..b, |k| tree.row_at(k), &mut best);
             });
             return best;
-        } else {
-            let screened = g
-                .screen
-                .as_ref()
-                .is_some_and(|s| s.candidates_k(q, k, &mut scratch.approx, cand));
-            if !screened {
-                cand.clear();
-                cand.extend(0..g.rows.len());
-            }
         }
-        keep_nearest(q, &g.descriptors, n, cand, &mut best);
+        let (rows, cand) = (&g.descriptors, &mut scratch.candidates);
+        let screened = g
+            .screen
+            .as_ref()
+            .is_some_and(|s| s.candidates_k(q, k, &mut scratch.approx, cand));
+        if screened {
+            // The screen's few candidates, in increasing order, one by one.
+            for &r in cand.iter() {
+                keep_nearest_in(q, rows, n, r..r + 1, |k| k, &mut best);
+            }
+        } else {
+            keep_nearest_in(q, rows, n, 0..g.rows.len(), |k| k, &mut best);
+        }
         best
     }
 }
@@ -282,7 +284,10 @@ impl Nearest {
 }
 
 /// The rows at positions `range` of `rows` (of `len` values) offered to `best` in order, as
-/// the rows `row_of(position)`, at their exact squared distances to `q` ([`keep_nearest`]).
+/// the rows `row_of(position)`, at their exact squared distances to `q` (abandoned early
+/// beyond `best`'s bound). SURF's two descriptor lengths get the unrolled eight-lane
+/// distance, compiled for the CPU's vector instructions where it has them (the same values as
+/// the general one, bit for bit).
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn keep_nearest_in(
     q: &[f32],
@@ -331,40 +336,6 @@ fn keep_nearest_in(
                 let d = dist2_bounded(q, &rows[k * len..(k + 1) * len], bound);
                 if d < bound {
                     best.insert(d, row_of(k));
-                }
-            }
-        }
-    }
-}
-
-/// The rows `ids` of `rows` (of `len` values) offered to `best` in order, at their exact
-/// squared distances to `q` (abandoned early beyond `best`'s bound). SURF's two descriptor
-/// lengths get the unrolled eight-lane distance, compiled for the CPU's vector instructions
-/// where it has them (the same values as the general one, bit for bit).
-#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn keep_nearest(q: &[f32], rows: &[f32], len: usize, ids: &[usize], best: &mut Nearest) {
-    // Inlined into each compiled version, so that its vectors use that version's width.
-    #[inline(always)]
-    fn fixed<const N: usize>(q: &[f32], rows: &[f32], ids: &[usize], best: &mut Nearest) {
-        let q: &[f32; N] = q.try_into().expect("length checked");
-        for &r in ids {
-            let row: &[f32; N] = rows[r * N..(r + 1) * N].try_into().expect("N values");
-            let bound = best.bound();
-            let d = dist2_bounded_fixed(q, row, bound);
-            if d < bound {
-                best.insert(d, r);
-            }
-        }
-    }
-    match (len, q.len()) {
-        (64, 64) => fixed::<64>(q, rows, ids, best),
-        (128, 128) => fixed::<128>(q, rows, ids, best),
-        _ => {
-            for &r in ids {
-                let bound = best.bound();
-                let d = dist2_bounded(q, &rows[r * len..(r + 1) * len], bound);
-                if d < bound {
-                    best.insert(d, r);
                 }
             }
         }

@@ -67,16 +67,7 @@ impl TargetModel {
     /// ratio test compares scene neighbours), at a fraction of the cost; feature `k` of the
     /// subset is feature `indices[k]` of the model.
     pub fn subset(&self, indices: &[usize]) -> TargetModel {
-        let f = &self.features;
-        let n = f.descriptor_len;
-        let features = Features {
-            keypoints: indices.iter().map(|&i| f.keypoints[i]).collect(),
-            descriptor_len: n,
-            descriptors: indices
-                .iter()
-                .flat_map(|&i| f.descriptors[i * n..(i + 1) * n].iter().copied())
-                .collect(),
-        };
+        let features = self.features.select(indices);
         TargetModel {
             width: self.width,
             height: self.height,
