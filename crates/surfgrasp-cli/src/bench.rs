@@ -11,7 +11,7 @@ use surfgrasp::{features, image_io, GrayImage};
 use surfgrasp_surf::SurfParams;
 use surfgrasp_synth as synth;
 
-use crate::args::SurfArgs;
+use surfgrasp_cli::args::SurfArgs;
 
 #[derive(Args)]
 pub struct BenchArgs {

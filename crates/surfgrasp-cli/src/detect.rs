@@ -9,7 +9,7 @@ use surfgrasp::{features, image_io, npy, GrayImage};
 use surfgrasp_synth as synth;
 use surfgrasp_viz::draw;
 
-use crate::args::SurfArgs;
+use surfgrasp_cli::args::SurfArgs;
 
 #[derive(Args)]
 pub struct DetectArgs {

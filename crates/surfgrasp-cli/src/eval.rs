@@ -9,8 +9,8 @@ use surfgrasp_synth::eval::objects::ObjectSummary;
 use surfgrasp_synth::eval::report::EvalReport;
 use surfgrasp_synth::eval::synthetic::{evaluate, subsets, SceneResult, Stats, Summary};
 
-use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
-use crate::locate::{locate_params, CentreArg, MethodArg};
+use surfgrasp_cli::args::{DetectArgs as RecogniseArgs, SurfArgs};
+use surfgrasp_cli::locator_args::{locate_params, CentreArg, MethodArg};
 
 #[derive(Args)]
 pub struct EvalArgs {

@@ -6,11 +6,11 @@ use std::time::Instant;
 use surfgrasp::util::elapsed_ms;
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use serde::Serialize;
 use surfgrasp::calib_io::{self, own, robot::robot_yaml};
 use surfgrasp::geometry::rotation::quaternion_xyzw;
-use surfgrasp::localisation::{Centre, CentreSource, Localisation, LocateParams, Method, Outcome};
+use surfgrasp::localisation::{CentreSource, Localisation, LocateParams, Outcome};
 use surfgrasp::locator::{Frame, PairList, StereoPair};
 use surfgrasp::model::TargetModel;
 use surfgrasp::report::{FrameError, LocateInputs, LocateReport, SampleTruth};
@@ -18,62 +18,18 @@ use surfgrasp::stereo::rig::StereoRig;
 use surfgrasp::{image_io, Locator};
 use surfgrasp_synth::stereo_sample::{paper_sample, StereoSample};
 
-use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum MethodArg {
-    /// Undistort, triangulate in general position, refine
-    Default,
-    /// The paper's equations 1-2: corner mean, principal point at the image centre, Z = f T / d
-    Paper,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum CentreArg {
-    /// Right centre from the keypoints matched in both views near the centre
-    Local,
-    /// Right centre from the right image's homography
-    Homography,
-}
+use surfgrasp_cli::locator_args::{load_targets, LocatorArgs};
 
 #[derive(Args)]
 pub struct LocateArgs {
-    /// Target image, or a model saved by `surfgrasp model build`. Repeatable: every target
-    /// is searched in the same features; the first is the one the single-target fields report
-    #[arg(long, value_name = "FILE")]
-    pub target: Vec<PathBuf>,
-    /// Every target image and `.model` file in a folder (in name order, after any --target)
-    #[arg(long, value_name = "DIR")]
-    pub targets: Option<PathBuf>,
-    /// Most instances of each target reported in `objects` [default: 8]
-    #[arg(long, value_name = "N")]
-    pub max_instances: Option<usize>,
+    #[command(flatten)]
+    pub locator: LocatorArgs,
     /// Left image
     #[arg(long)]
     pub left: Option<PathBuf>,
     /// Right image
     #[arg(long)]
     pub right: Option<PathBuf>,
-    /// Rig calibration: surfgrasp YAML, OpenCV FileStorage (one file, or intrinsics +
-    /// extrinsics), ROS camera_info (left then right), or Middlebury calib.txt. Repeatable.
-    #[arg(long, value_name = "FILE")]
-    pub rig: Vec<PathBuf>,
-    /// The left camera's pose in the robot frame (default: the rig file's robot section)
-    #[arg(long, value_name = "FILE")]
-    pub robot: Option<PathBuf>,
-    /// How to compute the point
-    #[arg(long, value_enum, default_value = "default")]
-    pub method: MethodArg,
-    /// Where the right centre comes from (default method)
-    #[arg(long, value_enum, default_value = "local")]
-    pub centre: CentreArg,
-    /// Largest accepted epipolar error, pixels [default: 2]
-    #[arg(long, value_name = "PX")]
-    pub max_epipolar_px: Option<f64>,
-    /// When the target is not found, do not look again at the images upsampled 2x (that
-    /// second look finds far targets, at about four times the features' time on those frames)
-    #[arg(long)]
-    pub no_upsampled_retry: bool,
     /// With --pairs: a frame without the target looks again at 2x only when the frame before
     /// found it or this many frames have passed without a second look (1: every such frame)
     /// [default: 8]
@@ -83,20 +39,9 @@ pub struct LocateArgs {
     /// before found the target
     #[arg(long)]
     pub no_tracking: bool,
-    #[command(flatten)]
-    pub surf: SurfArgs,
-    #[command(flatten)]
-    pub recognise: RecogniseArgs,
     /// Print one JSON object to stdout
     #[arg(long)]
     pub json: bool,
-    /// The target face's size in metres, WIDTHxHEIGHT (overrides the model's): enables the
-    /// 6-DoF pose
-    #[arg(long, value_name = "WxH")]
-    pub target_size: Option<String>,
-    /// The box's depth behind the face, metres: adds grasp points
-    #[arg(long, value_name = "M")]
-    pub box_depth: Option<f64>,
     /// Draw the outline, the centre and the face's axes (x red, y green, z blue) on the left image
     #[arg(long, value_name = "OUT.png")]
     pub overlay: Option<PathBuf>,
@@ -110,33 +55,6 @@ pub struct LocateArgs {
     /// target, rig and thread pool are loaded once, as in a camera loop
     #[arg(long, value_name = "LIST", conflicts_with_all = ["left", "right", "save_sample", "overlay"])]
     pub pairs: Option<PathBuf>,
-}
-
-/// The localisation settings of the shared flags (`locate` and `eval`).
-pub fn locate_params(
-    method: MethodArg,
-    centre: CentreArg,
-    recognise: &RecogniseArgs,
-    no_upsampled_retry: bool,
-) -> Result<LocateParams> {
-    let mut detect = recognise.params()?;
-    if recognise.min_inliers.is_none() {
-        detect.min_inliers = surfgrasp::localisation::STEREO_MIN_INLIERS;
-    }
-    detect.min_inlier_ratio = surfgrasp::localisation::STEREO_MIN_INLIER_RATIO;
-    Ok(LocateParams {
-        detect,
-        method: match method {
-            MethodArg::Default => Method::Default,
-            MethodArg::Paper => Method::Paper,
-        },
-        centre: match centre {
-            CentreArg::Local => Centre::Local,
-            CentreArg::Homography => Centre::Homography,
-        },
-        upsampled_retry: !no_upsampled_retry,
-        ..LocateParams::default()
-    })
 }
 
 /// The inputs, from files or from the built-in sample.
@@ -154,12 +72,13 @@ struct Inputs {
 }
 
 fn inputs(a: &LocateArgs) -> Result<Inputs> {
-    let params = a.surf.params();
+    let loc = &a.locator;
+    let params = loc.surf.params();
     let given = [
-        !a.target.is_empty() || a.targets.is_some(),
+        loc.has_targets(),
         a.left.is_some(),
         a.right.is_some(),
-        !a.rig.is_empty(),
+        !loc.rig.is_empty(),
     ];
     if given.iter().all(|g| !g) {
         return sample_inputs(a, &params);
@@ -171,18 +90,9 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     } else if !given.iter().all(|g| *g) {
         bail!("give --target, --left, --right and --rig together, or none of them for the built-in sample");
     }
-    let rig_name = a
-        .rig
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect::<Vec<_>>()
-        .join(" + ");
-    let mut rig = calib_io::load_rig(&a.rig)?;
-    if let Some(p) = &a.robot {
-        rig.robot = Some(calib_io::load_robot(p)?);
-    }
+    let (rig, rig_name) = loc.load_rig()?.expect("--rig is given");
     let t0 = Instant::now();
-    let (models, target_name) = load_targets(a, &params)?;
+    let (models, target_name) = load_targets(loc, &params)?;
     let target_ms = elapsed_ms(t0);
     let pair = match (a.left.as_deref(), a.right.as_deref()) {
         (Some(lp), Some(rp)) => Some(StereoPair::load(lp, rp)?),
@@ -199,85 +109,6 @@ fn inputs(a: &LocateArgs) -> Result<Inputs> {
     })
 }
 
-/// File endings `--targets` takes from a folder: the images `image_io` decodes, and models.
-const TARGET_ENDINGS: [&str; 8] = ["png", "jpg", "jpeg", "pgm", "ppm", "tif", "tiff", "model"];
-
-/// The files of `--target` (in order) and of `--targets DIR` (the folder's target files in
-/// name order).
-fn target_files(a: &LocateArgs) -> Result<Vec<PathBuf>> {
-    let mut files = a.target.clone();
-    if let Some(dir) = &a.targets {
-        let entries = std::fs::read_dir(dir)
-            .with_context(|| format!("{}: cannot read the targets folder", dir.display()))?;
-        let mut found = Vec::new();
-        for e in entries {
-            let path = e
-                .with_context(|| format!("{}: cannot read the targets folder", dir.display()))?
-                .path();
-            let ending = path
-                .extension()
-                .and_then(|e| e.to_str())
-                .map(str::to_lowercase);
-            if path.is_file() && ending.is_some_and(|e| TARGET_ENDINGS.contains(&e.as_str())) {
-                found.push(path);
-            }
-        }
-        if found.is_empty() {
-            bail!(
-                "{}: no target in the folder (no file ending in {})",
-                dir.display(),
-                TARGET_ENDINGS.join(", ")
-            );
-        }
-        found.sort();
-        files.extend(found);
-    }
-    Ok(files)
-}
-
-/// Every target, loaded or built and named (the model's name, else the file's stem), and
-/// the name the report gives the first; an error naming the file for a target that cannot
-/// be loaded or a name given twice: nothing is located from a half-loaded set.
-fn load_targets(
-    a: &LocateArgs,
-    params: &surfgrasp_surf::SurfParams,
-) -> Result<(Vec<TargetModel>, String)> {
-    let files = target_files(a)?;
-    let mut models: Vec<TargetModel> = Vec::with_capacity(files.len());
-    for (i, path) in files.iter().enumerate() {
-        let (mut model, _) = TargetModel::load_or_build(path, params)?;
-        if model.name.is_none() {
-            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
-            let name = stem.unwrap_or_else(|| format!("target {}", i + 1));
-            surfgrasp::model::check_name(&name)
-                .map_err(|why| anyhow::anyhow!("{}: the file's name {name:?} cannot name a target: {why} (give the model a name with `model build --name`)", path.display()))?;
-            model.name = Some(name);
-        }
-        if let Some(j) = models.iter().position(|m| m.name == model.name) {
-            bail!(
-                "{}: target name {:?} is also {}'s: each target needs its own name (`model build --name`)",
-                path.display(),
-                model.name.as_deref().unwrap_or_default(),
-                files[j].display()
-            );
-        }
-        if files.len() > 1
-            && model.params
-                != models
-                    .first()
-                    .map_or(model.params.clone(), |m| m.params.clone())
-        {
-            bail!(
-                "{}: the model was built with other SURF settings than {}: one scene's features cannot serve both",
-                path.display(),
-                files[0].display()
-            );
-        }
-        models.push(model);
-    }
-    Ok((models, files[0].display().to_string()))
-}
-
 /// The built-in sample: rendered images, rig and robot transform (`--robot` overrides it).
 fn sample_inputs(a: &LocateArgs, params: &surfgrasp_surf::SurfParams) -> Result<Inputs> {
     let t0 = Instant::now();
@@ -289,7 +120,7 @@ fn sample_inputs(a: &LocateArgs, params: &surfgrasp_surf::SurfParams) -> Result<
     model.name = Some("target".into());
     let target_ms = elapsed_ms(t1);
     let mut rig = sample.rig.clone();
-    if let Some(p) = &a.robot {
+    if let Some(p) = &a.locator.robot {
         rig.robot = Some(calib_io::load_robot(p)?);
     }
     let names = ["<sample left>".to_string(), "<sample right>".to_string()];
@@ -341,8 +172,7 @@ struct SampleFile {
 }
 
 pub fn run(a: LocateArgs) -> Result<()> {
-    if a.save_sample.is_some() && (!a.target.is_empty() || a.targets.is_some() || a.left.is_some())
-    {
+    if a.save_sample.is_some() && (a.locator.has_targets() || a.left.is_some()) {
         bail!("--save-sample writes the built-in sample: give it without --target/--left/--right/--rig");
     }
     let mut inp = inputs(&a)?;
@@ -411,27 +241,11 @@ pub fn run(a: LocateArgs) -> Result<()> {
     Ok(())
 }
 
-/// The localisation settings and the box depth, checked; `--target-size` applied to the model.
+/// The localisation settings and the box depth (the sample's unless `--box-depth`), checked;
+/// `--target-size` applied to every model.
 fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f64>)> {
-    if let Some(t) = &a.target_size {
-        let size = crate::model_cmd::parse_size(t)?;
-        for m in &mut inp.models {
-            m.target_size_m = Some(size);
-        }
-    }
-    if let Some(d) = a.box_depth {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--box-depth must be a positive number of metres, got {d}");
-        }
-    }
-    let box_depth = a.box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
-    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
-    if let Some(e) = a.max_epipolar_px {
-        if !(e.is_finite() && e > 0.0) {
-            bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
-        }
-        params.max_epipolar_px = e;
-    }
+    let (mut params, box_depth) = a.locator.settings(&mut inp.models)?;
+    let box_depth = box_depth.or(inp.sample.as_ref().map(|s| s.box_depth_m));
     if let Some(n) = a.second_look_every {
         if n == 0 {
             bail!("--second-look-every must be at least 1 (1: a second look on every frame without the target)");
@@ -439,15 +253,6 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
         params.stream_second_look_every = n;
     }
     params.stream_tracking = !a.no_tracking;
-    if let Some(n) = a.max_instances {
-        if !(1..=surfgrasp::localisation::MAX_INSTANCES_LIMIT).contains(&n) {
-            bail!(
-                "--max-instances must be from 1 to {}, got {n}",
-                surfgrasp::localisation::MAX_INSTANCES_LIMIT
-            );
-        }
-        params.max_instances = n;
-    }
     Ok((params, box_depth))
 }
 

@@ -2,7 +2,6 @@
 //! or text, and map errors to a message on stderr and a non-zero exit code. No pipeline logic
 //! lives here: each subcommand's module turns flags into the library's parameters.
 
-mod args;
 mod bench;
 mod calibrate;
 mod detect;

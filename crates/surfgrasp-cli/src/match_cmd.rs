@@ -13,7 +13,7 @@ use surfgrasp::report::{
 };
 use surfgrasp::{features, image_io};
 
-use crate::args::{DetectArgs as RecogniseArgs, SurfArgs};
+use surfgrasp_cli::args::{DetectArgs as RecogniseArgs, SurfArgs};
 
 #[derive(Args)]
 pub struct MatchArgs {

@@ -6,7 +6,8 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use surfgrasp::model::TargetModel;
 
-use crate::args::SurfArgs;
+use surfgrasp_cli::args::SurfArgs;
+use surfgrasp_cli::locator_args::parse_size;
 
 #[derive(Subcommand)]
 pub enum ModelCommand {
@@ -29,21 +30,6 @@ pub struct BuildArgs {
     pub name: Option<String>,
     #[command(flatten)]
     pub surf: SurfArgs,
-}
-
-/// Parses `WIDTHxHEIGHT` (metres, both positive and finite).
-pub fn parse_size(s: &str) -> Result<[f64; 2]> {
-    let bad =
-        || anyhow::anyhow!("--target-size {s:?}: expected WIDTHxHEIGHT in metres, e.g. 0.20x0.15");
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-    let (w, h): (f64, f64) = (
-        w.trim().parse().map_err(|_| bad())?,
-        h.trim().parse().map_err(|_| bad())?,
-    );
-    if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) {
-        return Err(bad());
-    }
-    Ok([w, h])
 }
 
 pub fn run(c: ModelCommand) -> Result<()> {
