@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust workspace's (`cargo test --workspace`), then the Python
-# package's: a fresh virtual environment (target/py-venv) with maturin, pytest, NumPy and
-# OpenCV's wheel from the package index, the wheel built and installed into it, and pytest on
-# crates/surfgrasp-py/tests. Ends with one line of totals over both.
+# package's and the ROS 2 node's: a fresh virtual environment (target/py-venv) with maturin,
+# pytest, NumPy, OpenCV's wheel and Cyclone DDS's Python binding from the package index, the
+# wheel built and installed into it, and pytest on crates/surfgrasp-py/tests and
+# crates/surfgrasp-ros2/tests (the node against Cyclone DDS, on this machine's own DDS
+# domains). Ends with one line of totals over all of them.
 #
 #   scripts/test.sh            everything
 #   SURFGRASP_SKIP_PYTHON=1 scripts/test.sh    the Rust tests only
@@ -17,14 +19,16 @@ if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
   venv=target/py-venv
   rm -rf "$venv"
   python3 -m venv "$venv"
-  "$venv/bin/pip" install -q --disable-pip-version-check maturin pytest numpy opencv-python-headless
+  "$venv/bin/pip" install -q --disable-pip-version-check maturin pytest numpy opencv-python-headless cyclonedds
   rm -rf target/wheels
   "$venv/bin/maturin" build --release -q -m crates/surfgrasp-py/Cargo.toml -o target/wheels
   "$venv/bin/pip" install -q --disable-pip-version-check target/wheels/surfgrasp-*.whl
-  # The command-line binary the tests compare with: the one `cargo test` just built.
-  SURFGRASP_BIN="$PWD/target/debug/surfgrasp" "$venv/bin/pytest" -q -p no:cacheprovider \
-    crates/surfgrasp-py/tests 2>&1 | tee -a "$log" || status=1
-  echo "python package: venv, wheel and tests in $((SECONDS - py_start)) s"
+  # The binaries the tests run: the ones `cargo test` just built (test profile, optimised).
+  SURFGRASP_BIN="$PWD/target/debug/surfgrasp" \
+    SURFGRASP_ROS2_BIN="$PWD/target/debug/surfgrasp-ros2" \
+    "$venv/bin/pytest" -q -p no:cacheprovider \
+    crates/surfgrasp-py/tests crates/surfgrasp-ros2/tests 2>&1 | tee -a "$log" || status=1
+  echo "python package and ROS 2 node: venv, wheel and tests in $((SECONDS - py_start)) s"
 fi
 # One closing line over every test binary and pytest (cargo prints one line per binary).
 awk '/^test result:/ || /^[0-9]+ (passed|failed).* in [0-9.]+s/ {
