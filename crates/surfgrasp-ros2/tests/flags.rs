@@ -27,6 +27,9 @@ fn target(dir: &Path) -> PathBuf {
     path
 }
 
+/// Flags, environment, and what the error must say.
+type Case<'a> = (Vec<&'a str>, Vec<(&'a str, &'a str)>, &'a str);
+
 fn failure(out: &Output, says: &str) {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "should fail: {err}");
@@ -76,7 +79,7 @@ fn bad_settings_are_clear_errors() {
     )
     .unwrap();
     let p = params.to_str().unwrap();
-    let cases: Vec<(Vec<&str>, Vec<(&str, &str)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (vec![], vec![], "give at least one --target"),
         (
             vec!["--target", missing.to_str().unwrap()],
