@@ -24,10 +24,23 @@ if [ "${SURFGRASP_SKIP_PYTHON:-0}" != 1 ]; then
   "$venv/bin/maturin" build --release -q -m crates/surfgrasp-py/Cargo.toml -o target/wheels
   "$venv/bin/pip" install -q --disable-pip-version-check target/wheels/surfgrasp-*.whl
   # The binaries the tests run: the ones `cargo test` just built (test profile, optimised).
-  SURFGRASP_BIN="$PWD/target/debug/surfgrasp" \
-    SURFGRASP_ROS2_BIN="$PWD/target/debug/surfgrasp-ros2" \
-    "$venv/bin/pytest" -q -p no:cacheprovider \
-    crates/surfgrasp-py/tests crates/surfgrasp-ros2/tests 2>&1 | tee -a "$log" || status=1
+  export SURFGRASP_BIN="$PWD/target/debug/surfgrasp"
+  export SURFGRASP_ROS2_BIN="$PWD/target/debug/surfgrasp-ros2"
+  "$venv/bin/pytest" -q -p no:cacheprovider crates/surfgrasp-py/tests 2>&1 | tee -a "$log" || status=1
+  # The node's DDS traffic stays in a network namespace of this run's own, with only a
+  # loopback interface (discovery works there without multicast); without the rights to
+  # make one, the tests run on this host's interfaces, on a random DDS domain.
+  ns="surfgrasp-test-$$"
+  netns=()
+  if ip netns add "$ns" 2>/dev/null; then
+    trap 'rm -f "$log"; ip netns del "$ns" 2>/dev/null || true' EXIT
+    ip netns exec "$ns" ip link set lo up
+    netns=(ip netns exec "$ns")
+  else
+    echo "note: cannot create a network namespace; the ROS 2 tests use the host's network"
+  fi
+  "${netns[@]}" "$venv/bin/pytest" -q -p no:cacheprovider crates/surfgrasp-ros2/tests 2>&1 \
+    | tee -a "$log" || status=1
   echo "python package and ROS 2 node: venv, wheel and tests in $((SECONDS - py_start)) s"
 fi
 # One closing line over every test binary and pytest (cargo prints one line per binary).

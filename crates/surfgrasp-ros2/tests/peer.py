@@ -147,7 +147,7 @@ class Peer:
             for d in self.seen["detections"]:
                 if d.header.stamp == stamp:
                     return d
-            time.sleep(0.01)
+            time.sleep(0.001)  # short: the latency script measures through this loop
         return None
 
     def latest_diagnostics(self, timeout=10):
