@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context as _, Result};
+use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 use ros2_client::{
     qos::{Durability, History, Reliability, WhenFull},
@@ -156,6 +156,7 @@ fn subscription<M: DeserializeOwned + Ros2Type + 'static>(
 
 /// Runs the node until the process is stopped.
 pub fn run(config: Config) -> Result<()> {
+    let targets = targets(&config)?;
     let context = Context::with_options(ContextOptions::new().domain_id(config.domain_id))
         .map_err(|e| anyhow!("cannot start DDS (domain {}): {e:?}", config.domain_id))?;
     let name = &config.node_name.clone();
@@ -176,7 +177,6 @@ pub fn run(config: Config) -> Result<()> {
         subscription::<CameraInfo>(&mut node, name, lc, qos.clone())?,
         subscription::<CameraInfo>(&mut node, name, rc, qos)?,
     ];
-    let targets = targets(&config);
     let outputs = Arc::new(Outputs {
         detections: publisher(&mut node, name, "~/detections", output_qos(false))?,
         poses: targets
@@ -230,25 +230,28 @@ pub fn run(config: Config) -> Result<()> {
     Ok(())
 }
 
-/// The targets' ROS names and sizes, as the messages carry them.
-fn targets(config: &Config) -> Targets {
-    Targets {
-        names: config
-            .models
-            .iter()
-            .enumerate()
-            .map(|(i, m)| {
-                let name = m
-                    .name
-                    .clone()
-                    .unwrap_or_else(|| format!("target {}", i + 1));
-                outputs::ros_name(&name)
-            })
-            .collect(),
+/// The targets' ROS names and sizes, as the messages carry them; an error when two names
+/// become one ROS name (they would share a pose topic and TF frames).
+fn targets(config: &Config) -> Result<Targets> {
+    let mut names: Vec<String> = Vec::with_capacity(config.models.len());
+    for (i, m) in config.models.iter().enumerate() {
+        let name = m
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("target {}", i + 1));
+        let ros = outputs::ros_name(&name);
+        if let Some(j) = names.iter().position(|n| *n == ros) {
+            let other = config.models[j].name.as_deref().unwrap_or_default();
+            bail!("targets {other:?} and {name:?} both become the ROS name {ros:?}: rename one (`surfgrasp model build --name`)");
+        }
+        names.push(ros);
+    }
+    Ok(Targets {
+        names,
         sizes: config.models.iter().map(|m| m.target_size_m).collect(),
         box_depth_m: config.box_depth_m,
         robot_frame: config.robot_frame.clone(),
-    }
+    })
 }
 
 /// One camera's images into the synchroniser; a complete pair into the slot.

@@ -79,7 +79,13 @@ fn bad_settings_are_clear_errors() {
     )
     .unwrap();
     let p = params.to_str().unwrap();
-    let cases: Vec<Case> = vec![
+    // Two names that become one ROS name ("a b" and "a_b" are both a_b).
+    let spaced = dir.path().join("a b.png");
+    let underscored = dir.path().join("a_b.png");
+    std::fs::copy(t, &spaced).unwrap();
+    std::fs::copy(t, &underscored).unwrap();
+    let (s1, s2) = (spaced.to_str().unwrap(), underscored.to_str().unwrap());
+    let mut cases: Vec<Case> = vec![
         (vec![], vec![], "give at least one --target"),
         (
             vec!["--target", missing.to_str().unwrap()],
@@ -127,6 +133,8 @@ fn bad_settings_are_clear_errors() {
             "missing.png",
         ),
     ];
+    let same_ros_name = "both become the ROS name \"a_b\"";
+    cases.push((vec!["--target", s1, "--target", s2], vec![], same_ros_name));
     for (args, env, says) in cases {
         failure(&node(&args, &env), says);
     }

@@ -126,10 +126,13 @@ class Peer:
         raise AssertionError("the node and the peer did not discover each other in time")
 
     def publish_pair(self, stamp, left, right, rig, encoding="mono8", frame="left_optical"):
-        f, cx, cy, b = rig
+        """The pair with its camera_info (`rig` = (f, cx, cy, baseline)), or the images
+        alone when `rig` is None."""
         size = (left.shape[1], left.shape[0])
-        self.infos[0].write(camera_info(stamp, frame, size, f, cx, cy, 0.0))
-        self.infos[1].write(camera_info(stamp, "right_optical", size, f, cx, cy, -f * b))
+        if rig is not None:
+            f, cx, cy, b = rig
+            self.infos[0].write(camera_info(stamp, frame, size, f, cx, cy, 0.0))
+            self.infos[1].write(camera_info(stamp, "right_optical", size, f, cx, cy, -f * b))
         self.images[0].write(image_msg(stamp, frame, left, encoding))
         self.images[1].write(image_msg(stamp, "right_optical", right, encoding))
 

@@ -252,7 +252,14 @@ def test_bad_messages_are_survived_and_counted(tmp_path, scenes):
         # A message that is not an Image at all (another layout under Image's type name):
         # undecodable, counted, skipped.
         garbage = DataWriterFor(p, "/stereo/left/image_rect", NotAnImage)
-        garbage.write(NotAnImage(header=m.Header(stamp(9), "x"), height=4))
+        end = time.monotonic() + 30
+        while garbage.get_publication_matched_status().current_count == 0:
+            assert time.monotonic() < end, "the node never matched the second writer"
+            time.sleep(0.05)
+        # Matched on our side need not mean on the node's yet: send it a few times.
+        for _ in range(5):
+            garbage.write(NotAnImage(header=m.Header(stamp(9), "x"), height=4))
+            time.sleep(0.2)
         for i in range(1, 8):
             assert p.detections_at(stamp(i), timeout=0.5) is None, f"bad frame {i} gave a result"
         # Still running, and a good frame is still located.
@@ -266,10 +273,11 @@ def test_bad_messages_are_survived_and_counted(tmp_path, scenes):
             counted = int(diag["bad_messages"]) >= 8 and int(diag["frames_found"]) >= 2
             if counted or time.monotonic() > end:
                 break
-        assert int(diag["bad_messages"]) >= 8, diag
+        assert int(diag["bad_messages"]) >= 8, (diag, n.output())
         assert int(diag["frames_skipped"]) >= 7, diag
         assert int(diag["frames_found"]) >= 2, diag
         assert "warning:" in n.output()
+        assert "/stereo/left/image_rect: cannot decode a message" in n.output()
     finally:
         alive = n.close()
     assert alive, "the node died:\n" + n.output()
@@ -324,15 +332,15 @@ def test_slop_pairs_near_stamps_and_a_flood_keeps_the_newest(tmp_path, scenes):
         for t in stamps:
             p.publish_pair(t, left, right, rig)
         assert p.detections_at(stamps[-1], timeout=20) is not None, "the newest frame was lost"
+        # Wait for a report in which every received frame is either located or dropped.
         end = time.monotonic() + 10
         while True:
             diag = p.latest_diagnostics()
-            done = int(diag["frames_received"]) - int(before["frames_received"]) >= 30
-            if done or time.monotonic() > end:
+            delta = lambda k: int(diag[k]) - int(before[k])
+            received, processed, dropped = (
+                delta("frames_received"), delta("frames_processed"), delta("frames_dropped"))
+            if (received >= 25 and processed + dropped == received) or time.monotonic() > end:
                 break
-        received = int(diag["frames_received"]) - int(before["frames_received"])
-        processed = int(diag["frames_processed"]) - int(before["frames_processed"])
-        dropped = int(diag["frames_dropped"]) - int(before["frames_dropped"])
         assert received >= 25, diag
         assert dropped > 0 and processed + dropped == received, diag
     finally:
@@ -353,7 +361,7 @@ def test_the_overlay_is_drawn_while_someone_reads_it(node, scenes):
     time.sleep(1.0)  # the node looks for overlay readers with its diagnostics (0.2 s)
     got = None
     for i in range(4):
-        stamp = m.Time(2_100_000_000 + i, 0)
+        stamp = m.Time(2_130_000_000 + i, 0)
         located(p, stamp, left, right, rig)
         end = time.monotonic() + 5
         while got is None and time.monotonic() < end:
@@ -368,3 +376,60 @@ def test_the_overlay_is_drawn_while_someone_reads_it(node, scenes):
     assert (~grey).sum() > 200, "nothing drawn"
     # Where nothing is drawn, the overlay is the left image.
     assert (img[grey][:, 0] == left[grey]).mean() > 0.99
+
+
+def test_several_targets_with_the_rig_file(tmp_path):
+    """Every instance of two targets, each reported with its name, and each target's nearest
+    instance on its own pose topic; the rig from --rig, no camera_info published."""
+    out = tmp_path / "set"
+    subprocess.run(
+        [CLI, "synth", "--out", str(out), "--count", "4", "--seed", "4", "--targets", "2",
+         "--instances-max", "2", "--distance", "0.35,0.6", "--max-tilt", "30",
+         "--absent-fraction", "0"],
+        check=True, stdout=subprocess.DEVNULL,
+    )
+    manifest = json.loads((out / "manifest.json").read_text())
+    names = [t["name"] for t in manifest["targets"]]
+    size = "x".join(map(str, manifest["target_size_m"]))
+    n = Node(tmp_path, ["--targets", str(out / "targets"), "--rig", str(out / "rig.yml"),
+                        "--robot", str(out / "robot.yaml"), "--target-size", size],
+             targets=names)
+    try:
+        p = n.peer
+        boxes = 0
+        for i, s in enumerate(manifest["scenes"]):
+            stamp = m.Time(sec=2_140_000_000 + i, nanosec=0)
+            left, right = images(out, s)
+            d = located(p, stamp, left, right, None)
+            truth = s["objects"]
+            boxes += len(truth)
+            assert len(d.detections) == len(truth), s["name"]
+            for obj in truth:
+                near = [x for x in d.detections
+                        if x.results[0].hypothesis.class_id == obj["target"]
+                        and dist_mm(x.results[0].pose.pose.position, obj["camera_xyz_m"]) < 1.0]
+                assert len(near) == 1, f"{s['name']}: {obj['target']} at {obj['camera_xyz_m']}"
+                q = near[0].results[0].pose.pose.orientation
+                assert angle_deg(q, obj["camera_quaternion_xyzw"]) < 1.0
+            assert len({x.id for x in d.detections}) == len(truth), "ids are distinct"
+            # Each target's pose topic: its nearest true instance, in the robot frame.
+            end = time.monotonic() + 10
+            want = {t for t in names if any(o["target"] == t for o in truth)}
+            while time.monotonic() < end:
+                p.drain()
+                got = {t: [q for q in p.seen["poses"][t] if q.header.stamp == stamp]
+                       for t in names}
+                if all(got[t] for t in want):
+                    break
+                time.sleep(0.02)
+            for t in names:
+                if t not in want:
+                    assert not got[t], f"{s['name']}: a pose for {t}, which is not there"
+                    continue
+                nearest = min((o for o in truth if o["target"] == t),
+                              key=lambda o: math.dist(o["camera_xyz_m"], (0, 0, 0)))
+                assert dist_mm(got[t][0].pose.position, nearest["robot_xyz_m"]) < 1.0
+        assert boxes > len(manifest["scenes"]), "the set has scenes with several boxes"
+    finally:
+        alive = n.close()
+    assert alive, "the node died:\n" + n.output()
