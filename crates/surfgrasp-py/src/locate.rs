@@ -234,10 +234,10 @@ pub struct Locator {
 #[pymethods]
 impl Locator {
     #[new]
-    #[pyo3(signature = (model, rig, robot=None, method="default", centre="local", max_epipolar_px=None, upsampled_retry=true, min_inliers=None, ratio=None, box_depth=None, threads=None))]
+    #[pyo3(signature = (models, rig, robot=None, method="default", centre="local", max_epipolar_px=None, upsampled_retry=true, min_inliers=None, ratio=None, box_depth=None, max_instances=None, threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        model: &Model,
+        models: Vec<Model>,
         rig: &Rig,
         robot: Option<&Bound<'_, PyAny>>,
         method: &str,
@@ -247,13 +247,17 @@ impl Locator {
         min_inliers: Option<usize>,
         ratio: Option<f32>,
         box_depth: Option<f64>,
+        max_instances: Option<usize>,
         threads: Option<usize>,
     ) -> PyResult<Self> {
+        let Some(first) = models.first() else {
+            return Err(PyValueError::new_err("Locator needs at least one model"));
+        };
         let mut r = rig.inner.clone();
         if let Some(robot) = robot.filter(|o| !o.is_none()) {
             r.robot = Some(robot_of(robot)?);
         }
-        let params = locate_params(
+        let mut params = locate_params(
             method,
             centre,
             max_epipolar_px,
@@ -261,18 +265,36 @@ impl Locator {
             min_inliers,
             ratio,
         )?;
+        if let Some(n) = max_instances {
+            let most = surfgrasp::localisation::MAX_INSTANCES_LIMIT;
+            if !(1..=most).contains(&n) {
+                return Err(PyValueError::new_err(format!(
+                    "max_instances must be from 1 to {most}, got {n}"
+                )));
+            }
+            params.max_instances = n;
+        }
         if let Some(d) = box_depth.filter(|d| !(d.is_finite() && *d > 0.0)) {
             return Err(PyValueError::new_err(format!(
                 "box_depth must be a positive number of metres, got {d}"
             )));
         }
-        let inner = surfgrasp::Locator::new((*model.inner).clone(), r, params)
+        // Each target is named by its Model's name (the library refuses two of one name).
+        let targets: Vec<TargetModel> = models
+            .iter()
+            .map(|m| {
+                let mut t = (*m.inner).clone();
+                t.name = Some(m.name.clone());
+                t
+            })
+            .collect();
+        let inner = surfgrasp::Locator::with_targets(targets, r, params)
             .map_err(to_py)?
             .with_rig_name(&rig.name);
         Ok(Locator {
             inner,
             inputs: LocateInputs {
-                target: model.name.clone(),
+                target: first.name.clone(),
                 target_ms: 0.0,
                 images_ms: 0.0,
                 rendered: false,

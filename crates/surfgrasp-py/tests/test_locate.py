@@ -162,3 +162,42 @@ def test_model_save_load_round_trip_locates_the_same(sample, tmp_path):
     a = surfgrasp.Locator(model, rig, robot=sample / "robot.yaml").locate(left, right)
     b = surfgrasp.Locator(loaded, rig, robot=sample / "robot.yaml").locate(left, right)
     np.testing.assert_array_equal(a.camera_xyz_m, b.camera_xyz_m)
+
+
+def test_several_targets_located_from_python_as_the_cli_locates_them(cli, tmp_path):
+    """A list of models finds every instance of every target: the same objects as
+    `locate --targets` on the same files, and within a millimetre of the rendering's truth."""
+    d = tmp_path / "set"
+    run_cli(cli, "synth", "--out", d, "--count", "3", "--seed", "4", "--targets", "2",
+            "--instances-max", "2", "--distance", "0.35,0.6", "--max-tilt", "30",
+            "--absent-fraction", "0")
+    manifest = json.loads((d / "manifest.json").read_text())
+    read = lambda p: cv2.imread(str(d / p), cv2.IMREAD_GRAYSCALE)
+    models = [surfgrasp.Model.build(read(t["image"]), name=t["name"])
+              for t in manifest["targets"]]
+    locator = surfgrasp.Locator(models, surfgrasp.Rig.load(d / "rig.yml"),
+                                robot=d / "robot.yaml")
+    boxes = 0
+    for s in manifest["scenes"]:
+        result = locator.locate(read(s["left"]), read(s["right"]))
+        expected = json.loads(run_cli(cli, "locate", "--targets", d / "targets", "--left",
+                                      d / s["left"], "--right", d / s["right"], "--rig",
+                                      d / "rig.yml", "--robot", d / "robot.yaml", "--json"))
+        strip = lambda objs: [{k: v for k, v in o.items() if k not in ("left", "right")}
+                              for o in objs]
+        assert strip(result.objects) == strip(expected["objects"]), s["name"]
+        assert len(result.objects) == len(s["objects"]), s["name"]
+        for truth in s["objects"]:
+            near = [o for o in result.objects if o["target"] == truth["target"] and
+                    np.linalg.norm(np.subtract(o["camera_xyz_m"], truth["camera_xyz_m"])) < 1e-3]
+            assert len(near) == 1, (s["name"], truth["target"])
+            assert np.linalg.norm(np.subtract(near[0]["robot_xyz_m"], truth["robot_xyz_m"])) < 1e-3
+        boxes += len(s["objects"])
+    assert boxes > len(manifest["scenes"]), "the set has scenes with several boxes"
+    # Two models of one name cannot be told apart in the results: refused.
+    with pytest.raises(Exception, match="name"):
+        surfgrasp.Locator([models[0], models[0]], surfgrasp.Rig.load(d / "rig.yml"))
+    with pytest.raises(ValueError, match="max_instances"):
+        surfgrasp.Locator(models, surfgrasp.Rig.load(d / "rig.yml"), max_instances=0)
+    with pytest.raises(ValueError, match="at least one"):
+        surfgrasp.Locator([], surfgrasp.Rig.load(d / "rig.yml"))

@@ -17,7 +17,7 @@ and radians; camera frames are optical (x right, y down, z forward).
 from __future__ import annotations
 
 import json
-from typing import Any, Dict, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -121,6 +121,9 @@ class LocateResult:
         self.robot_pose = None if not robot else Pose(robot["position_m"],
                                                       robot["quaternion_xyzw"])
         self.grasp: Optional[Dict[str, Any]] = report.get("grasp")
+        #: Every located instance of every target (dicts as ``locate --json``'s ``objects``:
+        #: ``target``, ``instance``, ``camera_xyz_m``, ``robot_xyz_m``, ``pose``, ...).
+        self.objects: List[Dict[str, Any]] = report.get("objects", [])
 
     def to_dict(self) -> Dict[str, Any]:
         """The result as ``surfgrasp locate --json`` prints it."""
@@ -140,12 +143,14 @@ class LocateResult:
 class Locator:
     """Locates a target in stereo pairs: built once (model, rig, settings), called per pair.
 
-    ``Locator(model, rig, robot=None, **options)``: ``model`` a :class:`Model` (or a list of
-    one); ``rig`` a :class:`Rig`; ``robot`` a robot file's path or a 4x4 matrix (the left
-    camera's pose in the robot frame; default: the rig's). Options, as ``locate``'s flags:
-    ``method`` ("default" or "paper"), ``centre`` ("local" or "homography"),
-    ``max_epipolar_px``, ``upsampled_retry``, ``min_inliers``, ``ratio``, ``box_depth``
-    (metres: adds grasp points; needs the model's size), ``threads``.
+    ``Locator(models, rig, robot=None, **options)``: ``models`` a :class:`Model` or a list of
+    them (every target is searched in the same features, each named by its model's ``name``,
+    which must differ; the first is the one the result's single-target fields report);
+    ``rig`` a :class:`Rig`; ``robot`` a robot file's path or a 4x4 matrix (the left camera's
+    pose in the robot frame; default: the rig's). Options, as ``locate``'s flags: ``method``
+    ("default" or "paper"), ``centre`` ("local" or "homography"), ``max_epipolar_px``,
+    ``upsampled_retry``, ``min_inliers``, ``ratio``, ``box_depth`` (metres: adds grasp
+    points; needs the model's size), ``max_instances`` (per target, default 8), ``threads``.
     """
 
     def __init__(self, models: Union[Model, Sequence[Model]], rig: Rig,
@@ -153,11 +158,11 @@ class Locator:
         if isinstance(models, Model):
             models = [models]
         models = list(models)
-        if len(models) != 1:
-            raise ValueError("Locator takes one target model for now, got %d" % len(models))
+        if not models:
+            raise ValueError("Locator needs at least one target model")
         if robot is not None and not isinstance(robot, np.ndarray):
             robot = str(robot)
-        self._native = _native.Locator(models[0], rig, robot, **options)
+        self._native = _native.Locator(models, rig, robot, **options)
 
     def locate(self, left: np.ndarray, right: np.ndarray) -> LocateResult:
         """Locates the target in the rectified or raw stereo pair ``left``, ``right`` (arrays
