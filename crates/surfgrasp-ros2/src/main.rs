@@ -14,6 +14,7 @@ mod msg;
 mod node;
 mod outputs;
 mod params;
+mod signals;
 mod sync;
 
 use std::path::PathBuf;
@@ -171,6 +172,7 @@ fn run() -> Result<()> {
 }
 
 fn main() {
+    signals::install();
     if let Err(e) = run() {
         eprintln!("error: {e:#}");
         std::process::exit(1);

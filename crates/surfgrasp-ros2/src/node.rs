@@ -216,17 +216,29 @@ pub fn run(config: Config) -> Result<()> {
             .spawn(move || locate_loop(&shared, &config, &targets, &outputs))
             .context("cannot start the locating thread")?
     };
-    smol::block_on(executor.run(async {
+    let work = async {
         futures::join!(
             receive_images(&images[0], Side::Left, &topics[0], &sync, &shared),
             receive_images(&images[1], Side::Right, &topics[1], &sync, &shared),
             receive_infos(&infos[0], 0, &topics[2], &shared),
             receive_infos(&infos[1], 1, &topics[3], &shared),
             publish_diagnostics(&diagnostics, &outputs, &node, &shared, &node_name, period),
-        )
-    }));
+        );
+    };
+    let stop = async {
+        while !crate::signals::stop_requested() {
+            smol::Timer::after(Duration::from_millis(50)).await;
+        }
+    };
+    smol::block_on(executor.run(futures::future::select(
+        std::pin::pin!(work),
+        std::pin::pin!(stop),
+    )));
+    // Stopped (SIGINT or SIGTERM): the frame being located finishes, then the node leaves
+    // the network as its DDS participant is dropped, so peers forget it at once.
     shared.slot.close();
     let _ = worker.join();
+    eprintln!("{node_name}: stopped");
     Ok(())
 }
 

@@ -64,13 +64,16 @@ class Node:
         return self.log_path.read_text()
 
     def close(self):
+        """Stops the node as a launch system does (SIGTERM); whether it was still running
+        and then stopped cleanly (exit status 0 within 10 s)."""
         alive = self.proc.poll() is None
         self.proc.terminate()
         try:
-            self.proc.wait(10)
+            clean = self.proc.wait(10) == 0
         except subprocess.TimeoutExpired:
             self.proc.kill()
-        return alive
+            clean = False
+        return alive and clean
 
 
 @pytest.fixture
@@ -83,7 +86,7 @@ def node(tmp_path, scenes):
     ])
     yield n
     alive = n.close()
-    assert alive, "the node died:\n" + n.output()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()
 
 
 def located(p, stamp, left, right, rig, encoding="mono8", tries=4):
@@ -280,7 +283,7 @@ def test_bad_messages_are_survived_and_counted(tmp_path, scenes):
         assert "/stereo/left/image_rect: cannot decode a message" in n.output()
     finally:
         alive = n.close()
-    assert alive, "the node died:\n" + n.output()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()
     assert "panicked" not in n.output()
 
 
@@ -345,7 +348,7 @@ def test_slop_pairs_near_stamps_and_a_flood_keeps_the_newest(tmp_path, scenes):
         assert dropped > 0 and processed + dropped == received, diag
     finally:
         alive = n.close()
-    assert alive, "the node died:\n" + n.output()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()
 
 
 def test_the_overlay_is_drawn_while_someone_reads_it(node, scenes):
@@ -432,4 +435,4 @@ def test_several_targets_with_the_rig_file(tmp_path):
         assert boxes > len(manifest["scenes"]), "the set has scenes with several boxes"
     finally:
         alive = n.close()
-    assert alive, "the node died:\n" + n.output()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()
