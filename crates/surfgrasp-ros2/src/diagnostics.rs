@@ -20,6 +20,7 @@ pub struct Stats {
     bad_messages: AtomicU64,
     skipped: AtomicU64,
     found: AtomicU64,
+    tracked: AtomicU64,
     recent: Mutex<Recent>,
 }
 
@@ -65,6 +66,7 @@ impl Stats {
             bad_messages: AtomicU64::new(0),
             skipped: AtomicU64::new(0),
             found: AtomicU64::new(0),
+            tracked: AtomicU64::new(0),
             recent: Mutex::new(Recent::default()),
         }
     }
@@ -97,6 +99,9 @@ impl Stats {
     /// A frame was located and its results published `latency` after the pair was complete.
     pub fn processed(&self, frame: &Frame, latency: Duration) {
         self.processed.fetch_add(1, Ordering::Relaxed);
+        if frame.tracked {
+            self.tracked.fetch_add(1, Ordering::Relaxed);
+        }
         let mut r = self.recent();
         push(&mut r.latency_ms, latency.as_secs_f64() * 1e3);
         push(&mut r.frame_ms, frame.timing.total);
@@ -138,6 +143,7 @@ impl Stats {
             ("frames_dropped", count(&self.dropped)),
             ("frames_skipped", count(&self.skipped)),
             ("frames_found", count(&self.found)),
+            ("frames_tracked", count(&self.tracked)),
             ("bad_messages", count(&self.bad_messages)),
             ("frame_rate_hz", format!("{rate:.2}")),
             ("latency_ms_median", fmt(median(&r.latency_ms))),

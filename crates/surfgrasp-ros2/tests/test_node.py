@@ -436,3 +436,43 @@ def test_several_targets_with_the_rig_file(tmp_path):
     finally:
         alive = n.close()
     assert alive, "the node died or did not stop cleanly:\n" + n.output()
+
+
+def test_a_video_is_tracked_and_stays_on_the_truth(tmp_path):
+    """A rendered video through the node, frame by frame: the library's stream runs inside
+    it, so frames after a found one are tracked, and every found position is the truth's."""
+    out = tmp_path / "video"
+    subprocess.run([CLI, "synth", "--out", str(out), "--sequence", "16"], check=True,
+                   stdout=subprocess.DEVNULL)
+    manifest = json.loads((out / "manifest.json").read_text())
+    size = "x".join(map(str, manifest["target_size_m"]))
+    n = Node(tmp_path, ["--target", str(out / "target.png"), "--rig", str(out / "rig.yml"),
+                        "--target-size", size, "--max-instances", "1",
+                        "--diagnostics-period", "0.2"])
+    try:
+        p = n.peer
+        found = 0
+        for i, s in enumerate(manifest["scenes"]):
+            stamp = m.Time(sec=2_145_000_000 + i, nanosec=0)
+            left, right = images(out, s)
+            d = located(p, stamp, left, right, None)
+            if not s["present"]:
+                assert d.detections == [], s["name"]
+                continue
+            if d.detections:
+                found += 1
+                pos = d.detections[0].results[0].pose.pose.position
+                assert dist_mm(pos, s["camera_xyz_m"]) < 1.0, s["name"]
+        present = sum(s["present"] for s in manifest["scenes"])
+        assert found == present, f"{found} of {present} frames with the target found"
+        end = time.monotonic() + 10
+        while True:
+            diag = p.latest_diagnostics()
+            if int(diag["frames_processed"]) >= len(manifest["scenes"]) or time.monotonic() > end:
+                break
+        # Only the first frame and the first after the target re-enters need a full search
+        # (one more allowed: tracking may fall back).
+        assert int(diag["frames_tracked"]) >= found - 3, diag
+    finally:
+        alive = n.close()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()
