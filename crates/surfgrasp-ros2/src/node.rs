@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::{
     qos::{Durability, History, Reliability, WhenFull},
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
@@ -118,20 +119,26 @@ fn topic_name(node_name: &str, topic: &str) -> Result<Name> {
     Name::new(ns, base).map_err(|e| anyhow!("topic {topic:?}: not a ROS name: {e:?}"))
 }
 
+/// The DDS topic of `M` named `topic` (see [`topic_name`]).
+fn ros_topic<M: Ros2Type>(
+    node: &Node,
+    node_name: &str,
+    topic: &str,
+    qos: &QosProfile,
+) -> Result<Topic> {
+    let (pkg, ty) = M::NAME;
+    let name = topic_name(node_name, topic)?;
+    node.create_topic(&name, MessageTypeName::new(pkg, ty), qos)
+        .map_err(|e| anyhow!("topic {topic}: {e:?}"))
+}
+
 fn publisher<M: Serialize + Ros2Type>(
     node: &mut Node,
     node_name: &str,
     topic: &str,
     qos: QosProfile,
 ) -> Result<Publisher<M>> {
-    let (pkg, ty) = M::NAME;
-    let t = node
-        .create_topic(
-            &topic_name(node_name, topic)?,
-            MessageTypeName::new(pkg, ty),
-            &qos,
-        )
-        .map_err(|e| anyhow!("topic {topic}: {e:?}"))?;
+    let t = ros_topic::<M>(node, node_name, topic, &qos)?;
     node.create_publisher(&t, Some(qos))
         .map_err(|e| anyhow!("publisher on {topic}: {e:?}"))
 }
@@ -142,14 +149,7 @@ fn subscription<M: DeserializeOwned + Ros2Type + 'static>(
     topic: &str,
     qos: QosProfile,
 ) -> Result<Subscription<M>> {
-    let (pkg, ty) = M::NAME;
-    let t = node
-        .create_topic(
-            &topic_name(node_name, topic)?,
-            MessageTypeName::new(pkg, ty),
-            &qos,
-        )
-        .map_err(|e| anyhow!("topic {topic}: {e:?}"))?;
+    let t = ros_topic::<M>(node, node_name, topic, &qos)?;
     node.create_subscription(&t, Some(qos))
         .map_err(|e| anyhow!("subscription to {topic}: {e:?}"))
 }

@@ -173,10 +173,14 @@ pub fn nearest_poses(
             let camera = camera_pose(f);
             let (frame_id, pose) = match robot {
                 Some(mount) => {
-                    let r = mount.rotation * rotation(f).unwrap_or_else(Rotation3::identity);
-                    let p = mount * nalgebra::Point3::from(f.camera_xyz);
+                    // The library's robot-frame centre and face pose; without a pose, the
+                    // camera's axes in the robot frame.
+                    let p = f
+                        .robot_xyz
+                        .unwrap_or_else(|| (mount * nalgebra::Point3::from(f.camera_xyz)).coords);
+                    let r = f.robot_pose.map_or(mount.rotation, |t| t.rotation);
                     let pose = Pose {
-                        position: point(&p.coords),
+                        position: point(&p),
                         orientation: quaternion(&r),
                     };
                     (targets.robot_frame.clone(), pose)

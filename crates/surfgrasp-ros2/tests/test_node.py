@@ -151,6 +151,12 @@ def test_detections_poses_and_tf_match_the_truth(node, scenes):
         assert poses, f"{s['name']}: no pose on /surfgrasp/target/pose"
         assert poses[0].header.frame_id == "base_link"
         assert dist_mm(poses[0].pose.position, s["robot_xyz_m"]) < 1.0
+        # Its orientation: the face's in the robot frame, R_mount R_face.
+        mount = robot_rotation(out / manifest["robot"])
+        want = mount @ rotation_matrix(m.Quaternion(*s["camera_quaternion_xyzw"]))
+        got_r = rotation_matrix(poses[0].pose.orientation)
+        turn = math.degrees(math.acos(min(1.0, (np.trace(want.T @ got_r) - 1) / 2)))
+        assert turn < 1.0, f"{s['name']}: robot-frame orientation off by {turn:.2f} degrees"
         assert len(tfs) == 1 and tfs[0].child_frame_id == f"target_{det.id}"
         assert tfs[0].header.frame_id == "left_optical"
         assert dist_mm(tfs[0].transform.translation, s["camera_xyz_m"]) < 1.0
@@ -165,6 +171,16 @@ def test_detections_poses_and_tf_match_the_truth(node, scenes):
         if s["present"]:
             robot = rot @ np.array(s["camera_xyz_m"]) + np.array([v.x, v.y, v.z])
             assert np.abs(robot - s["robot_xyz_m"]).max() < 1e-9
+
+
+def robot_rotation(path):
+    """The rotation of a robot file written by `synth` (`matrix: [[...], ...]`), read here
+    with the standard library rather than the project's parser."""
+    import ast
+    import re
+
+    text = Path(path).read_text()
+    return np.array(ast.literal_eval(re.search(r"matrix:\s*(\[\[.*?\]\])", text, re.S).group(1)))
 
 
 def rotation_matrix(q):
