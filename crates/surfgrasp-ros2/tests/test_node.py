@@ -399,7 +399,8 @@ def test_the_overlay_is_drawn_while_someone_reads_it(node, scenes):
 
 def test_several_targets_with_the_rig_file(tmp_path):
     """Every instance of two targets, each reported with its name, and each target's nearest
-    instance on its own pose topic; the rig from --rig, no camera_info published."""
+    instance on its own pose topic; the rig from --rig, no camera_info published; reliable
+    subscriptions."""
     out = tmp_path / "set"
     subprocess.run(
         [CLI, "synth", "--out", str(out), "--count", "4", "--seed", "4", "--targets", "2",
@@ -411,7 +412,8 @@ def test_several_targets_with_the_rig_file(tmp_path):
     names = [t["name"] for t in manifest["targets"]]
     size = "x".join(map(str, manifest["target_size_m"]))
     n = Node(tmp_path, ["--targets", str(out / "targets"), "--rig", str(out / "rig.yml"),
-                        "--robot", str(out / "robot.yaml"), "--target-size", size],
+                        "--robot", str(out / "robot.yaml"), "--target-size", size,
+                        "--reliable"],
              targets=names)
     try:
         p = n.peer
