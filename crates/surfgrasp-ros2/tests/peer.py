@@ -153,6 +153,15 @@ class Peer:
             time.sleep(0.001)  # short: the latency script measures through this loop
         return None
 
+    def diagnostics_when(self, done, timeout=10):
+        """The newest diagnostics values once `done(values)` holds, or the last ones seen
+        after `timeout` seconds (the caller's assertions then say what is missing)."""
+        end = time.monotonic() + timeout
+        while True:
+            values = self.latest_diagnostics()
+            if done(values) or time.monotonic() > end:
+                return values
+
     def latest_diagnostics(self, timeout=10):
         """The newest diagnostics values as a dict."""
         end = time.monotonic() + timeout

@@ -286,12 +286,8 @@ def test_bad_messages_are_survived_and_counted(tmp_path, scenes):
         assert len(again.detections) == 1
         assert dist_mm(again.detections[0].results[0].pose.pose.position, s["camera_xyz_m"]) < 1.0
         # Diagnostics come every 0.2 s; wait for one that counts every frame above.
-        end = time.monotonic() + 10
-        while True:
-            diag = p.latest_diagnostics()
-            counted = int(diag["bad_messages"]) >= 8 and int(diag["frames_found"]) >= 2
-            if counted or time.monotonic() > end:
-                break
+        diag = p.diagnostics_when(
+            lambda d: int(d["bad_messages"]) >= 8 and int(d["frames_found"]) >= 2)
         assert int(diag["bad_messages"]) >= 8, (diag, n.output())
         assert int(diag["frames_skipped"]) >= 7, diag
         assert int(diag["frames_found"]) >= 2, diag
@@ -352,14 +348,12 @@ def test_slop_pairs_near_stamps_and_a_flood_keeps_the_newest(tmp_path, scenes):
             p.publish_pair(t, left, right, rig)
         assert p.detections_at(stamps[-1], timeout=20) is not None, "the newest frame was lost"
         # Wait for a report in which every received frame is either located or dropped.
-        end = time.monotonic() + 10
-        while True:
-            diag = p.latest_diagnostics()
-            delta = lambda k: int(diag[k]) - int(before[k])
-            received, processed, dropped = (
-                delta("frames_received"), delta("frames_processed"), delta("frames_dropped"))
-            if (received >= 25 and processed + dropped == received) or time.monotonic() > end:
-                break
+        def counts(d):
+            return [int(d[k]) - int(before[k])
+                    for k in ("frames_received", "frames_processed", "frames_dropped")]
+
+        diag = p.diagnostics_when(lambda d: counts(d)[0] >= 25 and sum(counts(d)[1:]) == counts(d)[0])
+        received, processed, dropped = counts(diag)
         assert received >= 25, diag
         assert dropped > 0 and processed + dropped == received, diag
     finally:
@@ -483,11 +477,7 @@ def test_a_video_is_tracked_and_stays_on_the_truth(tmp_path):
                 assert dist_mm(pos, s["camera_xyz_m"]) < 1.0, s["name"]
         present = sum(s["present"] for s in manifest["scenes"])
         assert found == present, f"{found} of {present} frames with the target found"
-        end = time.monotonic() + 10
-        while True:
-            diag = p.latest_diagnostics()
-            if int(diag["frames_processed"]) >= len(manifest["scenes"]) or time.monotonic() > end:
-                break
+        diag = p.diagnostics_when(lambda d: int(d["frames_processed"]) >= len(manifest["scenes"]))
         # Only the first frame and the first after the target re-enters need a full search
         # (one more allowed: tracking may fall back).
         assert int(diag["frames_tracked"]) >= found - 3, diag
