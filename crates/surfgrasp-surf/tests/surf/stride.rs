@@ -64,7 +64,10 @@ proptest! {
             )
         };
         let expected = features_bits(&contiguous, &params);
-        prop_assert!(!expected.0.is_empty(), "the texture gives keypoints");
+        // A small texture may hold no blob strong enough (w = 107, h = 40, seed 742 holds
+        // none): such a case says nothing about strides, so another is drawn (a detector
+        // that found nothing anywhere would exhaust proptest's rejects and fail the test).
+        prop_assume!(!expected.0.is_empty(), "the texture gives keypoints");
         prop_assert_eq!(features_bits(&strided, &params), expected);
     }
 }
