@@ -110,7 +110,7 @@ pub fn to_gray(msg: &Image, what: &str) -> Result<GrayImage, String> {
     })
 }
 
-/// A `mono8` or `rgb8` message of an image (the overlay, and the tests' inputs).
+/// The `rgb8` message of a colour image (the overlay).
 pub fn from_rgb(header: crate::msg::Header, img: &RgbImage) -> Image {
     Image {
         header,
