@@ -23,10 +23,13 @@ pub enum MethodArg {
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum CentreArg {
-    /// Right centre from the keypoints matched in both views near the centre
+    /// Right centre from the face's plane: the keypoints matched in both views, then the
+    /// face's image patches aligned between the views
     Local,
     /// Right centre from the right image's homography
     Homography,
+    /// As local, from the keypoints alone
+    Keypoints,
 }
 
 /// What is located and with which settings.
@@ -175,6 +178,7 @@ pub fn locate_params(
         centre: match centre {
             CentreArg::Local => Centre::Local,
             CentreArg::Homography => Centre::Homography,
+            CentreArg::Keypoints => Centre::Keypoints,
         },
         upsampled_retry: !no_upsampled_retry,
         ..LocateParams::default()

@@ -360,9 +360,10 @@ fn locate_params(
     p.centre = match centre {
         "local" => Centre::Local,
         "homography" => Centre::Homography,
+        "keypoints" => Centre::Keypoints,
         c => {
             return Err(PyValueError::new_err(format!(
-                "centre must be \"local\" or \"homography\", got {c:?}"
+                "centre must be \"local\", \"homography\" or \"keypoints\", got {c:?}"
             )))
         }
     };

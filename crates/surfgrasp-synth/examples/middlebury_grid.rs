@@ -13,10 +13,14 @@
 use std::io::Write;
 
 use surfgrasp::features;
-use surfgrasp::localisation::{localise, Centre, LocateParams};
+use surfgrasp::localisation::{localise_on_images, Centre, LocateParams};
 use surfgrasp::model::TargetModel;
 use surfgrasp_synth::dataset;
 use surfgrasp_synth::eval::middlebury::Scene;
+
+/// The centre modes compared: the homographies', the face plane of the keypoints, and that
+/// plane measured again on the images (the default).
+const MODES: [Centre; 3] = [Centre::Homography, Centre::Keypoints, Centre::Local];
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -32,7 +36,7 @@ fn main() -> anyhow::Result<()> {
             let mut f = std::fs::File::create(p)?;
             writeln!(
                 f,
-                "scene,x0,y0,size,true_z_m,planar_rms_px,cover,ours_homography_z_m,ours_local_z_m"
+                "scene,x0,y0,size,true_z_m,planar_rms_px,cover,ours_homography_z_m,ours_local_z_m,ours_keypoints_z_m"
             )?;
             Some(f)
         }
@@ -58,21 +62,22 @@ fn main() -> anyhow::Result<()> {
             let (rms, cover) = scene.planarity(c);
             let img = scene.crop(c)?;
             let Ok(model) = TargetModel::build(&img, &params, "crop") else {
-                rows.push((z, rms, cover, None, None));
+                rows.push((z, rms, cover, [None; 3]));
                 continue;
             };
-            let mut zs = [None, None];
-            for (k, centre) in [Centre::Homography, Centre::Local].into_iter().enumerate() {
+            let mut zs = [None; 3];
+            for (k, centre) in MODES.into_iter().enumerate() {
                 let p = LocateParams {
                     centre,
                     ..LocateParams::default()
                 };
-                let l = localise(&model, &lf, &rf, &scene.rig, &p);
+                let images = [&scene.left, &scene.right];
+                let l = localise_on_images(&model, (&lf, &rf), images, &scene.rig, &p);
                 zs[k] = l.found().map(|f| f.camera_xyz.z);
             }
-            rows.push((z, rms, cover, zs[0], zs[1]));
+            rows.push((z, rms, cover, zs));
         }
-        for (k, mode) in ["homography", "local"].iter().enumerate() {
+        for (k, mode) in ["homography", "keypoints", "local"].iter().enumerate() {
             let summary = |planar_only: bool| {
                 let sel: Vec<_> = rows
                     .iter()
@@ -80,7 +85,7 @@ fn main() -> anyhow::Result<()> {
                     .collect();
                 let errs: Vec<f64> = sel
                     .iter()
-                    .filter_map(|r| [r.3, r.4][k].map(|zc| (zc - r.0).abs() / r.0 * 100.0))
+                    .filter_map(|r| r.3[k].map(|zc| (zc - r.0).abs() / r.0 * 100.0))
                     .collect();
                 let within = errs.iter().filter(|&&e| e <= 1.0).count();
                 let mut s = errs.clone();
@@ -105,15 +110,16 @@ fn main() -> anyhow::Result<()> {
                 let o = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
                 writeln!(
                     f,
-                    "{name},{},{},{},{:.6},{:.4},{:.3},{},{}",
+                    "{name},{},{},{},{:.6},{:.4},{:.3},{},{},{}",
                     c.x0,
                     c.y0,
                     c.size,
                     r.0,
                     r.1,
                     r.2,
-                    o(r.3),
-                    o(r.4)
+                    o(r.3[0]),
+                    o(r.3[2]),
+                    o(r.3[1])
                 )?;
             }
         }

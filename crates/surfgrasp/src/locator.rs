@@ -483,7 +483,8 @@ impl Locator {
         let (lf, rf) = (l?, r?);
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
-        let mut loc = localisation::localise(self.model(), &lf, &rf, &rig, &self.params);
+        let mut loc =
+            localisation::localise_on_images(self.model(), (&lf, &rf), images, &rig, &self.params);
         let mut timing = PairTiming {
             features: features_ms,
             recognition_and_triangulation: elapsed_ms(t1),
@@ -519,7 +520,8 @@ impl Locator {
                     // layers take about 20 MB, and two at once would take `locate` over 50 MB
                     // resident.
                     let (ul, ur) = (features_of(0, true)?, features_of(1, true)?);
-                    let retry = localisation::localise(self.model(), &ul, &ur, &rig, p);
+                    let retry =
+                        localisation::localise_on_images(self.model(), (&ul, &ur), images, &rig, p);
                     timing.upsampled_retry = Some(elapsed_ms(t2));
                     match retry.outcome {
                         Outcome::Found(_) => {
@@ -538,7 +540,8 @@ impl Locator {
             }
         }
         let t3 = Instant::now();
-        let (loc, objects) = self.all_objects(loc, [&features[0], &features[1]], upsampled, &rig);
+        let views = ([&features[0], &features[1]], images);
+        let (loc, objects) = self.all_objects(loc, views, upsampled, &rig);
         timing.recognition_and_triangulation += elapsed_ms(t3);
         timing.total = elapsed_ms(t0);
         Ok(Frame {
@@ -560,7 +563,7 @@ impl Locator {
     fn all_objects(
         &self,
         first: Localisation,
-        features: [&Features; 2],
+        (features, images): ([&Features; 2], [&GrayImage; 2]),
         upsampled: bool,
         rig: &StereoRig,
     ) -> (Localisation, Objects) {
@@ -584,6 +587,7 @@ impl Locator {
         let search = Search {
             targets: &self.targets,
             index: &self.index,
+            images,
             rig,
             params: &self.params,
         };
@@ -639,8 +643,8 @@ impl Locator {
     /// around each view's predicted outline (aligned to 8 pixels, so that every octave's
     /// samples fall where they fall in the whole image, and keypoints well inside the window
     /// are the whole image's), matched against the model and put through every check of
-    /// [`localisation::localise`]. `None` when it does not find the target or the windows
-    /// would not save work.
+    /// [`localisation::localise`], with at least `detect.min_inliers` inliers in each view.
+    /// `None` when it does not find the target so, or the windows would not save work.
     fn locate_tracked(
         &self,
         images: [&GrayImage; 2],
@@ -670,13 +674,26 @@ impl Locator {
         // Matched only against the features it was found by (when the memory says so); the
         // matches then name the whole model's features.
         let mut loc = match &track.model_features {
-            None => localisation::localise(self.model(), &lf, &rf, &rig, &self.params),
+            None => localisation::localise_on_images(
+                self.model(),
+                (&lf, &rf),
+                images,
+                &rig,
+                &self.params,
+            ),
             Some(ids) => {
                 let subset = self.model().subset(ids);
-                localisation::localise(&subset, &lf, &rf, &rig, &self.params)
+                localisation::localise_on_images(&subset, (&lf, &rf), images, &rig, &self.params)
             }
         };
-        if loc.found().is_none() {
+        // A track stands on both views firmly: matched against a part of the model, a weak
+        // view's few inliers are a larger share of its matches than in the full detection,
+        // which is then the better judge (on unrelated scenes listed one after another, a
+        // tracked view of 7 inliers placed a centre 3.6 mm off).
+        let firm = [&loc.evidence.left, &loc.evidence.right]
+            .iter()
+            .all(|d| d.inliers.len() >= self.params.detect.min_inliers);
+        if loc.found().is_none() || !firm {
             return Ok(None);
         }
         if let Some(ids) = &track.model_features {

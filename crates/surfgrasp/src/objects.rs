@@ -12,7 +12,7 @@
 //!    disparity first (the nearest consistent partner; a partner farther along the line
 //!    belongs to another instance). A sighting without a partner stays alone.
 //! 3. **Localisation.** Each candidate, best supported first, is localised by
-//!    [`localise`] on the features of its region in both views: its outline, grown a
+//!    [`localise_on_images`] on the features of its region in both views: its outline, grown a
 //!    little, where it was sighted, and the band of epipolar lines through the other view's
 //!    outline where it was not; regions of instances already accepted are left out. So every
 //!    instance passes every check a single target passes, on features that hold it alone.
@@ -30,7 +30,8 @@ use surfgrasp_surf::Features;
 use crate::detection::{verify, DetectParams};
 use crate::geometry::polygon::{grown, inside_convex, overlap_share};
 use crate::geometry::{Point, View};
-use crate::localisation::{localise, Localisation, LocateParams, NotFound};
+use crate::image_io::GrayImage;
+use crate::localisation::{localise_on_images, Localisation, LocateParams, NotFound};
 use crate::matching::index::TargetIndex;
 use crate::matching::Match;
 use crate::model::TargetModel;
@@ -145,6 +146,8 @@ pub struct Objects {
 pub struct Search<'a> {
     pub targets: &'a [TargetModel],
     pub index: &'a TargetIndex,
+    /// The views' images, on whose pixels each instance's face plane is measured.
+    pub images: [&'a GrayImage; 2],
     pub rig: &'a StereoRig,
     pub params: &'a LocateParams,
 }
@@ -360,7 +363,7 @@ fn localise_candidate(
     });
     let (l, r) = (features[0].select(&ids[0]), features[1].select(&ids[1]));
     let model = &s.targets[cand.target];
-    let mut loc = localise(model, &l, &r, s.rig, s.params);
+    let mut loc = localise_on_images(model, (&l, &r), s.images, s.rig, s.params);
     let reject = |reason| {
         Box::new(Rejected {
             target: cand.target,

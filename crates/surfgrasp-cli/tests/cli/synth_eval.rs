@@ -238,8 +238,9 @@ fn random_preset_small_set_meets_the_targets() {
 
 /// The centre from the whole visible face: on scenes where a nearer textured plane hides a band
 /// of 30-50 % of the face across its centre, every target is found and its centre lies within
-/// about a millimetre of the renderer's truth, with the face size (eval) and without it
-/// (`locate --pairs`), and the two answers agree within the stated uncertainty.
+/// a millimetre of the renderer's truth with the face size (eval), and within 1.5 mm without
+/// it (`locate --pairs`), the two answers agreeing within the stated uncertainty; the face's
+/// depth measured on the images' patches is nearer the truth than the keypoints' alone.
 #[test]
 fn a_hidden_centre_is_placed_from_the_face_around_it() {
     let tmp = temp_dir();
@@ -268,7 +269,25 @@ fn a_hidden_centre_is_placed_from_the_face_around_it() {
         "hidden centre, 8 scenes: {found}/{present} found, median {median:.3} max {max:.3} mm"
     );
     assert_eq!((found, present), (8, 8));
-    assert!(median < 0.5 && max < 1.2, "{median} {max}");
+    assert!(median < 0.5 && max < 1.0, "{median} {max}");
+    // Side by side with the plane of the keypoints alone (`--centre keypoints`): measured again
+    // on the images' patches, the face's depth is nearer the truth.
+    let k: Value =
+        serde_json::from_str(&ok(&["eval", s(&man), "--json", "--centre", "keypoints"])).unwrap();
+    let depth = |v: &Value, what: &str| {
+        v["subsets"]["centre_hidden"]["camera_axis_error_mm"]["z"][what]
+            .as_f64()
+            .unwrap()
+    };
+    println!(
+        "depth error, median / max mm: patches {:.3} / {:.3}, keypoints {:.3} / {:.3}",
+        depth(&v, "median"),
+        depth(&v, "max"),
+        depth(&k, "median"),
+        depth(&k, "max")
+    );
+    assert!(depth(&v, "median") < depth(&k, "median"));
+    assert!(depth(&v, "max") < depth(&k, "max"));
     // Without the face size: the face plane alone, from locate over the same pairs.
     let m: Value = serde_json::from_str(&std::fs::read_to_string(&man).unwrap()).unwrap();
     let list = d.join("pairs.txt");

@@ -148,7 +148,7 @@ class Locator:
     which must differ; the first is the one the result's single-target fields report);
     ``rig`` a :class:`Rig`; ``robot`` a robot file's path or a 4x4 matrix (the left camera's
     pose in the robot frame; default: the rig's). Options, as ``locate``'s flags: ``method``
-    ("default" or "paper"), ``centre`` ("local" or "homography"), ``max_epipolar_px``,
+    ("default" or "paper"), ``centre`` ("local", "homography" or "keypoints"), ``max_epipolar_px``,
     ``upsampled_retry``, ``min_inliers``, ``ratio``, ``box_depth`` (metres: adds grasp
     points; needs the model's size), ``max_instances`` (per target, default 8), ``threads``.
     """

@@ -4,7 +4,7 @@
 //! `fixtures/middlebury_opencv_*.json`) on the same crops.
 
 use surfgrasp::features;
-use surfgrasp::localisation::{localise, LocateParams};
+use surfgrasp::localisation::{localise_on_images, LocateParams};
 use surfgrasp::model::TargetModel;
 use surfgrasp_synth::dataset;
 use surfgrasp_synth::eval::middlebury::{Crop, Scene};
@@ -27,10 +27,26 @@ fn grid(scene: &Scene) -> Vec<(Crop, Option<f64>)> {
             let Ok(model) = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop") else {
                 return Some((c, None));
             };
-            let l = localise(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+            let l = located(&model, (&lf, &rf), scene);
             Some((c, l.found().map(|f| (f.camera_xyz.z - z).abs() / z * 100.0)))
         })
         .collect()
+}
+
+/// The crop's model located in the scene as `locate` does it (the images at hand).
+fn located(
+    model: &TargetModel,
+    features: (&surfgrasp_surf::Features, &surfgrasp_surf::Features),
+    scene: &Scene,
+) -> surfgrasp::localisation::Localisation {
+    let images = [&scene.left, &scene.right];
+    localise_on_images(
+        model,
+        features,
+        images,
+        &scene.rig,
+        &LocateParams::default(),
+    )
 }
 
 fn opencv(method: &str) -> serde_json::Value {
@@ -142,7 +158,7 @@ fn middlebury_known_crop_through_the_library_matches_ground_truth_disparity() {
     let model = TargetModel::build(&scene.crop(&c).unwrap(), &params, "crop").unwrap();
     let (lf, _) = features::extract(&scene.left, &params, None).unwrap();
     let (rf, _) = features::extract(&scene.right, &params, None).unwrap();
-    let l = localise(&model, &lf, &rf, &scene.rig, &LocateParams::default());
+    let l = located(&model, (&lf, &rf), &scene);
     assert!(l.found().is_some(), "{:?}", l.not_found());
     let [pl, pr] = l.evidence.image_points.unwrap();
     let [x, y] = c.centre();

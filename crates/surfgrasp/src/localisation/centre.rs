@@ -13,8 +13,10 @@ use crate::detection::Detection;
 use crate::geometry::polygon::keypoints_inside;
 use crate::geometry::Point;
 use crate::geometry::View;
+use crate::image_io::GrayImage;
 use crate::pose::keypoint_sigma;
 use crate::stereo::epipolar::{epipolar_matches, EpipolarParams};
+use crate::stereo::face_align::aligned_samples;
 use crate::stereo::rig::{Rectifier, StereoRig};
 
 /// Keypoint pairs `(left index, right index)` on the target's surface: every left keypoint
@@ -68,6 +70,9 @@ pub fn surface_pairs(
 /// frame a plane has disparity affine in position, `d = a x + b y + c`, so a weighted robust
 /// fit of that model, evaluated at the centre, follows the face ([`face_fit`]).
 ///
+/// With the `images`, the face's plane is then measured again on their pixels
+/// ([`aligned_fit`]), which stands where it agrees with the keypoints' fit.
+///
 /// With fewer than [`MIN_FACE_PAIRS`] face pairs, or pairs that do not span the face, the
 /// homography centre stands alone (the shortfall says why); a fit that disagrees with
 /// the homographies' disparity at the centre by more than [`local_agreement_px`] makes the
@@ -79,6 +84,7 @@ pub fn local_right_centre(
     features: (&Features, &Features),
     pairs: &[(usize, usize)],
     cl: Point,
+    images: Option<[&GrayImage; 2]>,
 ) -> LocalCentre {
     let rect = rig.rectifier();
     let (pts, surface) = face_samples(&rect, dl, dr, features, pairs);
@@ -102,6 +108,10 @@ pub fn local_right_centre(
             homographies: dh,
         };
     }
+    let size = outline_size(&corners);
+    let fit = images
+        .and_then(|im| aligned_fit(&rect, im, &corners, c, &fit, size))
+        .unwrap_or(fit);
     let [x, y] = both_views_centre(c, rr, &fit, [dl, dr]);
     let dd = fit.disparity_at(c, [x, y]);
     match (
@@ -327,6 +337,10 @@ pub struct FaceFit {
     /// [`EXTRAPOLATION_MARGIN`] of the face's size (an occluder over the centre): the fit
     /// then extrapolates, and its stated uncertainty is doubled.
     pub extrapolated: bool,
+    /// Image patches the fit rests on when it was measured on the images
+    /// ([`crate::stereo::face_align`];
+    /// `points` then counts patches too), 0 when it rests on keypoint pairs.
+    pub patches: usize,
 }
 
 impl FaceFit {
@@ -374,6 +388,38 @@ fn outline_size(corners: &[Point; 4]) -> f64 {
         + (corners[3][0] - corners[1][0]).hypot(corners[3][1] - corners[1][1]))
         / (2.0 * std::f64::consts::SQRT_2)
 }
+
+/// The face's fit on the patches of its left `outline` aligned in the right image around the
+/// keypoints' plane `first` ([`aligned_samples`]), fitted as [`face_fit`] fits the keypoint
+/// pairs (each patch a surface sample): `None` with fewer than [`MIN_ALIGNED_PATCHES`]
+/// patches, a degenerate fit, or a disparity at the centre that disagrees with `first`'s by
+/// more than [`local_agreement_px`] (the keypoints then stand). The honesty check's surface
+/// disparity stays the keypoints'.
+fn aligned_fit(
+    rect: &Rectifier<'_>,
+    images: [&GrayImage; 2],
+    outline: &[Point; 4],
+    c: [f64; 2],
+    first: &FaceFit,
+    size: f64,
+) -> Option<FaceFit> {
+    let plane = |p: [f64; 2]| first.disparity_at(c, p);
+    let pts = aligned_samples(images, rect, outline, &plane);
+    if pts.len() < MIN_ALIGNED_PATCHES {
+        return None;
+    }
+    let fit = face_fit(&pts, pts.len(), c, size)?;
+    let agrees =
+        (fit.disparity_px - first.disparity_px).abs() <= local_agreement_px(first.disparity_px);
+    agrees.then_some(FaceFit {
+        surface_disparity_px: first.surface_disparity_px,
+        patches: fit.points,
+        ..fit
+    })
+}
+
+/// Fewest aligned patches for the face's fit on the images (12).
+pub const MIN_ALIGNED_PATCHES: usize = 12;
 
 /// The face's pairs as `(rectified left x, y, disparity)`: the surface pairs, then the target
 /// features that are inliers of both homographies (a left keypoint counted once).
@@ -508,6 +554,7 @@ fn summarise(
         points: held.len(),
         window_px: sigma,
         extrapolated,
+        patches: 0,
     })
 }
 

@@ -25,8 +25,8 @@ use surfgrasp_surf::Features;
 pub use centre::{
     combine_with_pose, face_fit, local_agreement_px, plane_centre_std_m, surface_pairs, Agreement,
     CentreEstimate, CentreSource, FaceFit, FitShortfall, PlaneCentre, CENTRE_SEEN_PAIRS,
-    EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_FACE_PAIRS, MIN_WINDOW_SUPPORT,
-    PLANAR_SPREAD_PX,
+    EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_ALIGNED_PATCHES, MIN_FACE_PAIRS,
+    MIN_WINDOW_SUPPORT, PLANAR_SPREAD_PX,
 };
 pub use params::{
     Centre, LocateParams, Method, MAX_INSTANCES_LIMIT, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO,
@@ -35,6 +35,7 @@ pub use params::{
 use crate::detection::{detect_target, Detection, Miss, Outline};
 use crate::geometry::View;
 use crate::geometry::{Point, Rigid, RigidExt};
+use crate::image_io::GrayImage;
 use crate::model::TargetModel;
 use crate::pose::{self, PoseEstimate, PoseUnavailable};
 use crate::stereo::rig::StereoRig;
@@ -285,6 +286,8 @@ impl Localisation {
 struct Context<'a> {
     model: &'a TargetModel,
     features: (&'a Features, &'a Features),
+    /// The views' images, when at hand: the face's plane is then measured on their pixels.
+    images: Option<[&'a GrayImage; 2]>,
     rig: &'a StereoRig,
     params: &'a LocateParams,
 }
@@ -309,12 +312,43 @@ pub fn localise(
     rig: &StereoRig,
     params: &LocateParams,
 ) -> Localisation {
-    let cx = Context {
+    localise_in(Context {
+        model,
+        features: (left, right),
+        images: None,
+        rig,
+        params,
+    })
+}
+
+/// [`localise`] with the views' `images` (whose pixels the `left` and `right` features came
+/// from, in the same coordinates): the face's plane is measured again on the images' patches
+/// ([`crate::stereo::face_align`]), and that fit places the centre where it agrees with the
+/// keypoints'.
+pub fn localise_on_images(
+    model: &TargetModel,
+    (left, right): (&Features, &Features),
+    images: [&GrayImage; 2],
+    rig: &StereoRig,
+    params: &LocateParams,
+) -> Localisation {
+    localise_in(Context {
+        model,
+        features: (left, right),
+        images: Some(images),
+        rig,
+        params,
+    })
+}
+
+fn localise_in(cx: Context<'_>) -> Localisation {
+    let Context {
         model,
         features: (left, right),
         rig,
         params,
-    };
+        ..
+    } = cx;
     let weak = params.weak_detect();
     let (dl, dr) = rayon::join(
         || detect_target(model, left, &weak),
@@ -367,7 +401,7 @@ fn whole_face_centre(
     let Ok(e) = pose else {
         return (p.camera_xyz, p.centre);
     };
-    if params.method != Method::Default || params.centre != Centre::Local {
+    if params.method != Method::Default || !params.centre.from_face_plane() {
         return (p.camera_xyz, p.centre);
     }
     let pose_std = e.position_std_m();
@@ -572,7 +606,7 @@ fn position(cx: &Context<'_>, ev: &mut Evidence) -> Result<Position, Box<NotFoun
         shortfall: None,
         pose_agreement: None,
     };
-    if params.method == Method::Default && params.centre == Centre::Local {
+    if params.method == Method::Default && params.centre.from_face_plane() {
         match face_plane_centre(cx, ev, cl, &mut centre) {
             // The plane's centre lies on the epipolar line by construction, so the
             // consistency of the two views is judged on the two independent homography
@@ -621,7 +655,9 @@ fn face_plane_centre(
     centre: &mut CentreEstimate,
 ) -> Result<Option<StereoPoint>, Box<NotFound>> {
     let rig = cx.rig;
-    match local_right_centre(rig, &ev.left, &ev.right, cx.features, &ev.surface_pairs, cl) {
+    let pairs = &ev.surface_pairs;
+    let images = cx.images.filter(|_| cx.params.centre == Centre::Local);
+    match local_right_centre(rig, &ev.left, &ev.right, cx.features, pairs, cl, images) {
         LocalCentre::Found(cl, cr, fit) => {
             let Ok(q) = triangulate(rig, cl, cr) else {
                 centre.shortfall = Some(FitShortfall::Triangulation);

@@ -41,9 +41,22 @@ pub enum Centre {
     /// agree. Falls back to [`Centre::Homography`] with fewer than 6 such keypoints. The
     /// default: on planar Middlebury crops it is within 1 % where the homography centre is
     /// not, and on rendered faces with a hidden centre within about a millimetre
-    /// (docs/measurements.md).
+    /// (docs/measurements.md). Given the images ([`crate::localisation::localise_on_images`],
+    /// as [`crate::Locator`] does), the plane is then measured again on the face's pixels
+    /// ([`crate::stereo::face_align`]): on rendered faces whose centre is hidden, the depth
+    /// error falls from up to 1 mm to at most 0.3 mm.
     #[default]
     Local,
+    /// [`Centre::Local`] from the keypoints alone, never measured on the images.
+    Keypoints,
+}
+
+impl Centre {
+    /// Whether the centre comes from the face's disparity plane ([`Centre::Local`] or
+    /// [`Centre::Keypoints`]).
+    pub fn from_face_plane(self) -> bool {
+        matches!(self, Centre::Local | Centre::Keypoints)
+    }
 }
 
 /// Settings of localisation, every default documented.

@@ -94,6 +94,9 @@ pub struct FaceFitReport {
     /// Whether the centre lies outside the face pairs' hull (hidden by an occluder), so that
     /// the fit extrapolates there and its stated uncertainty is doubled.
     pub extrapolated: bool,
+    /// Image patches aligned between the views that the fit rests on; 0 when it rests on
+    /// keypoint pairs.
+    pub patches: usize,
     /// The point, left camera frame, and its standard uncertainty, metres.
     pub camera_xyz_m: [f64; 3],
     pub std_m: f64,
@@ -108,6 +111,7 @@ impl FaceFitReport {
             points: f.points,
             window_px: f.window_px.is_finite().then_some(f.window_px),
             extrapolated: f.extrapolated,
+            patches: f.patches,
             camera_xyz_m: xyz(&c.camera_xyz),
             std_m: c.std_m,
         }
