@@ -866,9 +866,14 @@ impl StreamMemory {
         ids.dedup();
         let ids = (ids.len() >= self.min_subset).then_some(ids);
         match &self.track {
+            // The subset stays the full detection's: a tracked frame's inliers are a part of
+            // it, and narrowing to them would drop the features that agree again a frame later
+            // (the homography, on fewer inliers, then places the centre less well across the
+            // viewing ray).
             Some(t) if frame.tracked && t.model_features.is_some() => {
                 let keep = 2 * inliers >= t.reference_inliers;
-                (ids.filter(|_| keep), t.reference_inliers)
+                let ids = t.model_features.clone().filter(|_| keep);
+                (ids, t.reference_inliers)
             }
             _ => (ids, inliers),
         }

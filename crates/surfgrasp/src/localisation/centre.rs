@@ -414,9 +414,17 @@ fn aligned_fit(
     agrees.then_some(FaceFit {
         surface_disparity_px: first.surface_disparity_px,
         patches: fit.points,
+        std_px: fit.std_px.max(ALIGNED_STD_FLOOR_PX),
         ..fit
     })
 }
+
+/// The floor of the stated disparity uncertainty of a fit on aligned patches, pixels (0.02).
+/// Each patch's statistical error averages out over a few hundred of them, to a few
+/// thousandths of a pixel, but what bilinear resampling does to every patch alike (its bias
+/// towards whole-pixel shifts) does not: on rendered faces whose centre is hidden the depth
+/// error of the patches' plane has a median of about 0.02 px (occ48, docs/measurements.md).
+pub const ALIGNED_STD_FLOOR_PX: f64 = 0.02;
 
 /// Fewest aligned patches for the face's fit on the images (12).
 pub const MIN_ALIGNED_PATCHES: usize = 12;

@@ -24,9 +24,9 @@ use surfgrasp_surf::Features;
 
 pub use centre::{
     combine_with_pose, face_fit, local_agreement_px, plane_centre_std_m, surface_pairs, Agreement,
-    CentreEstimate, CentreSource, FaceFit, FitShortfall, PlaneCentre, CENTRE_SEEN_PAIRS,
-    EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_ALIGNED_PATCHES, MIN_FACE_PAIRS,
-    MIN_WINDOW_SUPPORT, PLANAR_SPREAD_PX,
+    CentreEstimate, CentreSource, FaceFit, FitShortfall, PlaneCentre, ALIGNED_STD_FLOOR_PX,
+    CENTRE_SEEN_PAIRS, EXTRAPOLATION_MARGIN, MAX_AGREEMENT_SIGMA, MIN_ALIGNED_PATCHES,
+    MIN_FACE_PAIRS, MIN_WINDOW_SUPPORT, PLANAR_SPREAD_PX,
 };
 pub use params::{
     Centre, LocateParams, Method, MAX_INSTANCES_LIMIT, STEREO_MIN_INLIERS, STEREO_MIN_INLIER_RATIO,

@@ -154,6 +154,10 @@ struct Patch {
     left: Vec<f64>,
     side: usize,
     corners: [(Point, [f64; 2]); 4],
+    /// `Some(a)` when every pixel moves by `(a, 0)` per pixel of disparity and the patch's rows
+    /// stay rows in the right image (a rectified rig): [`moments`] then shares each row's
+    /// vertical interpolation.
+    row_motion: Option<f64>,
     /// The left values' mean and centred sum of squares.
     mean: f64,
     centred_squares: f64,
@@ -312,6 +316,7 @@ fn patch_at(
         left: left_values,
         side,
         corners: k,
+        row_motion: row_motion(&k),
         mean,
         centred_squares: squares,
     };
@@ -395,6 +400,14 @@ struct Moments {
     sl: [f64; 2],
 }
 
+/// The motion `a` when all four corners move by `(a, 0)` and the top and bottom corners lie
+/// on one right-image row each (see [`Patch::row_motion`]).
+fn row_motion(k: &[(Point, [f64; 2]); 4]) -> Option<f64> {
+    let a = k[0].1[0];
+    let same = k.iter().all(|q| q.1 == [a, 0.0]);
+    (same && k[0].0[1] == k[1].0[1] && k[2].0[1] == k[3].0[1]).then_some(a)
+}
+
 /// The [`Moments`] of the patch's pixels for shifts `shift` (pixels along and across the
 /// epipolar line) from the first plane. The derivatives are the image's gradient, by central
 /// differences on the pixel grid interpolated as the values are, along the pixel's motion per
@@ -403,6 +416,15 @@ struct Moments {
 /// that depends on the point's sub-pixel phase, and it biased the disparity of nearly
 /// fronto-parallel faces by 0.06-0.08 px.)
 fn moments(right: &Samples<'_>, patch: &Patch, shift: [f64; 2]) -> Moments {
+    if let Some(a) = patch.row_motion {
+        let m = match right.image {
+            GrayImage::U8 { width, pixels, .. } => row_moments(pixels, *width, patch, shift, a),
+            GrayImage::U16 { width, pixels, .. } => row_moments(pixels, *width, patch, shift, a),
+        };
+        if let Some(m) = m {
+            return m;
+        }
+    }
     let mut m = Moments::default();
     patch.each(|k, u, a| {
         let l = patch.left[k];
@@ -426,6 +448,69 @@ fn moments(right: &Samples<'_>, patch: &Patch, shift: [f64; 2]) -> Moments {
         }
     });
     m
+}
+
+/// Widest run of columns [`row_moments`] blends for a row.
+const ROW_SPAN: usize = 64;
+
+/// [`moments`] for a patch whose rows stay rows and whose pixels all move by `(a, 0)`: each
+/// row's right pixels share their row and its interpolation weight, so the columns it reaches
+/// are blended between the rows once (values, and the vertical central differences), and each
+/// pixel interpolates those along the row; the same sums as the general path, in another
+/// order. `None` when a row reaches over more than [`ROW_SPAN`] columns.
+fn row_moments<T: Copy + Into<f64>>(
+    pixels: &[T],
+    width: usize,
+    patch: &Patch,
+    shift: [f64; 2],
+    a: f64,
+) -> Option<Moments> {
+    let mut m = Moments::default();
+    let span = (patch.side - 1) as f64;
+    let [tl, tr, bl, br] = patch.corners;
+    let (mut values, mut downs) = ([0.0; ROW_SPAN], [0.0; ROW_SPAN]);
+    for row in 0..patch.side {
+        let t = row as f64 / span;
+        let y = tl.0[1] + t * (bl.0[1] - tl.0[1]) + shift[1] * a;
+        let x0 = tl.0[0] + t * (bl.0[0] - tl.0[0]) + shift[0] * a;
+        let x1 = tr.0[0] + t * (br.0[0] - tr.0[0]) + shift[0] * a;
+        let dx = (x1 - x0) / span;
+        let (j, fy) = (y.floor() as usize, y - y.floor());
+        let first = x0.min(x1).floor() as usize - 1;
+        let last = x0.max(x1).floor() as usize + 2;
+        if last - first >= ROW_SPAN {
+            return None;
+        }
+        let at = |b: usize, k: usize| -> f64 { pixels[b * width + k].into() };
+        for k in first..=last {
+            let (up, here, next, down) = (at(j - 1, k), at(j, k), at(j + 1, k), at(j + 2, k));
+            values[k - first] = (1.0 - fy) * here + fy * next;
+            downs[k - first] = 0.5 * ((1.0 - fy) * (next - up) + fy * (down - here));
+        }
+        for col in 0..patch.side {
+            let x = x0 + col as f64 * dx;
+            let (i, fx) = (x.floor() as usize - first, x - x.floor());
+            let lerp = |v: &[f64; ROW_SPAN], k: usize| (1.0 - fx) * v[k] + fx * v[k + 1];
+            let v = lerp(&values, i);
+            let gx = 0.5 * (lerp(&values, i + 1) - lerp(&values, i - 1));
+            let gy = lerp(&downs, i);
+            let l = patch.left[row * patch.side + col];
+            // Along the line (a, 0), across it (0, a).
+            let s = [a * gx, a * gy];
+            m.v += v;
+            m.vv += v * v;
+            m.vl += v * l;
+            for i in 0..2 {
+                m.s[i] += s[i];
+                m.sv[i] += s[i] * v;
+                m.sl[i] += s[i] * l;
+                for j in 0..2 {
+                    m.ss[i][j] += s[i] * s[j];
+                }
+            }
+        }
+    }
+    Some(m)
 }
 
 #[cfg(test)]
@@ -577,6 +662,41 @@ mod tests {
             "{off} of {} patches off",
             samples.len()
         );
+    }
+
+    /// A rectified rig's patches take the row path, which gives the general path's sums.
+    #[test]
+    fn the_row_path_sums_as_the_general_one() {
+        let images = pair([0.03, -0.02, 20.0], None);
+        let rig = rig();
+        let rect = rig.rectifier();
+        let (left, right) = (Samples::new(&images[0]), Samples::new(&images[1]));
+        let plane = |p: [f64; 2]| 20.0 + 0.03 * p[0] - 0.02 * p[1];
+        let (mut patch, _) = patch_at(&left, &right, &rect, [150, 100], &plane).unwrap();
+        assert!(patch.row_motion.is_some());
+        for shift in [[0.0, 0.0], [0.37, -0.21], [-1.2, 0.8]] {
+            let fast = moments(&right, &patch, shift);
+            let motion = patch.row_motion.take();
+            let slow = moments(&right, &patch, shift);
+            patch.row_motion = motion;
+            let pairs = [
+                (fast.v, slow.v),
+                (fast.vv, slow.vv),
+                (fast.vl, slow.vl),
+                (fast.s[0], slow.s[0]),
+                (fast.s[1], slow.s[1]),
+                (fast.ss[0][1], slow.ss[0][1]),
+                (fast.ss[1][1], slow.ss[1][1]),
+                (fast.sv[1], slow.sv[1]),
+                (fast.sl[0], slow.sl[0]),
+            ];
+            for (a, b) in pairs {
+                assert!(
+                    (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+                    "{a} vs {b} at {shift:?}"
+                );
+            }
+        }
     }
 
     /// A flat face has nothing to align.
