@@ -39,9 +39,9 @@ pub const PATCH_RADIUS: i64 = 5;
 /// The smallest spacing of the patches' grid, pixels (8).
 pub const PATCH_STEP: usize = 8;
 /// Most patches per face (256): a larger face spaces its grid wider, so that the cost stays
-/// bounded (about 2 ms on one core). On rendered faces whose centre is hidden, 128 patches
-/// left a median centre error of 0.18 mm and a largest depth error of 0.40 mm, 256 leave
-/// 0.15 and 0.29 mm (docs/measurements.md).
+/// bounded (about 0.8 ms a face at 2 threads). On rendered faces whose centre is hidden
+/// (occ48, aligned along the line only), 128 patches left a median centre error of 0.18 mm and
+/// a largest depth error of 0.40 mm where 256 left 0.15 and 0.29 mm (docs/measurements.md).
 pub const MAX_PATCHES: usize = 256;
 /// Most Gauss-Newton steps per patch (5: the first plane is within a few tenths of a pixel,
 /// and each step gains about a digit); a patch stops once a step is under
@@ -56,8 +56,9 @@ pub const MIN_ZNCC: f64 = 0.9;
 /// The outline is shrunk towards its centre by this factor before the grid is laid (0.95), so
 /// that no patch reaches over the face's edge into the background.
 pub const OUTLINE_SHRINK: f64 = 0.95;
-/// Smallest standard deviation of a patch's left pixels, as a share of the image's full
-/// range (1 %): flatter patches have no gradient to align.
+/// Smallest standard deviation of a patch's left pixels, as a share of their mean (1 %):
+/// flatter patches have no gradient to align. Relative to the mean, it holds alike for 8-bit
+/// images and for 16-bit ones of any bit depth.
 pub const MIN_CONTRAST: f64 = 0.01;
 /// The floor of a patch's stated standard deviation, pixels (0.01): the Gauss-Newton one of a
 /// perfect alignment would weigh infinitely.
@@ -66,16 +67,11 @@ pub const MIN_SIGMA_PX: f64 = 0.01;
 /// One view's pixels, sampled bilinearly.
 struct Samples<'a> {
     image: &'a GrayImage,
-    full_range: f32,
 }
 
 impl Samples<'_> {
     fn new(image: &GrayImage) -> Samples<'_> {
-        let full_range = match image {
-            GrayImage::U8 { .. } => 255.0,
-            GrayImage::U16 { .. } => 65535.0,
-        };
-        Samples { image, full_range }
+        Samples { image }
     }
 
     /// Whether `p` and the pixels two either side of it lie on the image (all that
@@ -308,7 +304,7 @@ fn patch_at(
     let mean = left_values.iter().sum::<f64>() / n as f64;
     let squares: f64 = left_values.iter().map(|v| (v - mean) * (v - mean)).sum();
     // Pixel values are finite, so neither side is NaN.
-    if (squares / n as f64).sqrt() < MIN_CONTRAST * f64::from(left.full_range) {
+    if (squares / n as f64).sqrt() < MIN_CONTRAST * mean {
         return None;
     }
     let centre = rect.left([c[0] as f64, c[1] as f64])?;
@@ -400,6 +396,24 @@ struct Moments {
     sl: [f64; 2],
 }
 
+impl Moments {
+    /// Adds a pixel: its right value `v`, derivatives `s` and left value `l`.
+    #[inline]
+    fn add(&mut self, v: f64, s: [f64; 2], l: f64) {
+        self.v += v;
+        self.vv += v * v;
+        self.vl += v * l;
+        for i in 0..2 {
+            self.s[i] += s[i];
+            self.sv[i] += s[i] * v;
+            self.sl[i] += s[i] * l;
+            for j in 0..2 {
+                self.ss[i][j] += s[i] * s[j];
+            }
+        }
+    }
+}
+
 /// The motion `a` when all four corners move by `(a, 0)` and the top and bottom corners lie
 /// on one right-image row each (see [`Patch::row_motion`]).
 fn row_motion(k: &[(Point, [f64; 2]); 4]) -> Option<f64> {
@@ -434,18 +448,11 @@ fn moments(right: &Samples<'_>, patch: &Patch, shift: [f64; 2]) -> Moments {
             u[1] + shift[0] * a[1] + shift[1] * across[1],
         ];
         let (v, gx, gy) = right.with_gradient(p);
-        let s = [a[0] * gx + a[1] * gy, across[0] * gx + across[1] * gy];
-        m.v += v;
-        m.vv += v * v;
-        m.vl += v * l;
-        for i in 0..2 {
-            m.s[i] += s[i];
-            m.sv[i] += s[i] * v;
-            m.sl[i] += s[i] * l;
-            for j in 0..2 {
-                m.ss[i][j] += s[i] * s[j];
-            }
-        }
+        m.add(
+            v,
+            [a[0] * gx + a[1] * gy, across[0] * gx + across[1] * gy],
+            l,
+        );
     });
     m
 }
@@ -496,18 +503,7 @@ fn row_moments<T: Copy + Into<f64>>(
             let gy = lerp(&downs, i);
             let l = patch.left[row * patch.side + col];
             // Along the line (a, 0), across it (0, a).
-            let s = [a * gx, a * gy];
-            m.v += v;
-            m.vv += v * v;
-            m.vl += v * l;
-            for i in 0..2 {
-                m.s[i] += s[i];
-                m.sv[i] += s[i] * v;
-                m.sl[i] += s[i] * l;
-                for j in 0..2 {
-                    m.ss[i][j] += s[i] * s[j];
-                }
-            }
+            m.add(v, [a * gx, a * gy], l);
         }
     }
     Some(m)
