@@ -6,7 +6,8 @@
 //! holds a few dozen of them; when an occluder hides the face's centre, the plane through
 //! them extrapolates and a shared error of 0.2 px is a millimetre at half a metre. Every
 //! textured pixel of the visible face carries disparity, though. Each patch of
-//! `(2 PATCH_RADIUS + 1)^2` left pixels on a grid of [`PATCH_STEP`] inside the outline is
+//! `(2 PATCH_RADIUS + 1)^2` left pixels on a grid inside the outline (every [`PATCH_STEP`]
+//! pixels, wider where that would lay more than [`MAX_PATCHES`]) is
 //! aligned in the right image, starting from the plane's disparity `d_0(x, y)` there: the
 //! shifts `s` along the rectified epipolar line and `t` across it minimise
 //!
@@ -23,9 +24,11 @@
 //! which along oblique texture would otherwise pass into `s`. A patch is kept when it converges
 //! within [`MAX_SHIFT_PX`] of the first plane and its aligned pixels correlate by at least
 //! [`MIN_ZNCC`] with the left ones (an occluder's patch, whose disparity is another, does
-//! neither). Its disparity's standard deviation is the Gauss-Newton one,
-//! `rms(residual) / |J|`. The kept patches are the face's samples: the plane fit that follows
-//! ([`crate::localisation::face_fit`]) rejects those off the face's plane.
+//! neither). Its disparity's standard deviation is the Gauss-Newton one (the residual's
+//! variance times the inverse normal matrix's entry for `s`). The kept patches are the face's
+//! samples: the plane fit that follows ([`crate::localisation::face_fit`]) rejects those off
+//! the face's plane, and states no less than
+//! [`crate::localisation::ALIGNED_STD_FLOOR_PX`] of uncertainty.
 
 use rayon::prelude::*;
 
