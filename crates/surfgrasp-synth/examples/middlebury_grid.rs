@@ -66,12 +66,12 @@ fn main() -> anyhow::Result<()> {
                 continue;
             };
             let mut zs = [None; 3];
+            let images = [&scene.left, &scene.right];
             for (k, centre) in MODES.into_iter().enumerate() {
                 let p = LocateParams {
                     centre,
                     ..LocateParams::default()
                 };
-                let images = [&scene.left, &scene.right];
                 let l = localise_on_images(&model, (&lf, &rf), images, &scene.rig, &p);
                 zs[k] = l.found().map(|f| f.camera_xyz.z);
             }

@@ -852,31 +852,34 @@ impl StreamMemory {
     }
 
     /// The model features the next frame's tracking matches, after `frame` found the target,
-    /// and the reference inlier count: the inliers' features, while matching only them keeps
-    /// at least half the support the whole model gave when it was last matched (a turning
-    /// face shows features the set lacks); otherwise the whole model, once, to renew them.
+    /// and the reference inlier count. After a full detection: its inliers' features, and its
+    /// inlier count. After a tracked frame: the same features again, while matching only them
+    /// keeps at least half that support (a turning face shows features the set lacks);
+    /// otherwise the whole model, once, to renew them. The set is not narrowed to a tracked
+    /// frame's own inliers: they are a part of it, and dropping the rest would lose the
+    /// features that agree again a frame later (the homography, on fewer inliers, then places
+    /// the centre less well across the viewing ray).
     fn next_model_features(&self, frame: &Frame) -> (Option<Vec<usize>>, usize) {
         let ev = &frame.localisation.evidence;
         let inliers = ev.left.inliers.len().min(ev.right.inliers.len());
+        if let Some(t) = self
+            .track
+            .as_ref()
+            .filter(|t| frame.tracked && t.model_features.is_some())
+        {
+            let keep = 2 * inliers >= t.reference_inliers;
+            return (
+                t.model_features.clone().filter(|_| keep),
+                t.reference_inliers,
+            );
+        }
         let mut ids: Vec<usize> = [&ev.left, &ev.right]
             .iter()
             .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
             .collect();
         ids.sort_unstable();
         ids.dedup();
-        let ids = (ids.len() >= self.min_subset).then_some(ids);
-        match &self.track {
-            // The subset stays the full detection's: a tracked frame's inliers are a part of
-            // it, and narrowing to them would drop the features that agree again a frame later
-            // (the homography, on fewer inliers, then places the centre less well across the
-            // viewing ray).
-            Some(t) if frame.tracked && t.model_features.is_some() => {
-                let keep = 2 * inliers >= t.reference_inliers;
-                let ids = t.model_features.clone().filter(|_| keep);
-                (ids, t.reference_inliers)
-            }
-            _ => (ids, inliers),
-        }
+        ((ids.len() >= self.min_subset).then_some(ids), inliers)
     }
 
     /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing),
