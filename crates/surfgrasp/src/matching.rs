@@ -232,24 +232,21 @@ fn dist2_fixed4<const N: usize>(a: &[f32; N], rows: [&[f32; N]; 4]) -> [f32; 4] 
     acc.map(|v| v.to_array().iter().sum())
 }
 
-/// The screen's buffers (its approximate distances and the candidate rows), reused across
-/// the queries of one worker rather than allocated per query.
-type Scratch = (Vec<f32>, Vec<usize>);
-
 /// The scan of [`two_nearest_in`] for descriptors of length `N`: over the rows that pass
-/// the group's [`screen`] (the same result as over all rows; see there), or over all rows.
+/// the group's [`screen`] given `q`'s row of dot products (the same result as over all rows;
+/// see there), or over all rows.
 #[inline(always)]
 fn scan_fixed<const N: usize>(
     q: &[f32; N],
     group: &SignGroup,
-    scratch: &mut Scratch,
+    dots: Option<&[f32]>,
+    candidates: &mut Vec<usize>,
 ) -> (usize, f32, f32) {
     let rows = &group.descriptors;
     let row = |k: usize| -> &[f32; N] { rows[k * N..(k + 1) * N].try_into().expect("N values") };
     let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
-    let (values, candidates) = scratch;
-    match &group.screen {
-        Some(s) if s.candidates(q, values, candidates) => {
+    match (&group.screen, dots) {
+        (Some(s), Some(dots)) if s.candidates(q, dots, 2, candidates) => {
             for &k in candidates.iter() {
                 let d = dist2_bounded_fixed(q, row(k), best.2);
                 keep_two(&mut best, k, d);
@@ -267,17 +264,29 @@ fn scan_fixed<const N: usize>(
 
 /// [`two_nearest_among`] over one [`SignGroup`]: the same result as over the filtered
 /// scene, indices mapped back to the scene's. SURF's two descriptor lengths get unrolled
-/// scans; any other length the general one.
+/// scans (screened when `dots` holds `q`'s row of [`screen::Screen::dots`]); any other length
+/// the general one.
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn two_nearest_in(
     q: &[f32],
     group: &SignGroup,
     len: usize,
-    scratch: &mut Scratch,
+    dots: Option<&[f32]>,
+    candidates: &mut Vec<usize>,
 ) -> Option<(usize, f32, f32)> {
     let best = match (len, q.len()) {
-        (64, 64) => scan_fixed::<64>(q.try_into().expect("length checked"), group, scratch),
-        (128, 128) => scan_fixed::<128>(q.try_into().expect("length checked"), group, scratch),
+        (64, 64) => scan_fixed::<64>(
+            q.try_into().expect("length checked"),
+            group,
+            dots,
+            candidates,
+        ),
+        (128, 128) => scan_fixed::<128>(
+            q.try_into().expect("length checked"),
+            group,
+            dots,
+            candidates,
+        ),
         _ => {
             let mut best = (usize::MAX, f32::INFINITY, f32::INFINITY);
             for (k, row) in group.descriptors.chunks_exact(len).enumerate() {
@@ -288,6 +297,63 @@ fn two_nearest_in(
         }
     };
     (best.0 != usize::MAX).then(|| (group.index[best.0], best.1, best.2))
+}
+
+/// Queries answered together: their dot products with a group's rows are one matrix product
+/// ([`screen::Screen::dots`]; 64 descriptors of 64 values are 16 KiB, and their products with
+/// a scene's thousand rows of a sign 256 KiB, within a core's second-level cache).
+const BATCH: usize = 64;
+
+/// One query's buffers, reused by a worker from query to query: the screen's candidate rows
+/// and a tree search's queue of branches.
+#[derive(Default)]
+pub(crate) struct QueryScratch {
+    pub(crate) candidates: Vec<usize>,
+    pub(crate) queue: std::collections::BinaryHeap<std::cmp::Reverse<(u32, u32)>>,
+}
+
+/// One worker's buffers for its batches: the batch's descriptors, their dot products and the
+/// query's own.
+#[derive(Default)]
+struct BatchScratch {
+    queries: Vec<f32>,
+    dots: Vec<f32>,
+    query: QueryScratch,
+}
+
+/// The queries `ids` (all of one group's sign) of `features` in batches of [`BATCH`], each
+/// answered by `answer(query, its row of dot products or None, candidates)` with the batch's
+/// dot products computed once: the answers in the order of `ids`, whatever the thread count.
+fn answer_in_batches<T: Send>(
+    features: &Features,
+    ids: &[usize],
+    screen: Option<&screen::Screen>,
+    rows: &[f32],
+    answer: impl Fn(usize, Option<&[f32]>, &mut QueryScratch) -> T + Sync,
+) -> Vec<T> {
+    let batches: Vec<Vec<T>> = ids
+        .par_chunks(BATCH)
+        .map_init(BatchScratch::default, |s, batch| {
+            let stride = screen.map(|screen| {
+                s.queries.clear();
+                for &i in batch {
+                    s.queries.extend_from_slice(features.descriptor(i));
+                }
+                screen.dots(rows, &s.queries, &mut s.dots);
+                screen.stride()
+            });
+            let (dots, scratch) = (&s.dots, &mut s.query);
+            batch
+                .iter()
+                .enumerate()
+                .map(|(b, &i)| {
+                    let row = stride.map(|st| &dots[b * st..(b + 1) * st]);
+                    answer(i, row, scratch)
+                })
+                .collect()
+        })
+        .collect();
+    batches.into_iter().flatten().collect()
 }
 
 /// Nearest and second-nearest scene features of target feature `i` as
@@ -331,26 +397,32 @@ pub fn match_features_preferring(
     }
     let r2 = params.ratio * params.ratio;
     let groups = sign_groups(scene, params.laplacian_gate);
-    let forward: Vec<Option<Match>> = (0..target.len())
-        .into_par_iter()
-        .with_min_len(16)
-        .map_init(Scratch::default, |scratch, i| {
-            let sign = if params.laplacian_gate {
-                target.keypoints[i].laplacian_sign
-            } else {
-                0
-            };
-            let group = groups.iter().find(|g| g.sign == sign)?;
-            let (j, d1, d2) =
-                two_nearest_in(target.descriptor(i), group, scene.descriptor_len, scratch)?;
-            // With a single comparable scene point there is no second neighbour: no test.
-            (d2.is_finite() && d1 < r2 * d2).then(|| Match {
-                target: i,
-                scene: j,
-                distance: d1.sqrt(),
-            })
-        })
-        .collect();
+    let mut forward: Vec<Option<Match>> = vec![None; target.len()];
+    for group in &groups {
+        let ids: Vec<usize> = (0..target.len())
+            .filter(|&i| !params.laplacian_gate || target.keypoints[i].laplacian_sign == group.sign)
+            .collect();
+        let len = scene.descriptor_len;
+        let found = answer_in_batches(
+            target,
+            &ids,
+            group.screen.as_ref(),
+            &group.descriptors,
+            |i, dots, scratch| {
+                let q = target.descriptor(i);
+                let (j, d1, d2) = two_nearest_in(q, group, len, dots, &mut scratch.candidates)?;
+                // With a single comparable scene point there is no second neighbour: no test.
+                (d2.is_finite() && d1 < r2 * d2).then(|| Match {
+                    target: i,
+                    scene: j,
+                    distance: d1.sqrt(),
+                })
+            },
+        );
+        for (&i, m) in ids.iter().zip(found) {
+            forward[i] = m;
+        }
+    }
     let mut out: Vec<Match> = forward.into_iter().flatten().collect();
     // One match per scene feature, the closest (among the preferred target features first):
     // several target features (the same blob seen at two levels of the target pyramid, say)
@@ -467,7 +539,8 @@ mod tests {
             f
         };
         for gate in [true, false] {
-            let (t, s) = (mk(&mut st, 60), mk(&mut st, 150));
+            // More target features than one batch holds, and a last batch part full.
+            let (t, s) = (mk(&mut st, 2 * BATCH + 37), mk(&mut st, 150));
             let p = MatchParams {
                 ratio: 0.95,
                 laplacian_gate: gate,

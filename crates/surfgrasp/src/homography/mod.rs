@@ -6,7 +6,7 @@
 //! A homography `H` maps a target point `p = (x, y)` to `H(p) = (h1 p / h3 p)` in
 //! homogeneous coordinates, `p~ = (x, y, 1)`.
 
-use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Vector3};
+use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
 use crate::geometry::{rigid, Point, Rigid};
 
@@ -204,29 +204,43 @@ pub(crate) fn null_vector(a: DMatrix<f64>) -> Option<Vec<f64>> {
     Some(vt.row(k).iter().copied().collect())
 }
 
-/// The exact homography through 4 correspondences, solving the 8x8 system with `h33 = 1` in
-/// normalised coordinates (fast path for RANSAC's minimal samples).
+/// The exact homography through 4 correspondences (RANSAC's minimal samples), in closed
+/// form: `H = Q_dst Q_src^-1`, where `Q` maps the unit square's corners onto the four points
+/// ([`square_to_quad`]). A few dozen operations where solving the 8x8 system takes a few
+/// hundred; the points are pixel coordinates of at most a few thousand, whose products stay
+/// far inside double precision. `None` when three of either set's points are collinear.
 pub fn from_four(src: &[Point; 4], dst: &[Point; 4]) -> Option<Homography> {
-    let (ts, td) = (normaliser(src), normaliser(dst));
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut b = SVector::<f64, 8>::zeros();
-    for i in 0..4 {
-        let [x, y] = transform(&ts, src[i]);
-        let [u, v] = transform(&td, dst[i]);
-        let r = 2 * i;
-        let row0 = [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y];
-        let row1 = [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y];
-        for c in 0..8 {
-            a[(r, c)] = row0[c];
-            a[(r + 1, c)] = row1[c];
-        }
-        b[r] = u;
-        b[r + 1] = v;
-    }
-    let h = a.lu().solve(&b)?;
-    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
-    let m = td.try_inverse()? * hn * ts;
+    let m = square_to_quad(dst)? * square_to_quad(src)?.try_inverse()?;
     m.iter().all(|v| v.is_finite()).then(|| Homography::new(m))
+}
+
+/// The projective map of the unit square's corners `(0, 0), (1, 0), (1, 1), (0, 1)` onto
+/// `q[0..4]` in that order, as the matrix acting on `(u, v, 1)` (P. Heckbert, "Fundamentals
+/// of Texture Mapping and Image Warping", 1989, section 2.2.3: with `s = q0 - q1 + q2 - q3`
+/// and `d1 = q1 - q2`, `d2 = q3 - q2`, the third row `(g, h)` solves
+/// `[d1 d2] (g, h) = s`, and the rest follows from the corners). `None` when `q1`, `q2`
+/// and `q3` are collinear.
+fn square_to_quad(q: &[Point; 4]) -> Option<Matrix3<f64>> {
+    let [[x0, y0], [x1, y1], [x2, y2], [x3, y3]] = *q;
+    let (sx, sy) = (x0 - x1 + x2 - x3, y0 - y1 + y2 - y3);
+    let (dx1, dy1, dx2, dy2) = (x1 - x2, y1 - y2, x3 - x2, y3 - y2);
+    let den = dx1 * dy2 - dx2 * dy1;
+    if den == 0.0 || !den.is_finite() {
+        return None;
+    }
+    let g = (sx * dy2 - dx2 * sy) / den;
+    let h = (dx1 * sy - sx * dy1) / den;
+    Some(Matrix3::new(
+        x1 - x0 + g * x1,
+        x3 - x0 + h * x3,
+        x0,
+        y1 - y0 + g * y1,
+        y3 - y0 + h * y3,
+        y0,
+        g,
+        h,
+        1.0,
+    ))
 }
 
 mod ransac;

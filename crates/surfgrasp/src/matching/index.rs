@@ -17,15 +17,11 @@
 //! The search is exact, over the same screened layout as [`super::match_features`]: the
 //! [`K`] nearest rows of each query, in the order of the rows, ties to the lower row.
 
-use rayon::prelude::*;
 use surfgrasp_surf::Features;
-
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 use super::kmeans_tree::KMeansTree;
 use super::screen::Screen;
-use super::{dist2_bounded, dist2_bounded_fixed, dist2_fixed4, Match, MatchParams};
+use super::{dist2_bounded, dist2_bounded_fixed, dist2_fixed4, Match, MatchParams, QueryScratch};
 
 /// How many nearest rows a query keeps to find its distinct second neighbour. When all of
 /// them are the nearest's point, the `K`-th distance stands in for the second neighbour's
@@ -63,14 +59,6 @@ struct Group {
     screen: Option<Screen>,
     /// Above [`TREE_MIN_ROWS`] rows, the tree the search runs in instead of the exact scan.
     tree: Option<KMeansTree>,
-}
-
-/// Scratch of one worker's queries.
-#[derive(Default)]
-struct Scratch {
-    approx: Vec<f32>,
-    candidates: Vec<usize>,
-    queue: BinaryHeap<Reverse<(u32, u32)>>,
 }
 
 /// The features of several targets in one index ([`TargetIndex::match_scene`]).
@@ -150,26 +138,34 @@ impl TargetIndex {
             return out;
         }
         let r2 = params.ratio * params.ratio;
-        let found: Vec<Option<(usize, Match)>> = pool
-            .par_iter()
-            .with_min_len(16)
-            .map_init(Scratch::default, |scratch, &j| {
-                let sign = if params.laplacian_gate {
-                    scene.keypoints[j].laplacian_sign
-                } else {
-                    0
-                };
-                let g = self.groups.iter().find(|g| g.sign == sign)?;
-                let (d1, row) = self.ratio_test(g, scene.descriptor(j), r2, scratch)?;
-                let (t, i) = g.rows[row];
-                let m = Match {
-                    target: i as usize,
-                    scene: j,
-                    distance: d1.sqrt(),
-                };
-                Some((t as usize, m))
-            })
-            .collect();
+        let mut found: Vec<Option<(usize, Match)>> = vec![None; pool.len()];
+        for g in &self.groups {
+            let at: Vec<usize> = (0..pool.len())
+                .filter(|&p| {
+                    !params.laplacian_gate || scene.keypoints[pool[p]].laplacian_sign == g.sign
+                })
+                .collect();
+            let ids: Vec<usize> = at.iter().map(|&p| pool[p]).collect();
+            let answers = super::answer_in_batches(
+                scene,
+                &ids,
+                g.screen.as_ref(),
+                &g.descriptors,
+                |j, dots, scratch| {
+                    let (d1, row) = self.ratio_test(g, scene.descriptor(j), dots, r2, scratch)?;
+                    let (t, i) = g.rows[row];
+                    let m = Match {
+                        target: i as usize,
+                        scene: j,
+                        distance: d1.sqrt(),
+                    };
+                    Some((t as usize, m))
+                },
+            );
+            for (p, a) in at.into_iter().zip(answers) {
+                found[p] = a;
+            }
+        }
         for (t, m) in found.into_iter().flatten() {
             out[t].push(m);
         }
@@ -186,10 +182,11 @@ impl TargetIndex {
         &self,
         g: &Group,
         q: &[f32],
+        dots: Option<&[f32]>,
         r2: f32,
-        scratch: &mut Scratch,
+        scratch: &mut QueryScratch,
     ) -> Option<(f32, usize)> {
-        let near = self.nearest(g, q, 2, scratch);
+        let near = self.nearest(g, q, dots, 2, scratch);
         let &(d1, first) = near.as_slice().first()?;
         let &(d2, second) = near.as_slice().get(1)?;
         if d1 < r2 * d2 {
@@ -202,7 +199,7 @@ impl TargetIndex {
         let near = if g.tree.is_some() {
             near
         } else {
-            self.nearest(g, q, K, scratch)
+            self.nearest(g, q, dots, K, scratch)
         };
         let d2 = distinct_second(g, &near)?;
         (d1 < r2 * d2).then_some((d1, first))
@@ -211,7 +208,14 @@ impl TargetIndex {
     /// The nearest rows of `q` in `g`, nearest first: exact among the rows the screen keeps
     /// for the `k` nearest below [`TREE_MIN_ROWS`] rows (the first `k` are then the exact
     /// `k` nearest); above, among the rows of the tree's search.
-    fn nearest(&self, g: &Group, q: &[f32], k: usize, scratch: &mut Scratch) -> Nearest {
+    fn nearest(
+        &self,
+        g: &Group,
+        q: &[f32],
+        dots: Option<&[f32]>,
+        k: usize,
+        scratch: &mut QueryScratch,
+    ) -> Nearest {
         let n = self.descriptor_len;
         let mut best = Nearest::default();
         if let Some(tree) = &g.tree {
@@ -222,10 +226,10 @@ impl TargetIndex {
             return best;
         }
         let (rows, cand) = (&g.descriptors, &mut scratch.candidates);
-        let screened = g
-            .screen
-            .as_ref()
-            .is_some_and(|s| s.candidates_k(q, k, &mut scratch.approx, cand));
+        let screened = match (&g.screen, dots) {
+            (Some(s), Some(dots)) => s.candidates(q, dots, k, cand),
+            _ => false,
+        };
         if screened {
             // The screen's few candidates, in increasing order, one by one.
             for &r in cand.iter() {
@@ -460,7 +464,10 @@ mod tests {
         let g = &index.groups[0];
         for _ in 0..20 {
             let q: Vec<f32> = (0..64).map(|_| next()).collect();
-            let got = index.nearest(g, &q, K, &mut Scratch::default());
+            let screen = g.screen.as_ref().expect("screened");
+            let mut dots = Vec::new();
+            screen.dots(&g.descriptors, &q, &mut dots);
+            let got = index.nearest(g, &q, Some(&dots), K, &mut QueryScratch::default());
             let got = got.as_slice().to_vec();
             let mut all: Vec<(f32, usize)> = (0..n)
                 .map(|r| (crate::matching::dist2(&q, t.descriptor(r)), r))

@@ -9,8 +9,9 @@
 //! A_j = |q|^2 + |r_j|^2 - 2 q . r_j
 //! ```
 //!
-//! with the rows laid out eight to a block, dimension by dimension, so the dot products of
-//! eight rows fill the lanes of one vector and need no horizontal sum. Floating-point error
+//! from the dot products of a batch of queries with every row, computed as one matrix product
+//! ([`Screen::dots`]), which needs no horizontal sum per row and loads each row once for the
+//! whole batch. Floating-point error
 //! (Higham, *Accuracy and Stability of Numerical Algorithms*, 2002, section 3.1: a sum of
 //! `n` terms in any order is off by at most `gamma_n = n u / (1 - n u)` times the sum of
 //! their magnitudes, `u = 2^-24`) bounds both the approximation and the exact value:
@@ -29,6 +30,12 @@
 //! and the second distance are those of the full scan, bit for bit. Rows outside the bound
 //! of [`MAX_ABS`] (where squares could overflow) are not screened: the scan then compares
 //! every row.
+//!
+//! The interval's ends are computed in single precision as
+//! `((1 + REL) |q|^2 + ABS) + ((1 + REL) |r_j|^2 - 2 q . r_j)` and the same with `1 - REL`
+//! and `-ABS`, the row's scaled norm stored with the screen and `-2 q . r_j` straight from the
+//! matrix product (a scaling by two is exact): three or four roundings, at most `4 u` of
+//! `|q|^2 + |r_j|^2` each, far inside the difference between [`REL`] and the proven bound.
 
 /// Relative half-width of the screen's interval (see the module documentation: the proven
 /// bound is 3.1e-5 for 128 dimensions, 1.6e-5 for 64).
@@ -46,16 +53,18 @@ fn bounded(v: f32) -> bool {
 /// candidates, so callers keep `k` within it).
 pub(super) const MAX_K: usize = 2 * LANES;
 
-/// Rows per block: one vector of eight lanes.
+/// Rows per lane group of [`select`]: eight, one vector.
 const LANES: usize = 8;
 
-/// The rows of one sign group, laid out for the screening pass.
+/// The norms of one sign group's rows, for the screening pass.
 pub(super) struct Screen {
-    /// `ceil(rows / 8)` blocks of `len * 8` values: block `b` holds rows `8b .. 8b + 8`,
-    /// value `d` of row `8b + l` at `d * 8 + l`; missing rows are zeros.
-    blocks: Vec<f32>,
-    /// `|r_j|^2` per row; infinity for the padding rows, so that they never count.
-    norms: Vec<f32>,
+    /// `(1 + REL) |r_j|^2` per row, then infinity up to a multiple of [`LANES`] (a padding
+    /// row's upper end is never among the smallest).
+    upper: Vec<f32>,
+    /// `(1 - REL) |r_j|^2` per row, then NaN (a padding row's lower end passes no
+    /// comparison, even with an infinite bound).
+    lower: Vec<f32>,
+    rows: usize,
     len: usize,
 }
 
@@ -67,78 +76,120 @@ impl Screen {
             return None;
         }
         let n = rows.len() / len;
-        let nb = n.div_ceil(LANES);
-        let mut blocks = vec![0f32; nb * LANES * len];
-        let mut norms = vec![f32::INFINITY; nb * LANES];
+        let mut upper = vec![f32::INFINITY; n.div_ceil(LANES) * LANES];
+        let mut lower = vec![f32::NAN; upper.len()];
         for (j, row) in rows.chunks_exact(len).enumerate() {
-            let (b, l) = (j / LANES, j % LANES);
-            for (d, &v) in row.iter().enumerate() {
-                blocks[(b * len + d) * LANES + l] = v;
-            }
-            norms[j] = row.iter().map(|v| v * v).sum();
+            let norm: f32 = row.iter().map(|v| v * v).sum();
+            upper[j] = (1.0 + REL) * norm;
+            lower[j] = (1.0 - REL) * norm;
         }
-        Some(Screen { blocks, norms, len })
+        Some(Screen {
+            upper,
+            lower,
+            rows: n,
+            len,
+        })
     }
 
-    /// Writes to `out` the rows that can be among the two nearest of `q` (see the module
-    /// documentation), in increasing order; false (and nothing written) when `q` is outside
-    /// the screened range. `a` is scratch.
-    pub(super) fn candidates(&self, q: &[f32], a: &mut Vec<f32>, out: &mut Vec<usize>) -> bool {
+    /// Values per query in the output of [`Screen::dots`]: the rows, padded to a multiple
+    /// of [`LANES`].
+    pub(super) fn stride(&self) -> usize {
+        self.upper.len()
+    }
+
+    /// `out[b * stride + j] = -2 q_b . r_j` for every query `q_b` (the rows of `queries`, of
+    /// the screen's length) and every row `r_j` of `rows` (the rows the screen was made of),
+    /// the padding zero. One matrix product in `matrixmultiply`'s cache-blocked kernels (chosen at
+    /// run time for the CPU: AVX2 and FMA where it has them): a batch of queries shares each
+    /// loaded row, several times faster than one query at a time. The summation order and the
+    /// fused multiply-adds are the kernel's; the module's bound holds for any order, and a
+    /// fused multiply-add rounds once where a product and a sum round twice.
+    pub(super) fn dots(&self, rows: &[f32], queries: &[f32], out: &mut Vec<f32>) {
+        let (n, len, stride) = (self.rows, self.len, self.stride());
+        let m = queries.len() / len;
         out.clear();
-        if q.len() != self.len || !q.iter().all(|&v| bounded(v)) {
-            return false;
+        out.resize(m * stride, 0.0);
+        if m == 0 || n == 0 || rows.len() != n * len {
+            return;
         }
-        let qn: f32 = q.iter().map(|v| v * v).sum();
-        a.clear();
-        a.resize(self.norms.len(), 0.0);
-        dots(q, &self.blocks, self.len, a);
-        select(a, &self.norms, qn, 2, out);
-        true
+        assert!(queries.len() >= m * len && out.len() >= (m - 1) * stride + n);
+        // SAFETY: `sgemm` reads A (n x len: element (j, d) at j * len + d, within `rows`, whose
+        // length is n * len), B (len x m: (d, b) at b * len + d, within the first m * len
+        // values of `queries`) and writes C (n x m: (j, b) at b * stride + j, the last at
+        // (m - 1) * stride + n - 1, within `out`), as the lengths asserted above ensure; C
+        // does not overlap A or B (a distinct `&mut`), and with beta zero C is only written.
+        // `nalgebra`'s safe wrapper of the same call is not used: its path for dimensions of
+        // five or fewer indexes strided views out of bounds (nalgebra 0.33.3).
+        unsafe {
+            matrixmultiply::sgemm(
+                n,
+                len,
+                m,
+                -2.0,
+                rows.as_ptr(),
+                len as isize,
+                1,
+                queries.as_ptr(),
+                1,
+                len as isize,
+                0.0,
+                out.as_mut_ptr(),
+                1,
+                stride as isize,
+            );
+        }
     }
-}
 
-impl Screen {
     /// Writes to `out` the rows that can be among the `k` nearest of `q`, in increasing
-    /// order (the bound of the module documentation with the `k`-th smallest upper end in
-    /// place of the second: the `k`-th smallest exact distance is at most it, so every row
-    /// among the `k` nearest reaches down to it); false (and nothing written) when `q` is
-    /// outside the screened range. `a` is scratch.
-    pub(super) fn candidates_k(
+    /// order, given `dots`, `q`'s row of [`Screen::dots`]: the bound of the module
+    /// documentation with the `k`-th smallest upper end in place of the second (the `k`-th
+    /// smallest exact distance is at most it, so every row among the `k` nearest reaches
+    /// down to it). False (and nothing written) when `q` is outside the screened range or
+    /// `dots` is not a row of this screen's.
+    pub(super) fn candidates(
         &self,
         q: &[f32],
+        dots: &[f32],
         k: usize,
-        a: &mut Vec<f32>,
         out: &mut Vec<usize>,
     ) -> bool {
         out.clear();
-        if k == 0 || q.len() != self.len || !q.iter().all(|&v| bounded(v)) {
+        if k == 0
+            || q.len() != self.len
+            || dots.len() != self.stride()
+            || !q.iter().all(|&v| bounded(v))
+        {
             return false;
         }
         let qn: f32 = q.iter().map(|v| v * v).sum();
-        a.clear();
-        a.resize(self.norms.len(), 0.0);
-        dots(q, &self.blocks, self.len, a);
-        select(a, &self.norms, qn, k.clamp(1, MAX_K), out);
+        let ends = ((1.0 + REL) * qn + ABS, (1.0 - REL) * qn - ABS);
+        select(
+            dots,
+            (&self.upper, &self.lower),
+            ends,
+            k.clamp(1, MAX_K),
+            out,
+        );
         true
     }
 }
 
-/// Turns the dot products `a` into the rows whose interval `[A_j - delta_j, A_j + delta_j]`
-/// reaches down to a bound on the `k`-th smallest upper end (`k` at most [`MAX_K`]), written
-/// to `out` in increasing order. In lanes of eight (a padding row's infinite norm makes its
-/// upper end infinite and its lower end NaN, which no comparison passes): the two smallest
+/// Turns the products `c` (`-2 q . r_j`) into the rows whose interval (see the module
+/// documentation) reaches down to a bound on the `k`-th smallest upper end (`k` at most
+/// [`MAX_K`]), written to `out` in increasing order; `norms` are the rows' scaled norms for
+/// the upper and the lower ends, `ends` the query's. In lanes of eight: the two smallest
 /// upper ends of each lane, sixteen values of sixteen different rows, whose `k`-th smallest
 /// is at least the `k`-th smallest overall, and exactly it for `k <= 2` (the two smallest
-/// overall are some lanes' smallest or second smallest); then a compare per lane.
+/// overall are some lanes' smallest or second smallest); then a compare per lane. Adding the
+/// query's term after the minimum is the same as before it (rounding is monotone). `c` is
+/// only read, so a query can be screened again for another `k`.
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn select(a: &mut [f32], norms: &[f32], qn: f32, k: usize, out: &mut Vec<usize>) {
+fn select(c: &[f32], norms: (&[f32], &[f32]), ends: (f32, f32), k: usize, out: &mut Vec<usize>) {
+    let (upper, lower) = norms;
     let (mut m1, mut m2) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
-    for (ac, nc) in a.chunks_exact_mut(LANES).zip(norms.chunks_exact(LANES)) {
+    for (cc, uc) in c.chunks_exact(LANES).zip(upper.chunks_exact(LANES)) {
         for l in 0..LANES {
-            let slack = REL * (qn + nc[l]) + ABS;
-            let approx = qn + nc[l] - 2.0 * ac[l];
-            let hi = approx + slack;
-            ac[l] = approx - slack;
+            let hi = uc[l] + cc[l];
             // Written as selects rather than `f32::min`/`max` (whose NaN rules block the
             // vector min and max instructions); no value here is NaN.
             let larger = if m1[l] > hi { m1[l] } else { hi };
@@ -146,63 +197,25 @@ fn select(a: &mut [f32], norms: &[f32], qn: f32, k: usize, out: &mut Vec<usize>)
             m1[l] = if m1[l] < hi { m1[l] } else { hi };
         }
     }
-    let mut ends = [f32::INFINITY; 2 * LANES];
-    ends[..LANES].copy_from_slice(&m1);
-    ends[LANES..].copy_from_slice(&m2);
-    ends.sort_unstable_by(f32::total_cmp);
-    let bound = ends[k.clamp(1, 2 * LANES) - 1];
-    for (c, ac) in a.chunks_exact(LANES).enumerate() {
+    let mut smallest = [f32::INFINITY; 2 * LANES];
+    smallest[..LANES].copy_from_slice(&m1);
+    smallest[LANES..].copy_from_slice(&m2);
+    smallest.sort_unstable_by(f32::total_cmp);
+    let bound = ends.0 + smallest[k.clamp(1, 2 * LANES) - 1];
+    for (at, (cc, lc)) in c
+        .chunks_exact(LANES)
+        .zip(lower.chunks_exact(LANES))
+        .enumerate()
+    {
         let mut mask = 0u32;
-        for (l, &lo) in ac.iter().enumerate() {
+        for l in 0..LANES {
+            let lo = ends.1 + (lc[l] + cc[l]);
             mask |= ((lo <= bound) as u32) << l;
         }
         while mask != 0 {
-            out.push(c * LANES + mask.trailing_zeros() as usize);
+            out.push(at * LANES + mask.trailing_zeros() as usize);
             mask &= mask - 1;
         }
-    }
-}
-
-/// `out[j] = q . r_j` for every row of the blocks (approximately: any summation order).
-/// Four blocks at a time keep four independent accumulators in flight.
-#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn dots(q: &[f32], blocks: &[f32], len: usize, out: &mut [f32]) {
-    let bs = len * LANES;
-    let mut quads = blocks.chunks_exact(4 * bs);
-    let mut outs = out.chunks_exact_mut(4 * LANES);
-    for (quad, o) in (&mut quads).zip(&mut outs) {
-        let (b01, b23) = quad.split_at(2 * bs);
-        let (b0, b1) = b01.split_at(bs);
-        let (b2, b3) = b23.split_at(bs);
-        let mut acc = [[0f32; LANES]; 4];
-        for ((&qd, (c0, c1)), (c2, c3)) in q
-            .iter()
-            .zip(b0.chunks_exact(LANES).zip(b1.chunks_exact(LANES)))
-            .zip(b2.chunks_exact(LANES).zip(b3.chunks_exact(LANES)))
-        {
-            for l in 0..LANES {
-                acc[0][l] += qd * c0[l];
-                acc[1][l] += qd * c1[l];
-                acc[2][l] += qd * c2[l];
-                acc[3][l] += qd * c3[l];
-            }
-        }
-        for (k, a) in acc.iter().enumerate() {
-            o[k * LANES..(k + 1) * LANES].copy_from_slice(a);
-        }
-    }
-    for (block, o) in quads
-        .remainder()
-        .chunks_exact(bs)
-        .zip(outs.into_remainder().chunks_exact_mut(LANES))
-    {
-        let mut acc = [0f32; LANES];
-        for (&qd, c) in q.iter().zip(block.chunks_exact(LANES)) {
-            for l in 0..LANES {
-                acc[l] += qd * c[l];
-            }
-        }
-        o.copy_from_slice(&acc);
     }
 }
 
@@ -264,7 +277,10 @@ mod tests {
                         .collect();
                     let screen = Screen::new(&data, len).expect("finite values");
                     let (mut a, mut got) = (Vec::new(), Vec::new());
-                    assert!(screen.candidates(&q, &mut a, &mut got));
+                    // A batch of two queries: the second row of the product is `q`'s.
+                    let batch: Vec<f32> = base.iter().chain(&q).copied().collect();
+                    screen.dots(&data, &batch, &mut a);
+                    assert!(screen.candidates(&q, &a[screen.stride()..], 2, &mut got));
                     let e: Vec<f32> = data.chunks_exact(len).map(|r| dist2(&q, r)).collect();
                     let mut sorted = e.clone();
                     sorted.sort_by(f32::total_cmp);
@@ -295,8 +311,11 @@ mod tests {
         let mut q = vec![0.5f32; 64];
         q[0] = f32::INFINITY;
         let (mut a, mut out) = (Vec::new(), vec![7]);
-        assert!(!screen.candidates(&q, &mut a, &mut out));
+        screen.dots(&[0.5f32; 128], &q, &mut a);
+        assert!(!screen.candidates(&q, &a, 2, &mut out));
         assert!(out.is_empty());
-        assert!(!screen.candidates(&[0.5; 128], &mut a, &mut out));
+        assert!(!screen.candidates(&[0.5; 128], &a, 2, &mut out));
+        // A row of dot products that is not this screen's is refused too.
+        assert!(!screen.candidates(&[0.5; 64], &a[..1], 2, &mut out));
     }
 }
