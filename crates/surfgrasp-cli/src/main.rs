@@ -105,27 +105,36 @@ fn apply_limits(cli: &Cli) -> Result<(), String> {
     Ok(())
 }
 
+/// Stack of each worker thread: 8 MiB, what Linux gives a program's main thread.
+const MAIN_STACK_BYTES: usize = 8 << 20;
+
 fn main() {
     restore_sigpipe();
     let cli = Cli::parse();
-    if let Some(n) = cli.threads {
-        if n == 0 {
-            eprintln!("error: --threads must be at least 1");
-            std::process::exit(2);
-        }
-        if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-        {
-            eprintln!("error: cannot start {n} threads: {e}");
-            std::process::exit(1);
-        }
+    if cli.threads == Some(0) {
+        eprintln!("error: --threads must be at least 1");
+        std::process::exit(2);
+    }
+    // Zero threads: rayon's default (RAYON_NUM_THREADS, else one per core). The command runs
+    // on these threads (below), so they get the main thread's usual stack.
+    let n = cli.threads.unwrap_or(0);
+    if let Err(e) = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .stack_size(MAIN_STACK_BYTES)
+        .build_global()
+    {
+        eprintln!("error: cannot start {n} threads: {e}");
+        std::process::exit(1);
     }
     if let Err(message) = apply_limits(&cli) {
         eprintln!("error: {message}");
         std::process::exit(2);
     }
-    let result = match cli.command {
+    // The command runs on one of the pool's threads (`rayon::scope` moves it there), so each
+    // of a frame's many parallel steps is shared with the other threads directly; from the
+    // main thread, each would be handed to the pool and waited for, two context switches a
+    // step.
+    let result = rayon::scope(|_| match cli.command {
         Command::Detect(a) => detect::run(a),
         Command::Locate(a) => locate::run(*a),
         Command::Match(a) => match_cmd::run(a),
@@ -134,7 +143,7 @@ fn main() {
         Command::Calibrate(c) => calibrate::run(c),
         Command::Eval(a) => eval::run(*a),
         Command::Synth(a) => synth::run(*a),
-    };
+    });
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);

@@ -139,7 +139,7 @@ pub fn overlap_share(a: &[Point], b: &[Point]) -> f64 {
 /// Whether `p` lies inside the convex quadrilateral `q` (corners in order, either sense).
 pub fn inside_convex(q: &[Point; 4], p: Point) -> bool {
     let side = |a: Point, b: Point| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-    let s: Vec<f64> = (0..4).map(|i| side(q[i], q[(i + 1) % 4])).collect();
+    let s = [0, 1, 2, 3].map(|i| side(q[i], q[(i + 1) % 4]));
     s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0)
 }
 
