@@ -297,6 +297,45 @@ mod tests {
         }
     }
 
+    /// The matrix product gives every query's dot products with every row, scaled by -2, at
+    /// every shape (one row or query, fewer than a block, many) and the padding zero.
+    #[test]
+    fn products_are_the_dot_products() {
+        let mut st = 3u64;
+        for len in [64usize, 128] {
+            for (rows, queries) in [
+                (1usize, 1usize),
+                (3, 2),
+                (5, 6),
+                (9, 1),
+                (70, 64),
+                (200, 13),
+            ] {
+                let data: Vec<f32> = (0..rows * len).map(|_| lcg(&mut st) - 0.5).collect();
+                let q: Vec<f32> = (0..queries * len).map(|_| lcg(&mut st) - 0.5).collect();
+                let screen = Screen::new(&data, len).expect("finite values");
+                let mut out = vec![f32::NAN; 3];
+                screen.dots(&data, &q, &mut out);
+                let stride = screen.stride();
+                assert_eq!(stride, rows.div_ceil(8) * 8);
+                assert_eq!(out.len(), queries * stride);
+                for b in 0..queries {
+                    for j in 0..stride {
+                        let got = out[b * stride + j];
+                        if j >= rows {
+                            assert_eq!(got, 0.0);
+                            continue;
+                        }
+                        let want: f64 = (0..len)
+                            .map(|d| q[b * len + d] as f64 * data[j * len + d] as f64)
+                            .sum();
+                        assert!((got as f64 + 2.0 * want).abs() < 1e-4, "{rows}x{queries}");
+                    }
+                }
+            }
+        }
+    }
+
     /// Values the error bound is not proven for are not screened: the caller then scans
     /// every row.
     #[test]
