@@ -304,6 +304,10 @@ fn two_nearest_in(
 /// a scene's thousand rows of a sign 256 KiB, within a core's second-level cache).
 const BATCH: usize = 64;
 
+/// Most values of one batch's products (4 MiB): against groups of more than 16,384 rows the
+/// batches are smaller, so that a scene of any size holds a worker's buffer to this.
+const MAX_PRODUCT_VALUES: usize = 1 << 20;
+
 /// One query's buffers, reused by a worker from query to query: the screen's candidate rows
 /// and a tree search's queue of branches.
 #[derive(Default)]
@@ -321,9 +325,10 @@ struct BatchScratch {
     query: QueryScratch,
 }
 
-/// The queries `ids` (all of one group's sign) of `features` in batches of [`BATCH`], each
-/// answered by `answer(query, its row of dot products or None, candidates)` with the batch's
-/// dot products computed once: the answers in the order of `ids`, whatever the thread count.
+/// The queries `ids` (all of one group's sign) of `features` in batches of [`BATCH`] (fewer
+/// against a very large group: [`MAX_PRODUCT_VALUES`]), each answered by `answer(query, its
+/// row of dot products or None, scratch)` with the batch's dot products computed once: the
+/// answers in the order of `ids`, whatever the thread count.
 fn answer_in_batches<T: Send>(
     features: &Features,
     ids: &[usize],
@@ -331,8 +336,11 @@ fn answer_in_batches<T: Send>(
     rows: &[f32],
     answer: impl Fn(usize, Option<&[f32]>, &mut QueryScratch) -> T + Sync,
 ) -> Vec<T> {
+    let batch = screen.map_or(BATCH, |s| {
+        (MAX_PRODUCT_VALUES / s.stride().max(1)).clamp(1, BATCH)
+    });
     let batches: Vec<Vec<T>> = ids
-        .par_chunks(BATCH)
+        .par_chunks(batch)
         .map_init(BatchScratch::default, |s, batch| {
             let stride = screen.map(|screen| {
                 s.queries.clear();
