@@ -123,7 +123,7 @@ fn main() {
         .stack_size(MAIN_STACK_BYTES)
         .build_global()
     {
-        eprintln!("error: cannot start {n} threads: {e}");
+        eprintln!("error: cannot start the worker threads: {e}");
         std::process::exit(1);
     }
     if let Err(message) = apply_limits(&cli) {

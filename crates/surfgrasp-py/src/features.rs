@@ -53,13 +53,11 @@ pub fn pool(threads: Option<usize>) -> PyResult<Option<Arc<rayon::ThreadPool>>> 
     Ok(Some(p))
 }
 
-/// Runs `f` on a thread of `pool` (or of the global pool: `rayon::scope` moves it there),
-/// so that its many parallel steps are shared with the pool's other threads directly rather
-/// than each handed over from the caller's thread and waited for.
+/// Runs `f` in `pool` (or the global pool).
 pub fn in_pool<T: Send>(pool: &Option<Arc<rayon::ThreadPool>>, f: impl FnOnce() -> T + Send) -> T {
     match pool {
         Some(p) => p.install(f),
-        None => rayon::scope(|_| f()),
+        None => f(),
     }
 }
 

@@ -213,10 +213,7 @@ pub fn run(config: Config) -> Result<()> {
         let (shared, outputs) = (Arc::clone(&shared), Arc::clone(&outputs));
         std::thread::Builder::new()
             .name("locate".into())
-            // On a thread of the pool (`rayon::scope` moves it there), so that each of a
-            // frame's parallel steps is shared with the pool's other threads directly rather
-            // than handed over from this thread and waited for.
-            .spawn(move || rayon::scope(|_| locate_loop(&shared, &config, &targets, &outputs)))
+            .spawn(move || locate_loop(&shared, &config, &targets, &outputs))
             .context("cannot start the locating thread")?
     };
     let work = async {

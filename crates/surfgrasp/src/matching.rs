@@ -311,9 +311,9 @@ const MAX_PRODUCT_VALUES: usize = 1 << 20;
 /// One query's buffers, reused by a worker from query to query: the screen's candidate rows
 /// and a tree search's queue of branches.
 #[derive(Default)]
-pub(crate) struct QueryScratch {
-    pub(crate) candidates: Vec<usize>,
-    pub(crate) queue: std::collections::BinaryHeap<std::cmp::Reverse<(u32, u32)>>,
+struct QueryScratch {
+    candidates: Vec<usize>,
+    queue: std::collections::BinaryHeap<std::cmp::Reverse<(u32, u32)>>,
 }
 
 /// One worker's buffers for its batches: the batch's descriptors, their dot products and the
@@ -325,43 +325,71 @@ struct BatchScratch {
     query: QueryScratch,
 }
 
-/// The queries `ids` (all of one group's sign) of `features` in batches of [`BATCH`] (fewer
-/// against a very large group: [`MAX_PRODUCT_VALUES`]), each answered by `answer(query, its
-/// row of dot products or None, scratch)` with the batch's dot products computed once: the
-/// answers in the order of `ids`, whatever the thread count.
+/// One group's share of a batched search: the queries of its sign (indices into the
+/// queries' features), its rows and their screen.
+struct GroupQueries<'a> {
+    ids: Vec<usize>,
+    screen: Option<&'a screen::Screen>,
+    rows: &'a [f32],
+}
+
+/// The sign a query of Laplacian sign `sign` is compared under: its own with the gate, the
+/// one group's 0 without (as [`sign_groups`] and the target index build their groups).
+fn gate_sign(sign: i8, gate: bool) -> i8 {
+    if gate {
+        sign
+    } else {
+        0
+    }
+}
+
+/// Every group's queries of `features`, in batches of [`BATCH`] (fewer against a very large
+/// group: [`MAX_PRODUCT_VALUES`]) spread over the threads together, each answered by
+/// `answer(group, query, its row of dot products or None, scratch)` with the batch's dot
+/// products computed once: per group, the answers in the order of its `ids`, whatever the
+/// thread count.
 fn answer_in_batches<T: Send>(
     features: &Features,
-    ids: &[usize],
-    screen: Option<&screen::Screen>,
-    rows: &[f32],
-    answer: impl Fn(usize, Option<&[f32]>, &mut QueryScratch) -> T + Sync,
-) -> Vec<T> {
-    let batch = screen.map_or(BATCH, |s| {
-        (MAX_PRODUCT_VALUES / s.stride().max(1)).clamp(1, BATCH)
-    });
-    let batches: Vec<Vec<T>> = ids
-        .par_chunks(batch)
-        .map_init(BatchScratch::default, |s, batch| {
-            let stride = screen.map(|screen| {
+    groups: &[GroupQueries<'_>],
+    answer: impl Fn(usize, usize, Option<&[f32]>, &mut QueryScratch) -> T + Sync,
+) -> Vec<Vec<T>> {
+    let mut jobs: Vec<(usize, &[usize])> = Vec::new();
+    for (g, group) in groups.iter().enumerate() {
+        let batch = group.screen.map_or(BATCH, |s| {
+            (MAX_PRODUCT_VALUES / s.stride().max(1)).clamp(1, BATCH)
+        });
+        jobs.extend(group.ids.chunks(batch).map(|c| (g, c)));
+    }
+    let answered: Vec<(usize, Vec<T>)> = jobs
+        .par_iter()
+        .map_init(BatchScratch::default, |s, &(g, batch)| {
+            let group = &groups[g];
+            let stride = group.screen.and_then(|screen| {
                 s.queries.clear();
                 for &i in batch {
                     s.queries.extend_from_slice(features.descriptor(i));
                 }
-                screen.dots(rows, &s.queries, &mut s.dots);
-                screen.stride()
+                screen
+                    .dots(group.rows, &s.queries, &mut s.dots)
+                    .then(|| screen.stride())
             });
             let (dots, scratch) = (&s.dots, &mut s.query);
-            batch
+            let answers = batch
                 .iter()
                 .enumerate()
                 .map(|(b, &i)| {
                     let row = stride.map(|st| &dots[b * st..(b + 1) * st]);
-                    answer(i, row, scratch)
+                    answer(g, i, row, scratch)
                 })
-                .collect()
+                .collect();
+            (g, answers)
         })
         .collect();
-    batches.into_iter().flatten().collect()
+    let mut out: Vec<Vec<T>> = groups.iter().map(|_| Vec::new()).collect();
+    for (g, answers) in answered {
+        out[g].extend(answers);
+    }
+    out
 }
 
 /// Nearest and second-nearest scene features of target feature `i` as
@@ -405,29 +433,31 @@ pub fn match_features_preferring(
     }
     let r2 = params.ratio * params.ratio;
     let groups = sign_groups(scene, params.laplacian_gate);
+    let gate = params.laplacian_gate;
+    let queries: Vec<GroupQueries<'_>> = groups
+        .iter()
+        .map(|g| GroupQueries {
+            ids: (0..target.len())
+                .filter(|&i| gate_sign(target.keypoints[i].laplacian_sign, gate) == g.sign)
+                .collect(),
+            screen: g.screen.as_ref(),
+            rows: &g.descriptors,
+        })
+        .collect();
+    let len = scene.descriptor_len;
+    let found = answer_in_batches(target, &queries, |g, i, dots, scratch| {
+        let q = target.descriptor(i);
+        let (j, d1, d2) = two_nearest_in(q, &groups[g], len, dots, &mut scratch.candidates)?;
+        // With a single comparable scene point there is no second neighbour: no test.
+        (d2.is_finite() && d1 < r2 * d2).then(|| Match {
+            target: i,
+            scene: j,
+            distance: d1.sqrt(),
+        })
+    });
     let mut forward: Vec<Option<Match>> = vec![None; target.len()];
-    for group in &groups {
-        let ids: Vec<usize> = (0..target.len())
-            .filter(|&i| !params.laplacian_gate || target.keypoints[i].laplacian_sign == group.sign)
-            .collect();
-        let len = scene.descriptor_len;
-        let found = answer_in_batches(
-            target,
-            &ids,
-            group.screen.as_ref(),
-            &group.descriptors,
-            |i, dots, scratch| {
-                let q = target.descriptor(i);
-                let (j, d1, d2) = two_nearest_in(q, group, len, dots, &mut scratch.candidates)?;
-                // With a single comparable scene point there is no second neighbour: no test.
-                (d2.is_finite() && d1 < r2 * d2).then(|| Match {
-                    target: i,
-                    scene: j,
-                    distance: d1.sqrt(),
-                })
-            },
-        );
-        for (&i, m) in ids.iter().zip(found) {
+    for (group, answers) in queries.iter().zip(found) {
+        for (&i, m) in group.ids.iter().zip(answers) {
             forward[i] = m;
         }
     }

@@ -206,7 +206,7 @@ pub(crate) fn null_vector(a: DMatrix<f64>) -> Option<Vec<f64>> {
 
 /// The exact homography through 4 correspondences (RANSAC's minimal samples), in closed
 /// form: `H = Q_dst Q_src^-1`, where `Q` maps the unit square's corners onto the four points
-/// ([`square_to_quad`]). A few dozen operations where solving the 8x8 system takes a few
+/// (Heckbert's square-to-quad map). A few dozen operations where solving the 8x8 system takes a few
 /// hundred; the points are pixel coordinates of at most a few thousand, whose products stay
 /// far inside double precision. `None` when three of either set's points are collinear.
 pub fn from_four(src: &[Point; 4], dst: &[Point; 4]) -> Option<Homography> {
@@ -336,6 +336,13 @@ mod tests {
         assert!(degenerate(&line, 1.0, 9.0));
         let dup = [[0.0, 0.0], [0.3, 0.2], [20.0, 0.0], [5.0, 40.0]];
         assert!(degenerate(&dup, 1.0, 9.0));
+        // Points 0.36 px apart are too close for 0.37 px and not for 0.35 (no area bound);
+        // no separation of zero or less rejects any pair.
+        let (near, far) = ([[0.3, 0.2], [20.0, 0.0], [5.0, 40.0]], 0.13f64.sqrt());
+        let dup_far = [[0.0, 0.0], near[0], near[1], near[2]];
+        assert!(degenerate(&dup_far, far + 0.01, 0.0));
+        assert!(!degenerate(&dup_far, far - 0.01, 0.0));
+        assert!(!degenerate(&dup_far, -1.0, 0.0));
         let ok = [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0], [0.0, 30.0]];
         assert!(!degenerate(&ok, 1.0, 9.0));
         // All correspondences on one line: no homography.

@@ -61,9 +61,10 @@ pub(super) fn degenerate(p: &[Point; 4], min_sep: f64, min_area: f64) -> bool {
     for i in 0..4 {
         for j in i + 1..4 {
             // Squared distances against the squared separation: the same verdict as the
-            // distance against the separation, without a square root per pair.
+            // distance against the separation (none for a separation of zero or less),
+            // without a square root per pair.
             let (dx, dy) = (p[i][0] - p[j][0], p[i][1] - p[j][1]);
-            if dx * dx + dy * dy < min_sep * min_sep {
+            if min_sep > 0.0 && dx * dx + dy * dy < min_sep * min_sep {
                 return true;
             }
         }

@@ -21,7 +21,10 @@ use surfgrasp_surf::Features;
 
 use super::kmeans_tree::KMeansTree;
 use super::screen::Screen;
-use super::{dist2_bounded, dist2_bounded_fixed, dist2_fixed4, Match, MatchParams, QueryScratch};
+use super::{
+    dist2_bounded, dist2_bounded_fixed, dist2_fixed4, gate_sign, GroupQueries, Match, MatchParams,
+    QueryScratch,
+};
 
 /// How many nearest rows a query keeps to find its distinct second neighbour. When all of
 /// them are the nearest's point, the `K`-th distance stands in for the second neighbour's
@@ -138,31 +141,42 @@ impl TargetIndex {
             return out;
         }
         let r2 = params.ratio * params.ratio;
+        let gate = params.laplacian_gate;
+        // Each group's queries by their positions in the pool, so that the answers can be
+        // put back in the pool's order.
+        let at: Vec<Vec<usize>> = self
+            .groups
+            .iter()
+            .map(|g| {
+                (0..pool.len())
+                    .filter(|&p| gate_sign(scene.keypoints[pool[p]].laplacian_sign, gate) == g.sign)
+                    .collect()
+            })
+            .collect();
+        let queries: Vec<GroupQueries<'_>> = self
+            .groups
+            .iter()
+            .zip(&at)
+            .map(|(g, at)| GroupQueries {
+                ids: at.iter().map(|&p| pool[p]).collect(),
+                screen: g.screen.as_ref(),
+                rows: &g.descriptors,
+            })
+            .collect();
+        let answers = super::answer_in_batches(scene, &queries, |g, j, dots, scratch| {
+            let g = &self.groups[g];
+            let (d1, row) = self.ratio_test(g, scene.descriptor(j), dots, r2, scratch)?;
+            let (t, i) = g.rows[row];
+            let m = Match {
+                target: i as usize,
+                scene: j,
+                distance: d1.sqrt(),
+            };
+            Some((t as usize, m))
+        });
         let mut found: Vec<Option<(usize, Match)>> = vec![None; pool.len()];
-        for g in &self.groups {
-            let at: Vec<usize> = (0..pool.len())
-                .filter(|&p| {
-                    !params.laplacian_gate || scene.keypoints[pool[p]].laplacian_sign == g.sign
-                })
-                .collect();
-            let ids: Vec<usize> = at.iter().map(|&p| pool[p]).collect();
-            let answers = super::answer_in_batches(
-                scene,
-                &ids,
-                g.screen.as_ref(),
-                &g.descriptors,
-                |j, dots, scratch| {
-                    let (d1, row) = self.ratio_test(g, scene.descriptor(j), dots, r2, scratch)?;
-                    let (t, i) = g.rows[row];
-                    let m = Match {
-                        target: i as usize,
-                        scene: j,
-                        distance: d1.sqrt(),
-                    };
-                    Some((t as usize, m))
-                },
-            );
-            for (p, a) in at.into_iter().zip(answers) {
+        for (at, answers) in at.iter().zip(answers) {
+            for (&p, a) in at.iter().zip(answers) {
                 found[p] = a;
             }
         }
@@ -444,6 +458,26 @@ mod tests {
         assert!(m.iter().all(|t| t.is_empty()));
     }
 
+    /// Queries are compared under the matching's gate: an index split by sign, asked without
+    /// the gate, has no group of the ungated sign and matches nothing (rather than letting
+    /// one sign's group answer for all).
+    #[test]
+    fn an_index_split_by_sign_asked_without_the_gate_matches_nothing() {
+        let target = features(
+            &[(5.0, 5.0), (50.0, 5.0)],
+            &[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]],
+        );
+        let scene = features(&[(1.0, 1.0)], &[[0.99, 0.01, 0.0, 0.0]]);
+        let index = TargetIndex::new(&[&target], true);
+        let gated = index.match_scene(&scene, &[0], &MatchParams::default());
+        assert_eq!(gated[0].len(), 1);
+        let ungated = MatchParams {
+            laplacian_gate: false,
+            ..Default::default()
+        };
+        assert!(index.match_scene(&scene, &[0], &ungated)[0].is_empty());
+    }
+
     /// The screened k-nearest search equals sorting every distance.
     #[test]
     fn nearest_rows_equal_the_sorted_distances() {
@@ -466,7 +500,7 @@ mod tests {
             let q: Vec<f32> = (0..64).map(|_| next()).collect();
             let screen = g.screen.as_ref().expect("screened");
             let mut dots = Vec::new();
-            screen.dots(&g.descriptors, &q, &mut dots);
+            assert!(screen.dots(&g.descriptors, &q, &mut dots));
             let got = index.nearest(g, &q, Some(&dots), K, &mut QueryScratch::default());
             let got = got.as_slice().to_vec();
             let mut all: Vec<(f32, usize)> = (0..n)

@@ -49,7 +49,7 @@ fn bounded(v: f32) -> bool {
     v.abs() <= MAX_ABS
 }
 
-/// Largest `k` of [`Screen::candidates_k`] (a larger one is taken as this: fewer
+/// Largest `k` of [`Screen::candidates`] (a larger one is taken as this: fewer
 /// candidates, so callers keep `k` within it).
 pub(super) const MAX_K: usize = 2 * LANES;
 
@@ -99,18 +99,22 @@ impl Screen {
 
     /// `out[b * stride + j] = -2 q_b . r_j` for every query `q_b` (the rows of `queries`, of
     /// the screen's length) and every row `r_j` of `rows` (the rows the screen was made of),
-    /// the padding zero. One matrix product in `matrixmultiply`'s cache-blocked kernels (chosen at
-    /// run time for the CPU: AVX2 and FMA where it has them): a batch of queries shares each
+    /// the padding zero; false (and nothing written) when `rows` are not the screen's. One
+    /// matrix product in `matrixmultiply`'s cache-blocked kernels (chosen at run time for the
+    /// CPU: AVX-512, AVX2 and FMA where it has them): a batch of queries shares each
     /// loaded row, several times faster than one query at a time. The summation order and the
     /// fused multiply-adds are the kernel's; the module's bound holds for any order, and a
     /// fused multiply-add rounds once where a product and a sum round twice.
-    pub(super) fn dots(&self, rows: &[f32], queries: &[f32], out: &mut Vec<f32>) {
+    pub(super) fn dots(&self, rows: &[f32], queries: &[f32], out: &mut Vec<f32>) -> bool {
         let (n, len, stride) = (self.rows, self.len, self.stride());
         let m = queries.len() / len;
         out.clear();
+        if rows.len() != n * len {
+            return false;
+        }
         out.resize(m * stride, 0.0);
-        if m == 0 || n == 0 || rows.len() != n * len {
-            return;
+        if m == 0 || n == 0 {
+            return true;
         }
         assert!(queries.len() >= m * len && out.len() >= (m - 1) * stride + n);
         // SAFETY: `sgemm` reads A (n x len: element (j, d) at j * len + d, within `rows`, whose
@@ -138,6 +142,7 @@ impl Screen {
                 stride as isize,
             );
         }
+        true
     }
 
     /// Writes to `out` the rows that can be among the `k` nearest of `q`, in increasing
@@ -279,7 +284,7 @@ mod tests {
                     let (mut a, mut got) = (Vec::new(), Vec::new());
                     // A batch of two queries: the second row of the product is `q`'s.
                     let batch: Vec<f32> = base.iter().chain(&q).copied().collect();
-                    screen.dots(&data, &batch, &mut a);
+                    assert!(screen.dots(&data, &batch, &mut a));
                     assert!(screen.candidates(&q, &a[screen.stride()..], 2, &mut got));
                     let e: Vec<f32> = data.chunks_exact(len).map(|r| dist2(&q, r)).collect();
                     let mut sorted = e.clone();
@@ -315,7 +320,7 @@ mod tests {
                 let q: Vec<f32> = (0..queries * len).map(|_| lcg(&mut st) - 0.5).collect();
                 let screen = Screen::new(&data, len).expect("finite values");
                 let mut out = vec![f32::NAN; 3];
-                screen.dots(&data, &q, &mut out);
+                assert!(screen.dots(&data, &q, &mut out));
                 let stride = screen.stride();
                 assert_eq!(stride, rows.div_ceil(8) * 8);
                 assert_eq!(out.len(), queries * stride);
@@ -350,11 +355,13 @@ mod tests {
         let mut q = vec![0.5f32; 64];
         q[0] = f32::INFINITY;
         let (mut a, mut out) = (Vec::new(), vec![7]);
-        screen.dots(&[0.5f32; 128], &q, &mut a);
+        assert!(screen.dots(&[0.5f32; 128], &q, &mut a));
         assert!(!screen.candidates(&q, &a, 2, &mut out));
         assert!(out.is_empty());
         assert!(!screen.candidates(&[0.5; 128], &a, 2, &mut out));
-        // A row of dot products that is not this screen's is refused too.
+        // A row of dot products that is not this screen's is refused; rows that are not the
+        // screen's give no products.
         assert!(!screen.candidates(&[0.5; 64], &a[..1], 2, &mut out));
+        assert!(!screen.dots(&[0.5f32; 64], &q, &mut a) && a.is_empty());
     }
 }
