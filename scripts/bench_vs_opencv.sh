@@ -8,7 +8,8 @@ cd "$(dirname "$0")/.."
 PEERS=${PEERS:-../shared/peers}
 PY=${PEER_PY:?set PEER_PY to the python of the peers venv with OpenCV non-free}
 IMG=${PEER_IMAGES:?set PEER_IMAGES to the folder make_images.py wrote}
-RUNS=${RUNS:-15}
+# 100 runs: fifteen of a few milliseconds had not settled on the 2-core machine (docs/measurements.md).
+RUNS=${RUNS:-100}
 cargo build --release -q
 for mode in oriented upright; do
   up=""; m=opencv-surf
