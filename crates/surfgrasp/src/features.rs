@@ -4,7 +4,7 @@ use crate::util::elapsed_ms;
 use std::time::Instant;
 
 use serde::Serialize;
-use surfgrasp_surf::{Features, Mask, SurfParams};
+use surfgrasp_surf::{Features, Keypoint, Mask, SurfParams};
 
 use crate::image_io::GrayImage;
 
@@ -24,11 +24,25 @@ pub fn extract(
     params: &SurfParams,
     mask: Option<Mask<'_>>,
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
+    extract_kept(image, params, mask, |_| true)
+}
+
+/// [`extract`], describing only the keypoints `keep` accepts. Orientation and description
+/// are most of SURF's time (about three quarters of it on a 640x480 frame), and each depends
+/// on its own keypoint alone, so the kept keypoints' features are exactly those [`extract`]
+/// gives them.
+pub fn extract_kept(
+    image: &GrayImage,
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+    keep: impl Fn(&Keypoint) -> bool,
+) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let ii = image.integral()?;
     let integral = elapsed_ms(t0);
     let t1 = Instant::now();
-    let kps = surfgrasp_surf::detect(&ii, params, mask)?;
+    let mut kps = surfgrasp_surf::detect(&ii, params, mask)?;
+    kps.retain(keep);
     let detect = elapsed_ms(t1);
     let t2 = Instant::now();
     let features = surfgrasp_surf::describe(&ii, kps, params);
@@ -82,6 +96,40 @@ mod tests {
             })
             .collect();
         GrayImage::from_u8(w, h, px).unwrap()
+    }
+
+    /// Describing only some keypoints gives them the features the whole extraction gives
+    /// them: the same keypoints in the same order, orientations and descriptors.
+    #[test]
+    fn kept_keypoints_are_described_as_in_the_whole_extraction() {
+        let (w, h) = (160, 120);
+        let px = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                let v =
+                    128.0 + 60.0 * (x / 7.0).sin() * (y / 5.0).cos() + 30.0 * (x * y / 300.0).sin();
+                v.round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        let img = GrayImage::from_u8(w, h, px).unwrap();
+        let params = SurfParams::default();
+        let keep = |k: &Keypoint| k.x < 80.0 && k.laplacian_sign > 0;
+        let (all, _) = extract(&img, &params, None).unwrap();
+        let (kept, _) = extract_kept(&img, &params, None, keep).unwrap();
+        let expected: Vec<usize> = (0..all.len())
+            .filter(|&i| keep(&all.keypoints[i]))
+            .collect();
+        assert!(
+            expected.len() >= 5 && expected.len() < all.len() / 2,
+            "{} of {}",
+            expected.len(),
+            all.len()
+        );
+        assert_eq!(kept.len(), expected.len());
+        for (j, &i) in expected.iter().enumerate() {
+            assert_eq!(kept.keypoints[j], all.keypoints[i]);
+            assert_eq!(kept.descriptor(j), all.descriptor(i));
+        }
     }
 
     #[test]

@@ -312,8 +312,38 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
             );
         }
     }
-    // A tracked frame's features are those of its window only.
+    // A tracked frame's features are those of its window only, and of them only the
+    // keypoints near where a model feature it matches appears: here (the views do not
+    // move) where the frame before's homography puts a model feature that was an inlier
+    // in either view.
     assert!(tracked[1].features[0].len() < full[1].features[0].len());
+    let ev = &tracked[0].localisation.evidence;
+    let inlier_features: Vec<usize> = [&ev.left, &ev.right]
+        .iter()
+        .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
+        .collect();
+    for (v, before) in [&ev.left, &ev.right].into_iter().enumerate() {
+        let h = before.outline().expect("found").homography;
+        let expected: Vec<[f64; 2]> = inlier_features
+            .iter()
+            .map(|&i| {
+                let k = model.features.keypoints[i];
+                h.apply([k.x as f64, k.y as f64]).unwrap()
+            })
+            .collect();
+        let described = &tracked[1].features[v].keypoints;
+        assert!(described.len() >= before.inliers.len() / 2, "view {v}");
+        for k in described {
+            let nearest = expected
+                .iter()
+                .map(|p| (p[0] - k.x as f64).hypot(p[1] - k.y as f64))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest <= 12.0 + 1e-6,
+                "view {v}: a keypoint {nearest} px from any"
+            );
+        }
+    }
 }
 
 /// While one instance is tracked, the whole frame is still searched every

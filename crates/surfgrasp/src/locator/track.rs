@@ -1,0 +1,268 @@
+//! What a stream predicts about the next frame from the last one that found the target: each
+//! view's outline at constant velocity, the window to search it in, and where in that window
+//! the model features it was found by should appear.
+
+use surfgrasp_surf::Keypoint;
+
+use crate::geometry::polygon::target_corners;
+use crate::geometry::Point;
+use crate::homography::{from_four, Homography};
+use crate::model::TargetModel;
+
+/// The least radius around an expected model feature within which a tracked window's
+/// keypoint is described (pixels). On the rendered video of `synth --sequence`, the
+/// constant-velocity outline misses its corners by a median of 2.4 px and at most 11 px; at
+/// 12 px the kept keypoints hold 99.7 % of a tracked frame's inliers.
+pub(super) const EXPECTED_RADIUS_PX: f64 = 12.0;
+
+/// How far a keypoint's scale may differ from an expected feature's, as a factor either way.
+/// SURF's scale of one point varies by about a filter step between frames (a factor of 1.3 at
+/// the first octave); the factor leaves room for that and for the face's tilt.
+const EXPECTED_SCALE_FACTOR: f32 = 2.0;
+
+/// Where a stream last found the target: each view's outline corners (left, right), how far
+/// they moved since the frame before (zero when that frame did not find it), and which model
+/// features it was found by.
+#[derive(Clone, Debug)]
+pub(super) struct Track {
+    pub(super) corners: [[Point; 4]; 2],
+    pub(super) velocity: [[Point; 4]; 2],
+    /// The model features to match next: those that were inliers in either view (increasing
+    /// indices), or `None` for the whole model.
+    pub(super) model_features: Option<Vec<usize>>,
+    /// The weaker view's inliers when the whole model was last matched.
+    pub(super) reference_inliers: usize,
+    /// How far the prediction for the frame that made this track missed its outline: the
+    /// largest corner distance in either view, pixels (0 when there was no prediction).
+    pub(super) miss_px: f64,
+}
+
+impl Track {
+    /// View `v`'s outline predicted at constant velocity.
+    pub(super) fn predicted(&self, v: usize) -> [Point; 4] {
+        [0, 1, 2, 3].map(|i| {
+            let (c, d) = (self.corners[v][i], self.velocity[v][i]);
+            [c[0] + d[0], c[1] + d[1]]
+        })
+    }
+
+    /// The largest distance between a corner this track predicts and the same corner of
+    /// `corners` (left, right), pixels.
+    pub(super) fn miss(&self, corners: &[[Point; 4]; 2]) -> f64 {
+        (0..2)
+            .flat_map(|v| {
+                let p = self.predicted(v);
+                (0..4).map(move |i| (p[i][0] - corners[v][i][0]).hypot(p[i][1] - corners[v][i][1]))
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The window of view `v` (`x0, y0, w, h`) to search in a `width x height` image: the box
+    /// of the outline predicted at constant velocity, widened by 12 % of its larger side
+    /// plus 16 px on every side (the prediction's error and the descriptors' support), its
+    /// corner aligned down to 8 pixels. `None` when the prediction is not finite or the window
+    /// would cover more than half the image.
+    pub(super) fn window(
+        &self,
+        v: usize,
+        width: usize,
+        height: usize,
+    ) -> Option<(usize, usize, usize, usize)> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in self.predicted(v) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
+            return None;
+        }
+        let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 16.0;
+        let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
+        let (x0, y0) = (
+            clamp(lo[0] - margin, width) / 8 * 8,
+            clamp(lo[1] - margin, height) / 8 * 8,
+        );
+        let (x1, y1) = (
+            clamp(hi[0] + margin + 1.0, width),
+            clamp(hi[1] + margin + 1.0, height),
+        );
+        let (w, h) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
+        let useful = w >= 48 && h >= 48 && 2 * w * h <= width * height;
+        useful.then_some((x0, y0, w, h))
+    }
+
+    /// Where view `v` should show the model features the track matches: each one mapped by
+    /// the homography of the target's corners onto the predicted outline. `None` when the
+    /// track matches the whole model (its features cover the face, so no keypoint would be
+    /// left out) or the predicted outline has no homography.
+    pub(super) fn expected(&self, v: usize, model: &TargetModel) -> Option<Expected> {
+        let ids = self.model_features.as_ref()?;
+        let h = from_four(
+            &target_corners(model.width, model.height),
+            &self.predicted(v),
+        )?;
+        let features = ids
+            .iter()
+            .filter_map(|&i| ExpectedFeature::of(&model.features.keypoints[i], &h))
+            .collect();
+        Some(Expected {
+            features,
+            radius_px: EXPECTED_RADIUS_PX.max(2.0 * self.miss_px),
+        })
+    }
+}
+
+/// One model feature as a view should show it.
+#[derive(Clone, Copy, Debug)]
+struct ExpectedFeature {
+    x: f64,
+    y: f64,
+    scale: f32,
+    laplacian_sign: i8,
+}
+
+impl ExpectedFeature {
+    /// Model keypoint `k` mapped by `h`: its position `h(k)` and its scale times the map's
+    /// local scale `sqrt |det J|`, where the Jacobian of a homography at a point has
+    /// `det J = det H / w^3` (`w` the point's third homogeneous coordinate under `H`).
+    fn of(k: &Keypoint, h: &Homography) -> Option<Self> {
+        let m = &h.0;
+        let (x, y) = (k.x as f64, k.y as f64);
+        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
+        let [u, v] = h.apply([x, y])?;
+        let local = (m.determinant() / (w * w * w)).abs().sqrt();
+        let scale = (k.scale as f64 * local) as f32;
+        (u.is_finite() && v.is_finite() && scale.is_finite() && w > 0.0).then_some(Self {
+            x: u,
+            y: v,
+            scale,
+            laplacian_sign: k.laplacian_sign,
+        })
+    }
+}
+
+/// The model features a tracked view expects, and how near a keypoint must come to one of
+/// them to be described.
+#[derive(Clone, Debug)]
+pub(super) struct Expected {
+    features: Vec<ExpectedFeature>,
+    radius_px: f64,
+}
+
+impl Expected {
+    /// Whether keypoint `k` (in the whole image's pixels) may be one of the expected
+    /// features: within the radius of one, with its Laplacian's sign and a scale within
+    /// [`EXPECTED_SCALE_FACTOR`] of its. A keypoint no expected feature admits could only
+    /// match a model feature the track does not match.
+    pub(super) fn admits(&self, k: &Keypoint) -> bool {
+        let r2 = self.radius_px * self.radius_px;
+        let (x, y) = (k.x as f64, k.y as f64);
+        self.features.iter().any(|e| {
+            let (dx, dy) = (x - e.x, y - e.y);
+            e.laplacian_sign == k.laplacian_sign
+                && dx * dx + dy * dy <= r2
+                && k.scale <= e.scale * EXPECTED_SCALE_FACTOR
+                && e.scale <= k.scale * EXPECTED_SCALE_FACTOR
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    fn keypoint(x: f32, y: f32, scale: f32, laplacian_sign: i8) -> Keypoint {
+        Keypoint {
+            x,
+            y,
+            scale,
+            orientation: 0.0,
+            response: 1.0,
+            laplacian_sign,
+            octave: 0,
+        }
+    }
+
+    /// A similarity (scale 0.5, a turn, a shift) moves a feature's position as the map does
+    /// and halves its scale.
+    #[test]
+    fn a_similarity_moves_and_scales_an_expected_feature() {
+        let (c, s) = (0.5 * 0.6f64, 0.5 * 0.8f64);
+        let h = Homography::new(Matrix3::new(c, -s, 40.0, s, c, 25.0, 0.0, 0.0, 1.0));
+        let e = ExpectedFeature::of(&keypoint(10.0, 20.0, 3.0, -1), &h).unwrap();
+        assert!((e.x - (c * 10.0 - s * 20.0 + 40.0)).abs() < 1e-9);
+        assert!((e.y - (s * 10.0 + c * 20.0 + 25.0)).abs() < 1e-9);
+        assert!((e.scale - 1.5).abs() < 1e-6, "{}", e.scale);
+        assert_eq!(e.laplacian_sign, -1);
+    }
+
+    /// Under a projective map the local scale `sqrt |det H / w^3|` is the square root of the
+    /// area a small square around the point maps to, measured on the mapped corners.
+    #[test]
+    fn a_projective_maps_local_scale_is_the_mapped_areas() {
+        let h = Homography::new(Matrix3::new(
+            0.6, 0.1, 30.0, -0.05, 0.55, 12.0, 4e-4, -3e-4, 1.0,
+        ));
+        for (x, y) in [(0.0, 0.0), (150.0, 40.0), (300.0, 220.0)] {
+            let e = ExpectedFeature::of(&keypoint(x as f32, y as f32, 1.0, 1), &h).unwrap();
+            let d = 1e-3;
+            let [p, q, r] = [[x, y], [x + d, y], [x, y + d]].map(|p| h.apply(p).unwrap());
+            let area = ((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])).abs();
+            let local = (area / (d * d)).sqrt();
+            assert!(
+                (e.scale as f64 / local - 1.0).abs() < 1e-4,
+                "{} {local}",
+                e.scale
+            );
+        }
+    }
+
+    /// A keypoint is admitted within the radius, with the same Laplacian sign and a scale
+    /// within a factor of two; not otherwise.
+    #[test]
+    fn admits_keypoints_near_an_expected_feature_alone() {
+        let expected = Expected {
+            features: vec![ExpectedFeature {
+                x: 100.0,
+                y: 50.0,
+                scale: 2.0,
+                laplacian_sign: 1,
+            }],
+            radius_px: 12.0,
+        };
+        assert!(expected.admits(&keypoint(100.0, 50.0, 2.0, 1)));
+        assert!(expected.admits(&keypoint(111.9, 50.0, 2.0, 1)));
+        assert!(expected.admits(&keypoint(100.0, 50.0, 3.9, 1)));
+        assert!(expected.admits(&keypoint(100.0, 50.0, 1.1, 1)));
+        assert!(!expected.admits(&keypoint(108.5, 58.5, 2.0, 1)), "12.02 px");
+        assert!(
+            !expected.admits(&keypoint(100.0, 50.0, 2.0, -1)),
+            "the other sign"
+        );
+        assert!(!expected.admits(&keypoint(100.0, 50.0, 4.1, 1)));
+        assert!(!expected.admits(&keypoint(100.0, 50.0, 0.9, 1)));
+    }
+
+    /// The miss is the largest corner distance between the prediction at constant velocity
+    /// and the outline found.
+    #[test]
+    fn the_miss_is_the_farthest_corner_from_its_prediction() {
+        let corners = [[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]; 2];
+        let track = Track {
+            corners,
+            velocity: [[[2.0, 1.0]; 4]; 2],
+            model_features: None,
+            reference_inliers: 0,
+            miss_px: 0.0,
+        };
+        let mut found = corners.map(|c| c.map(|p| [p[0] + 2.0, p[1] + 1.0]));
+        assert!(track.miss(&found) < 1e-12);
+        found[1][2][0] += 3.0;
+        found[1][2][1] -= 4.0;
+        found[0][0][0] += 1.0;
+        assert!((track.miss(&found) - 5.0).abs() < 1e-12);
+    }
+}
