@@ -263,6 +263,49 @@ fn valid_range(extent: usize, half: usize, step: usize) -> (usize, usize) {
     (start, end)
 }
 
+/// Inclusive pixel bounds `x0..=x1`, `y0..=y1` of the samples a layer computes: the whole
+/// image, or the part of it a region's keypoints can come from (see [`crate::detect_in`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Bounds {
+    pub x0: usize,
+    pub x1: usize,
+    pub y0: usize,
+    pub y1: usize,
+}
+
+impl Bounds {
+    /// No pixel.
+    pub const EMPTY: Bounds = Bounds {
+        x0: 1,
+        x1: 0,
+        y0: 1,
+        y1: 0,
+    };
+
+    /// Every pixel of a `width x height` image.
+    pub fn image(width: usize, height: usize) -> Self {
+        Bounds {
+            x0: 0,
+            x1: width.saturating_sub(1),
+            y0: 0,
+            y1: height.saturating_sub(1),
+        }
+    }
+
+    /// The grid indices of `range` (inclusive) whose pixel `k * step` lies in `lo..=hi`.
+    fn clip((start, end): (usize, usize), lo: usize, hi: usize, step: usize) -> (usize, usize) {
+        (start.max(lo.div_ceil(step)), end.min(hi / step))
+    }
+
+    fn cols(&self, range: (usize, usize), step: usize) -> (usize, usize) {
+        Self::clip(range, self.x0, self.x1, step)
+    }
+
+    fn rows(&self, range: (usize, usize), step: usize) -> (usize, usize) {
+        Self::clip(range, self.y0, self.y1, step)
+    }
+}
+
 impl ResponseLayer {
     /// Computes the layer for filter size `size` every `step` pixels. Rows of the grid are
     /// computed in parallel; every value depends only on the integral image, so the result is
@@ -294,14 +337,30 @@ impl ResponseLayer {
         ii: &IntegralImage,
         size: usize,
         step: usize,
+        convention: (DxyWeight, FilterSizes),
+        buffer: Vec<f32>,
+    ) -> Self {
+        let bounds = Bounds::image(ii.width(), ii.height());
+        Self::compute_within(ii, size, step, convention, buffer, bounds)
+    }
+
+    /// [`Self::compute_reusing`] over the samples whose pixels lie in `bounds` alone: the
+    /// valid ranges are narrowed to them and every other cell holds 0. A sample's value is
+    /// the same as in the whole layer (it depends on the integral image alone), and the work
+    /// is that of the bounds' area.
+    pub fn compute_within(
+        ii: &IntegralImage,
+        size: usize,
+        step: usize,
         (weight, sizes): (DxyWeight, FilterSizes),
         buffer: Vec<f32>,
+        bounds: Bounds,
     ) -> Self {
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         let boxes = Boxes::new(size, sizes);
         let filter = HessianFilter::new(boxes, ii.stride(), ii.intensity_scale());
-        let valid_cols = valid_range(ii.width(), filter.half, step);
-        let valid_rows = valid_range(ii.height(), filter.half, step);
+        let valid_cols = bounds.cols(valid_range(ii.width(), filter.half, step), step);
+        let valid_rows = bounds.rows(valid_range(ii.height(), filter.half, step), step);
         let mut det = buffer;
         det.truncate(rows * cols);
         det.resize(rows * cols, 0.0);
@@ -350,6 +409,12 @@ impl ResponseLayer {
     /// octave `o`'s second and fourth, see [`filter_size`]), so [`crate::detect`] takes those
     /// layers from here instead of filtering the image again.
     pub fn subsampled(&self, ii: &IntegralImage, buffer: Vec<f32>) -> Self {
+        self.subsampled_within(ii, buffer, Bounds::image(ii.width(), ii.height()))
+    }
+
+    /// [`Self::subsampled`] with the valid ranges narrowed to `bounds`, for a layer computed
+    /// within bounds that include them ([`Self::compute_within`]).
+    pub fn subsampled_within(&self, ii: &IntegralImage, buffer: Vec<f32>, bounds: Bounds) -> Self {
         let step = 2 * self.step;
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         debug_assert_eq!(
@@ -371,8 +436,8 @@ impl ResponseLayer {
             step,
             cols,
             rows,
-            valid_cols: valid_range(ii.width(), half, step),
-            valid_rows: valid_range(ii.height(), half, step),
+            valid_cols: bounds.cols(valid_range(ii.width(), half, step), step),
+            valid_rows: bounds.rows(valid_range(ii.height(), half, step), step),
             det,
         }
     }
@@ -435,7 +500,13 @@ fn layer_row(
     let width = ii.stride();
     let (v, rest) = scratch.split_at_mut(width);
     let (c, d) = rest.split_at_mut(width);
-    row_factors(ii, boxes, i * step, v, c, d);
+    // The filters centred on columns j0 * step ..= j1 * step read the factor rows at most
+    // h + 1 columns either side (h >= e and h + 1 >= g + l for every filter size).
+    let reach = (
+        (j0 * step).saturating_sub(h + 1),
+        (j1 * step + h + 2).min(width - 1),
+    );
+    row_factors(ii, boxes, i * step, reach, [v, c, d]);
     // Steps 2 and 4: every column between the first and last sample in the vectorised
     // step-1 loop, then every `step`-th of them; the same values (the same integer sums at
     // the same pixels) at a fraction of the scalar loop's cost. Coarser steps have too few
@@ -520,7 +591,7 @@ fn full_row(
 
 /// The three difference rows of the integral table `I` that factor the filters of [`Boxes`]
 /// `b` (lobe `l`, half size `h`, middle-lobe half `m`, Dxx rows `-e ..= e`, Dxy squares from
-/// `g`) centred on row `y`, over every table column `x`:
+/// `g`) centred on row `y`, over the table columns `x0..=x1`:
 ///
 /// * `v[x] = I(x, y+e+1) - I(x, y-e)`: the column sums over Dxx's rows, so that
 ///   `Dxx = (v[x+h+1] - v[x-h]) - 3 (v[x+m+1] - v[x-m])`;
@@ -536,14 +607,15 @@ fn row_factors(
     ii: &IntegralImage,
     b: Boxes,
     y: usize,
-    v: &mut [u32],
-    c: &mut [u32],
-    d: &mut [u32],
+    (x0, x1): (usize, usize),
+    [v, c, d]: [&mut [u32]; 3],
 ) {
     let Boxes { l, h, m, e, g } = b;
     let s = ii.stride();
     let t = ii.data();
-    let row = |r: usize| &t[r * s..(r + 1) * s];
+    // Table row `r` over the columns x0..=x1 only; the factors elsewhere are not read.
+    let row = |r: usize| &t[r * s + x0..=r * s + x1];
+    let (v, c, d) = (&mut v[x0..=x1], &mut c[x0..=x1], &mut d[x0..=x1]);
     let (a0, a1) = (row(y - e), row(y + e + 1));
     for ((o, p), q) in v.iter_mut().zip(a1).zip(a0) {
         *o = p.wrapping_sub(*q);

@@ -42,7 +42,7 @@ pub use hessian::{DxyWeight, FilterSizes};
 pub use integral::{IntegralImage, Intensity, Rect};
 pub use params::{SurfParams, DEFAULT_MAX_KEYPOINTS};
 
-use hessian::{hessian_at_boxes, Boxes, ResponseLayer};
+use hessian::{hessian_at_boxes, Bounds, Boxes, ResponseLayer};
 
 /// Most response grids that [`detect`] keeps on a thread between calls, and the size in
 /// values up to which it keeps them whatever the call: three grids of up to 4 Mi values
@@ -206,6 +206,35 @@ pub fn detect(
     params: &SurfParams,
     mask: Option<Mask<'_>>,
 ) -> Result<Vec<Keypoint>, SurfError> {
+    detect_within(ii, params, mask, None)
+}
+
+/// The keypoints of [`detect`] whose position lies in `region` (pixels `x0 <= x < x1`,
+/// `y0 <= y < y1`), at the cost of the region's area: the same keypoints with the same values
+/// (when [`SurfParams::max_keypoints`] does not bind), for a caller that wants only those near
+/// places it expects them.
+///
+/// The response layers are computed only where a sample can contribute to such a keypoint:
+/// an interpolated maximum lies within `max_interpolation_offset` samples of its sample, which
+/// is compared with its neighbours one sample further, so every octave's layers cover the
+/// region grown by `(max_interpolation_offset + 1)` samples of the coarsest octave (the finer
+/// octaves' layers are carried into the coarser ones, so they cover the same bounds). A sample
+/// there has the value it has in the whole layer, since it depends on the integral image alone.
+pub fn detect_in(
+    ii: &IntegralImage,
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+    region: Rect,
+) -> Result<Vec<Keypoint>, SurfError> {
+    detect_within(ii, params, mask, Some(region))
+}
+
+fn detect_within(
+    ii: &IntegralImage,
+    params: &SurfParams,
+    mask: Option<Mask<'_>>,
+    region: Option<Rect>,
+) -> Result<Vec<Keypoint>, SurfError> {
     params.validate_for(ii.max_value())?;
     let (w, h) = (ii.width(), ii.height());
     if w < MIN_IMAGE_SIDE || h < MIN_IMAGE_SIDE {
@@ -214,16 +243,8 @@ pub fn detect(
             height: h,
         });
     }
-    if let Some(m) = mask {
-        if m.width != w || m.height != h || m.data.len() != w * h {
-            return Err(SurfError::MaskSize {
-                mask_width: m.width,
-                mask_height: m.height,
-                width: w,
-                height: h,
-            });
-        }
-    }
+    check_mask(mask, w, h)?;
+    let bounds = layer_bounds(region, params, w, h);
     let mut found = Vec::new();
     // Grids of layers already searched (in this call or an earlier one on this thread),
     // whose allocations the next layers reuse.
@@ -241,7 +262,7 @@ pub fn detect(
         let mut next: Vec<ResponseLayer> = Vec::new();
         let mut retire = |layer: ResponseLayer, spare: &mut Vec<Vec<f32>>| {
             if o + 1 < params.octaves && recurs(layer.size) {
-                next.push(layer.subsampled(ii, take_largest(spare)));
+                next.push(layer.subsampled_within(ii, take_largest(spare), bounds));
             }
             spare.push(layer.det);
         };
@@ -252,12 +273,13 @@ pub fn detect(
             let size = params.filter_sizes.size(o, l);
             let layer = match carried.iter().position(|c| c.size == size) {
                 Some(k) => carried.swap_remove(k),
-                None => ResponseLayer::compute_reusing(
+                None => ResponseLayer::compute_within(
                     ii,
                     size,
                     step,
                     (params.dxy_weight, params.filter_sizes),
                     take_largest(&mut spare),
+                    bounds,
                 ),
             };
             win.push(layer);
@@ -287,6 +309,10 @@ pub fn detect(
     let (cols, rows) = hessian::grid_dims(w, h, params.initial_step);
     keep_for_next_call(spare, cols * rows);
     let mut kps = keypoints_of(ii, found, mask, params.filter_sizes);
+    if let Some(r) = region {
+        let inside = |v: f32, lo: i64, hi: i64| lo as f64 <= v as f64 && (v as f64) < hi as f64;
+        kps.retain(|k| inside(k.x, r.x0, r.x1) && inside(k.y, r.y0, r.y1));
+    }
     kps.sort_by(|a, b| {
         b.response
             .total_cmp(&a.response)
@@ -298,6 +324,44 @@ pub fn detect(
         kps.truncate(n);
     }
     Ok(kps)
+}
+
+/// A mask of another size than the `w x h` image is an error.
+fn check_mask(mask: Option<Mask<'_>>, w: usize, h: usize) -> Result<(), SurfError> {
+    match mask {
+        Some(m) if m.width != w || m.height != h || m.data.len() != w * h => {
+            Err(SurfError::MaskSize {
+                mask_width: m.width,
+                mask_height: m.height,
+                width: w,
+                height: h,
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The pixels whose samples the layers compute: the whole image, or `region` grown by
+/// `(max_interpolation_offset + 1)` samples of the coarsest octave plus a pixel (see
+/// [`detect_in`]), within the image; empty when that misses the image.
+fn layer_bounds(region: Option<Rect>, params: &SurfParams, w: usize, h: usize) -> Bounds {
+    let Some(r) = region else {
+        return Bounds::image(w, h);
+    };
+    let coarsest = params.initial_step as f64 * 2f64.powi(params.octaves as i32 - 1);
+    let grow = ((params.max_interpolation_offset as f64 + 1.0) * coarsest).ceil() as i64 + 1;
+    let (x0, x1) = (r.x0.saturating_sub(grow), r.x1.saturating_add(grow - 1));
+    let (y0, y1) = (r.y0.saturating_sub(grow), r.y1.saturating_add(grow - 1));
+    let (wi, hi) = (w as i64 - 1, h as i64 - 1);
+    if x0 > x1 || y0 > y1 || x1 < 0 || y1 < 0 || x0 > wi || y0 > hi {
+        return Bounds::EMPTY;
+    }
+    Bounds {
+        x0: x0.max(0) as usize,
+        x1: x1.min(wi) as usize,
+        y0: y0.max(0) as usize,
+        y1: y1.min(hi) as usize,
+    }
 }
 
 /// The keypoints of interpolated maxima `found` (with the octave of each): their scale
@@ -398,6 +462,90 @@ pub fn detect_and_describe<P: Intensity>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A texture of dark and bright blobs of many sizes at pseudo-random places.
+    fn blobs(w: usize, h: usize, n: usize) -> Vec<u8> {
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = |m: f64| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * m
+        };
+        let spots: Vec<[f64; 4]> = (0..n)
+            .map(|_| {
+                let sign = if next(1.0) < 0.5 { -1.0 } else { 1.0 };
+                [next(w as f64), next(h as f64), 1.5 + next(9.0), sign]
+            })
+            .collect();
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                let v: f64 = spots
+                    .iter()
+                    .map(|[cx, cy, r, sign]| {
+                        let d2 = (x - cx).powi(2) + (y - cy).powi(2);
+                        sign * 70.0 * (-d2 / (2.0 * r * r)).exp()
+                    })
+                    .sum();
+                (128.0 + v).round().clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+
+    /// Detection in a region finds exactly the whole image's keypoints that lie in it, with
+    /// the same values: regions inside, on the edges, beyond them, tiny and empty, for the
+    /// default settings and for others (a coarser first step, three octaves, OpenCV's
+    /// filters and determinant).
+    #[test]
+    fn detection_in_a_region_is_the_whole_detection_there() {
+        let (w, h) = (224, 176);
+        let ii = IntegralImage::new(w, h, &blobs(w, h, 260)).unwrap();
+        let variants = [
+            SurfParams::default(),
+            SurfParams {
+                initial_step: 2,
+                octaves: 3,
+                ..SurfParams::default()
+            },
+            SurfParams {
+                dxy_weight: DxyWeight::OpenCv,
+                filter_sizes: FilterSizes::OpenCv,
+                ..SurfParams::default()
+            },
+        ];
+        // Tiles over the whole image (every keypoint near some tile's edge), and more.
+        let tiles =
+            (0..8).flat_map(|i| (0..7).map(move |j| Rect::new(i * 29 - 3, j * 27 - 5, 29, 27)));
+        let regions = tiles.chain([
+            Rect::new(60, 40, 90, 70),
+            Rect::new(0, 0, 50, 176),
+            Rect::new(-30, 120, 100, 200),
+            Rect::new(180, -10, 100, 60),
+            Rect::new(101, 77, 3, 2),
+            Rect::new(300, 20, 40, 40),
+            Rect::new(i64::MIN / 2, i64::MIN / 2, 10, 10),
+        ]);
+        let regions: Vec<Rect> = regions.collect();
+        for params in &variants {
+            let all = detect(&ii, params, None).unwrap();
+            assert!(all.len() > 50, "{} keypoints", all.len());
+            let mut seen_inside = 0;
+            for &r in &regions {
+                let inside = |k: &&Keypoint| {
+                    let (x, y) = (k.x as f64, k.y as f64);
+                    r.x0 as f64 <= x && x < r.x1 as f64 && r.y0 as f64 <= y && y < r.y1 as f64
+                };
+                let expected: Vec<Keypoint> = all.iter().filter(inside).copied().collect();
+                seen_inside += expected.len();
+                assert_eq!(detect_in(&ii, params, None, r).unwrap(), expected, "{r:?}");
+            }
+            assert!(
+                seen_inside > all.len(),
+                "the regions hold keypoints: {seen_inside}"
+            );
+        }
+    }
 
     fn kept_capacities() -> Vec<usize> {
         SPARE_GRIDS.with(|s| s.borrow().iter().map(|g| g.capacity()).collect())

@@ -4,7 +4,7 @@ use crate::util::elapsed_ms;
 use std::time::Instant;
 
 use serde::Serialize;
-use surfgrasp_surf::{Features, Keypoint, Mask, SurfParams};
+use surfgrasp_surf::{Features, Keypoint, Mask, Rect, SurfParams};
 
 use crate::image_io::GrayImage;
 
@@ -24,24 +24,29 @@ pub fn extract(
     params: &SurfParams,
     mask: Option<Mask<'_>>,
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
-    extract_kept(image, params, mask, |_| true)
+    extract_kept(image, params, mask, None, |_| true)
 }
 
-/// [`extract`], describing only the keypoints `keep` accepts. Orientation and description
-/// are most of SURF's time (about three quarters of it on a 640x480 frame), and each depends
-/// on its own keypoint alone, so the kept keypoints' features are exactly those [`extract`]
-/// gives them.
+/// [`extract`], describing only the keypoints that lie in `region` (when given; see
+/// [`surfgrasp_surf::detect_in`], which searches only there) and that `keep` accepts.
+/// Orientation and description are most of SURF's time (about three quarters of it on a
+/// 640x480 frame), and each depends on its own keypoint alone, so the kept keypoints'
+/// features are exactly those [`extract`] gives them.
 pub fn extract_kept(
     image: &GrayImage,
     params: &SurfParams,
     mask: Option<Mask<'_>>,
+    region: Option<Rect>,
     keep: impl Fn(&Keypoint) -> bool,
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let ii = image.integral()?;
     let integral = elapsed_ms(t0);
     let t1 = Instant::now();
-    let mut kps = surfgrasp_surf::detect(&ii, params, mask)?;
+    let mut kps = match region {
+        None => surfgrasp_surf::detect(&ii, params, mask)?,
+        Some(r) => surfgrasp_surf::detect_in(&ii, params, mask, r)?,
+    };
     kps.retain(keep);
     let detect = elapsed_ms(t1);
     let t2 = Instant::now();
@@ -115,7 +120,7 @@ mod tests {
         let params = SurfParams::default();
         let keep = |k: &Keypoint| k.x < 80.0 && k.laplacian_sign > 0;
         let (all, _) = extract(&img, &params, None).unwrap();
-        let (kept, _) = extract_kept(&img, &params, None, keep).unwrap();
+        let (kept, _) = extract_kept(&img, &params, None, None, keep).unwrap();
         let expected: Vec<usize> = (0..all.len())
             .filter(|&i| keep(&all.keypoints[i]))
             .collect();

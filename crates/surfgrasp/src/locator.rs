@@ -660,8 +660,8 @@ impl Locator {
         };
         let features_in = |v: usize, (x0, y0, w, h): (usize, usize, usize, usize)| {
             let crop = images[v].crop(x0, y0, w, h);
-            // Only keypoints where a model feature the track matches should be are described:
-            // about a third of the window's.
+            // Only keypoints where a model feature the track matches should be are searched
+            // for (in the box of those places) and described: about a third of the window's.
             let expected = track.expected(v, self.model());
             let keep = |k: &surfgrasp_surf::Keypoint| {
                 let Some(e) = &expected else { return true };
@@ -670,8 +670,10 @@ impl Locator {
                 k.y += y0 as f32;
                 e.admits(&k)
             };
-            let (mut f, _) = features::extract_kept(&crop, &self.targets[0].params, None, keep)
-                .map_err(|e| Error::surf(names[v], e))?;
+            let region = expected.as_ref().and_then(|e| e.region((x0, y0)));
+            let (mut f, _) =
+                features::extract_kept(&crop, &self.targets[0].params, None, region, keep)
+                    .map_err(|e| Error::surf(names[v], e))?;
             for k in &mut f.keypoints {
                 k.x += x0 as f32;
                 k.y += y0 as f32;

@@ -2,7 +2,7 @@
 //! view's outline at constant velocity, the window to search it in, and where in that window
 //! the model features it was found by should appear.
 
-use surfgrasp_surf::Keypoint;
+use surfgrasp_surf::{Keypoint, Rect};
 
 use crate::geometry::polygon::target_corners;
 use crate::geometry::Point;
@@ -152,6 +152,30 @@ pub(super) struct Expected {
 }
 
 impl Expected {
+    /// The smallest rectangle of pixels `x0..x1, y0..y1` holding every point an expected
+    /// feature admits (its position within the radius), shifted by `-origin`; `None` when no
+    /// feature is expected.
+    pub(super) fn region(&self, origin: (usize, usize)) -> Option<Rect> {
+        if self.features.is_empty() {
+            return None;
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for e in &self.features {
+            lo = [lo[0].min(e.x), lo[1].min(e.y)];
+            hi = [hi[0].max(e.x), hi[1].max(e.y)];
+        }
+        let r = self.radius_px;
+        let (ox, oy) = (origin.0 as f64, origin.1 as f64);
+        // Finite positions (see ExpectedFeature::of) and a finite radius: the casts saturate
+        // at most for absurd tracks, whose regions then miss the window.
+        Some(Rect {
+            x0: (lo[0] - r - ox).floor() as i64,
+            y0: (lo[1] - r - oy).floor() as i64,
+            x1: (hi[0] + r - ox).floor() as i64 + 1,
+            y1: (hi[1] + r - oy).floor() as i64 + 1,
+        })
+    }
+
     /// Whether keypoint `k` (in the whole image's pixels) may be one of the expected
     /// features: within the radius of one, with its Laplacian's sign and a scale within
     /// [`EXPECTED_SCALE_FACTOR`] of its. A keypoint no expected feature admits could only
@@ -244,6 +268,34 @@ mod tests {
         );
         assert!(!expected.admits(&keypoint(100.0, 50.0, 4.1, 1)));
         assert!(!expected.admits(&keypoint(100.0, 50.0, 0.9, 1)));
+    }
+
+    /// The region is the box of the expected positions grown by the radius, in the window's
+    /// pixels; nothing expected, no region.
+    #[test]
+    fn the_region_holds_every_admitted_point() {
+        let at = |x, y| ExpectedFeature {
+            x,
+            y,
+            scale: 2.0,
+            laplacian_sign: 1,
+        };
+        let expected = Expected {
+            features: vec![at(100.0, 50.0), at(140.5, 90.25)],
+            radius_px: 12.0,
+        };
+        let r = expected.region((96, 40)).unwrap();
+        assert_eq!((r.x0, r.y0, r.x1, r.y1), (-8, -2, 57, 63));
+        for (x, y) in [(88.0, 50.0), (152.5, 90.25), (140.5, 102.25), (100.0, 38.0)] {
+            assert!(expected.admits(&keypoint(x, y, 2.0, 1)));
+            let (cx, cy) = (x as f64 - 96.0, y as f64 - 40.0);
+            assert!(r.x0 as f64 <= cx && cx < r.x1 as f64 && r.y0 as f64 <= cy && cy < r.y1 as f64);
+        }
+        let none = Expected {
+            features: Vec::new(),
+            radius_px: 12.0,
+        };
+        assert!(none.region((0, 0)).is_none());
     }
 
     /// The miss is the largest corner distance between the prediction at constant velocity
