@@ -229,8 +229,8 @@ impl HessianFilter {
 /// The determinant responses of one filter size on the sampling grid of its octave.
 ///
 /// Sample `(i, j)` is the filter centred on pixel `(j * step, i * step)`. Samples whose filter
-/// does not fit inside the image hold 0 and lie outside [`Self::valid_cols`] /
-/// [`Self::valid_rows`].
+/// does not fit inside the image, or that lie outside the bounds the layer was computed
+/// within, hold 0 and lie outside [`Self::valid_cols`] / [`Self::valid_rows`].
 #[derive(Clone, Debug)]
 pub struct ResponseLayer {
     /// Filter size `L`.
@@ -240,9 +240,10 @@ pub struct ResponseLayer {
     /// Grid width and height: `(width - 1) / step + 1` by `(height - 1) / step + 1`.
     pub cols: usize,
     pub rows: usize,
-    /// Inclusive range of grid columns whose filter fits (empty if `start > end`).
+    /// Inclusive range of grid columns computed: those whose filter fits, within the layer's
+    /// bounds (empty if `start > end`).
     pub valid_cols: (usize, usize),
-    /// Inclusive range of grid rows whose filter fits.
+    /// Inclusive range of grid rows computed, likewise.
     pub valid_rows: (usize, usize),
     /// `rows * cols` determinants, row-major.
     pub det: Vec<f32>,
@@ -266,7 +267,7 @@ fn valid_range(extent: usize, half: usize, step: usize) -> (usize, usize) {
 /// Inclusive pixel bounds `x0..=x1`, `y0..=y1` of the samples a layer computes: the whole
 /// image, or the part of it a region's keypoints can come from (see [`crate::detect_in`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Bounds {
+pub(crate) struct Bounds {
     pub x0: usize,
     pub x1: usize,
     pub y0: usize,
@@ -312,7 +313,8 @@ impl ResponseLayer {
     /// the same at any thread count.
     ///
     /// Per output row the filters are factored into three difference rows of the integral
-    /// image, each computed once across the full width (see `row_factors`); a sample then
+    /// image, each computed once across the columns the row's filters read (see
+    /// `row_factors`); a sample then
     /// costs 10 contiguous loads instead of 32 scattered ones, and with steps 1, 2 and 4 the
     /// sample loop runs over plain slices, which the compiler vectorises (steps 2 and 4
     /// evaluate every pixel of the row and keep every `step`-th). [`hessian_at`] evaluates the same
@@ -346,9 +348,9 @@ impl ResponseLayer {
 
     /// [`Self::compute_reusing`] over the samples whose pixels lie in `bounds` alone: the
     /// valid ranges are narrowed to them and every other cell holds 0. A sample's value is
-    /// the same as in the whole layer (it depends on the integral image alone), and the work
-    /// is that of the bounds' area.
-    pub fn compute_within(
+    /// the same as in the whole layer (it depends on the integral image alone). The filtering
+    /// is that of the bounds' area; the grid still spans the image (and is zeroed outside).
+    pub(crate) fn compute_within(
         ii: &IntegralImage,
         size: usize,
         step: usize,
@@ -413,8 +415,13 @@ impl ResponseLayer {
     }
 
     /// [`Self::subsampled`] with the valid ranges narrowed to `bounds`, for a layer computed
-    /// within bounds that include them ([`Self::compute_within`]).
-    pub fn subsampled_within(&self, ii: &IntegralImage, buffer: Vec<f32>, bounds: Bounds) -> Self {
+    /// within the same bounds ([`Self::compute_within`]).
+    pub(crate) fn subsampled_within(
+        &self,
+        ii: &IntegralImage,
+        buffer: Vec<f32>,
+        bounds: Bounds,
+    ) -> Self {
         let step = 2 * self.step;
         let (cols, rows) = grid_dims(ii.width(), ii.height(), step);
         debug_assert_eq!(
@@ -500,8 +507,9 @@ fn layer_row(
     let width = ii.stride();
     let (v, rest) = scratch.split_at_mut(width);
     let (c, d) = rest.split_at_mut(width);
-    // The filters centred on columns j0 * step ..= j1 * step read the factor rows at most
-    // h + 1 columns either side (h >= e and h + 1 >= g + l for every filter size).
+    // The filters centred on columns j0 * step ..= j1 * step read the factor rows from h
+    // columns left to h + 1 right of their centres (h >= e and h + 1 >= g + l for every
+    // filter size); one column to spare either side.
     let reach = (
         (j0 * step).saturating_sub(h + 1),
         (j1 * step + h + 2).min(width - 1),

@@ -210,9 +210,10 @@ pub fn detect(
 }
 
 /// The keypoints of [`detect`] whose position lies in `region` (pixels `x0 <= x < x1`,
-/// `y0 <= y < y1`), at the cost of the region's area: the same keypoints with the same values
-/// (when [`SurfParams::max_keypoints`] does not bind), for a caller that wants only those near
-/// places it expects them.
+/// `y0 <= y < y1`), with the filtering of the region's area: the same keypoints with the same
+/// values (when [`SurfParams::max_keypoints`] does not bind), for a caller that wants only
+/// those near places it expects them. The response grids still span the image (zeroed outside
+/// the region), so the call suits an image not much larger than the region, such as a window.
 ///
 /// The response layers are computed only where a sample can contribute to such a keypoint:
 /// an interpolated maximum lies within `max_interpolation_offset` samples of its sample, which
@@ -544,6 +545,46 @@ mod tests {
                 seen_inside > all.len(),
                 "the regions hold keypoints: {seen_inside}"
             );
+        }
+    }
+
+    /// A region's layers cover it grown by (max offset + 1) samples of the coarsest octave
+    /// plus a pixel (17 px at the defaults), within the image; a layer computed within them
+    /// computes only there.
+    #[test]
+    fn a_regions_layers_cover_it_grown_by_the_coarsest_reach() {
+        let p = SurfParams::default();
+        let (w, h) = (200, 150);
+        let bounds = |r| layer_bounds(Some(r), &p, w, h);
+        let b = bounds(Rect::new(50, 40, 30, 20));
+        let expected = Bounds {
+            x0: 33,
+            x1: 96,
+            y0: 23,
+            y1: 76,
+        };
+        assert_eq!(b, expected);
+        let edge = Bounds {
+            x0: 0,
+            x1: 36,
+            y0: 123,
+            y1: 149,
+        };
+        assert_eq!(bounds(Rect::new(-10, 140, 30, 30)), edge);
+        assert_eq!(bounds(Rect::new(300, 0, 5, 5)), Bounds::EMPTY);
+        assert_eq!(layer_bounds(None, &p, w, h), Bounds::image(w, h));
+        let ii = IntegralImage::new(w, h, &blobs(w, h, 40)).unwrap();
+        let conv = (DxyWeight::Bay, FilterSizes::Bay);
+        let layer = ResponseLayer::compute_within(&ii, 15, 2, conv, Vec::new(), b);
+        // Columns 17 (pixel 34) to 48 (pixel 96), rows 12 (pixel 24) to 38 (pixel 76).
+        assert_eq!((layer.valid_cols, layer.valid_rows), ((17, 48), (12, 38)));
+        let whole = ResponseLayer::compute_reusing(&ii, 15, 2, conv, Vec::new());
+        for i in 0..layer.rows {
+            for j in 0..layer.cols {
+                let inside = (12..=38).contains(&i) && (17..=48).contains(&j);
+                let want = if inside { whole.at(i, j) } else { 0.0 };
+                assert_eq!(layer.at(i, j), want, "({i}, {j})");
+            }
         }
     }
 

@@ -641,6 +641,34 @@ impl Locator {
         Ok(frame)
     }
 
+    /// The features of `image`'s window `(x0, y0, w, h)`, in the whole image's pixels. With
+    /// `expected` features, only keypoints where one of them should be are searched for (in
+    /// the box of those places) and described: about a third of the window's.
+    fn window_features(
+        &self,
+        image: &GrayImage,
+        name: &str,
+        (x0, y0, w, h): (usize, usize, usize, usize),
+        expected: Option<track::Expected>,
+    ) -> Result<Features> {
+        let crop = image.crop(x0, y0, w, h);
+        let keep = |k: &surfgrasp_surf::Keypoint| {
+            let Some(e) = &expected else { return true };
+            let mut k = *k;
+            k.x += x0 as f32;
+            k.y += y0 as f32;
+            e.admits(&k)
+        };
+        let region = expected.as_ref().and_then(|e| e.region((x0, y0)));
+        let (mut f, _) = features::extract_kept(&crop, &self.targets[0].params, None, region, keep)
+            .map_err(|e| Error::surf(name, e))?;
+        for k in &mut f.keypoints {
+            k.x += x0 as f32;
+            k.y += y0 as f32;
+        }
+        Ok(f)
+    }
+
     /// The target searched for only where `track` predicts it: the features of a window
     /// around each view's predicted outline (aligned to 8 pixels, so that every octave's
     /// samples fall where they fall in the whole image, and keypoints well inside the window
@@ -658,29 +686,10 @@ impl Locator {
         let [Some(wl), Some(wr)] = windows else {
             return Ok(None);
         };
-        let features_in = |v: usize, (x0, y0, w, h): (usize, usize, usize, usize)| {
-            let crop = images[v].crop(x0, y0, w, h);
-            // Only keypoints where a model feature the track matches should be are searched
-            // for (in the box of those places) and described: about a third of the window's.
-            let expected = track.expected(v, self.model());
-            let keep = |k: &surfgrasp_surf::Keypoint| {
-                let Some(e) = &expected else { return true };
-                let mut k = *k;
-                k.x += x0 as f32;
-                k.y += y0 as f32;
-                e.admits(&k)
-            };
-            let region = expected.as_ref().and_then(|e| e.region((x0, y0)));
-            let (mut f, _) =
-                features::extract_kept(&crop, &self.targets[0].params, None, region, keep)
-                    .map_err(|e| Error::surf(names[v], e))?;
-            for k in &mut f.keypoints {
-                k.x += x0 as f32;
-                k.y += y0 as f32;
-            }
-            Ok::<_, Error>(f)
-        };
         let t0 = Instant::now();
+        let features_in = |v: usize, window| {
+            self.window_features(images[v], names[v], window, track.expected(v, self.model()))
+        };
         let (l, r) = rayon::join(|| features_in(0, wl), || features_in(1, wr));
         let (lf, rf) = (l?, r?);
         let features_ms = elapsed_ms(t0);
@@ -865,7 +874,7 @@ impl StreamMemory {
                     })
                 });
                 let (model_features, reference_inliers) = self.next_model_features(frame);
-                let miss_px = self.track.as_ref().map_or(0.0, |t| t.miss(&corners));
+                let miss_px = self.track.as_ref().map(|t| t.miss(&corners));
                 Some(Track {
                     corners,
                     velocity,

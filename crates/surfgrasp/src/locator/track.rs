@@ -13,7 +13,7 @@ use crate::model::TargetModel;
 /// keypoint is described (pixels). On the rendered video of `synth --sequence`, the
 /// constant-velocity outline misses its corners by a median of 2.4 px and at most 11 px; at
 /// 12 px the kept keypoints hold 99.7 % of a tracked frame's inliers.
-pub(super) const EXPECTED_RADIUS_PX: f64 = 12.0;
+const EXPECTED_RADIUS_PX: f64 = 12.0;
 
 /// How far a keypoint's scale may differ from an expected feature's, as a factor either way.
 /// SURF's scale of one point varies by about a filter step between frames (a factor of 1.3 at
@@ -33,8 +33,9 @@ pub(super) struct Track {
     /// The weaker view's inliers when the whole model was last matched.
     pub(super) reference_inliers: usize,
     /// How far the prediction for the frame that made this track missed its outline: the
-    /// largest corner distance in either view, pixels (0 when there was no prediction).
-    pub(super) miss_px: f64,
+    /// largest corner distance in either view, pixels; `None` when that frame had no
+    /// prediction (the frame before it did not find the target).
+    pub(super) miss_px: Option<f64>,
 }
 
 impl Track {
@@ -78,7 +79,7 @@ impl Track {
         if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
             return None;
         }
-        let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 16.0;
+        let margin = Self::margin(lo, hi);
         let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
         let (x0, y0) = (
             clamp(lo[0] - margin, width) / 8 * 8,
@@ -93,23 +94,50 @@ impl Track {
         useful.then_some((x0, y0, w, h))
     }
 
+    /// The window's margin around a predicted outline whose box is `lo..hi`: 12 % of its
+    /// larger side plus 16 px.
+    fn margin(lo: [f64; 2], hi: [f64; 2]) -> f64 {
+        0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 16.0
+    }
+
+    /// How near an expected feature a keypoint must come in view `v`: [`EXPECTED_RADIUS_PX`],
+    /// or twice the last prediction's miss when that is larger; the window's margin when the
+    /// last frame had no prediction to measure the miss by (it was predicted standing still).
+    fn radius(&self, v: usize) -> f64 {
+        match self.miss_px {
+            Some(miss) => EXPECTED_RADIUS_PX.max(2.0 * miss),
+            None => {
+                let p = self.predicted(v);
+                let lo = [0, 1].map(|k| p.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min));
+                let hi = [0, 1].map(|k| p.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max));
+                EXPECTED_RADIUS_PX.max(Self::margin(lo, hi))
+            }
+        }
+    }
+
     /// Where view `v` should show the model features the track matches: each one mapped by
     /// the homography of the target's corners onto the predicted outline. `None` when the
     /// track matches the whole model (its features cover the face, so no keypoint would be
-    /// left out) or the predicted outline has no homography.
+    /// left out), the predicted outline has no homography, or no feature maps in front of it.
     pub(super) fn expected(&self, v: usize, model: &TargetModel) -> Option<Expected> {
         let ids = self.model_features.as_ref()?;
         let h = from_four(
             &target_corners(model.width, model.height),
             &self.predicted(v),
         )?;
-        let features = ids
+        let centre = [
+            (model.width as f64 - 1.0) / 2.0,
+            (model.height as f64 - 1.0) / 2.0,
+        ];
+        let front = h.0[(2, 0)] * centre[0] + h.0[(2, 1)] * centre[1] + h.0[(2, 2)];
+        let features: Vec<ExpectedFeature> = ids
             .iter()
-            .filter_map(|&i| ExpectedFeature::of(&model.features.keypoints[i], &h))
+            .filter_map(|&i| ExpectedFeature::of(&model.features.keypoints[i], &h, front))
             .collect();
-        Some(Expected {
+        let radius_px = self.radius(v);
+        (!features.is_empty() && radius_px.is_finite()).then_some(Expected {
             features,
-            radius_px: EXPECTED_RADIUS_PX.max(2.0 * self.miss_px),
+            radius_px,
         })
     }
 }
@@ -126,15 +154,17 @@ struct ExpectedFeature {
 impl ExpectedFeature {
     /// Model keypoint `k` mapped by `h`: its position `h(k)` and its scale times the map's
     /// local scale `sqrt |det J|`, where the Jacobian of a homography at a point has
-    /// `det J = det H / w^3` (`w` the point's third homogeneous coordinate under `H`).
-    fn of(k: &Keypoint, h: &Homography) -> Option<Self> {
+    /// `det J = det H / w^3` (`w` the point's third homogeneous coordinate under `H`). `None`
+    /// when the point maps behind the camera: its `w` has not the sign `front` of the target's
+    /// centre (the sign of `H` itself is arbitrary).
+    fn of(k: &Keypoint, h: &Homography, front: f64) -> Option<Self> {
         let m = &h.0;
         let (x, y) = (k.x as f64, k.y as f64);
         let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
         let [u, v] = h.apply([x, y])?;
         let local = (m.determinant() / (w * w * w)).abs().sqrt();
         let scale = (k.scale as f64 * local) as f32;
-        (u.is_finite() && v.is_finite() && scale.is_finite() && w > 0.0).then_some(Self {
+        (u.is_finite() && v.is_finite() && scale.is_finite() && w * front > 0.0).then_some(Self {
             x: u,
             y: v,
             scale,
@@ -171,15 +201,16 @@ impl Expected {
         Some(Rect {
             x0: (lo[0] - r - ox).floor() as i64,
             y0: (lo[1] - r - oy).floor() as i64,
-            x1: (hi[0] + r - ox).floor() as i64 + 1,
-            y1: (hi[1] + r - oy).floor() as i64 + 1,
+            x1: ((hi[0] + r - ox).floor() as i64).saturating_add(1),
+            y1: ((hi[1] + r - oy).floor() as i64).saturating_add(1),
         })
     }
 
     /// Whether keypoint `k` (in the whole image's pixels) may be one of the expected
     /// features: within the radius of one, with its Laplacian's sign and a scale within
-    /// [`EXPECTED_SCALE_FACTOR`] of its. A keypoint no expected feature admits could only
-    /// match a model feature the track does not match.
+    /// [`EXPECTED_SCALE_FACTOR`] of its. A keypoint no expected feature admits is unlikely to
+    /// be one the track matches (unless the prediction missed by more than the radius, and
+    /// then the full detection follows).
     pub(super) fn admits(&self, k: &Keypoint) -> bool {
         let r2 = self.radius_px * self.radius_px;
         let (x, y) = (k.x as f64, k.y as f64);
@@ -216,7 +247,7 @@ mod tests {
     fn a_similarity_moves_and_scales_an_expected_feature() {
         let (c, s) = (0.5 * 0.6f64, 0.5 * 0.8f64);
         let h = Homography::new(Matrix3::new(c, -s, 40.0, s, c, 25.0, 0.0, 0.0, 1.0));
-        let e = ExpectedFeature::of(&keypoint(10.0, 20.0, 3.0, -1), &h).unwrap();
+        let e = ExpectedFeature::of(&keypoint(10.0, 20.0, 3.0, -1), &h, 1.0).unwrap();
         assert!((e.x - (c * 10.0 - s * 20.0 + 40.0)).abs() < 1e-9);
         assert!((e.y - (s * 10.0 + c * 20.0 + 25.0)).abs() < 1e-9);
         assert!((e.scale - 1.5).abs() < 1e-6, "{}", e.scale);
@@ -231,7 +262,7 @@ mod tests {
             0.6, 0.1, 30.0, -0.05, 0.55, 12.0, 4e-4, -3e-4, 1.0,
         ));
         for (x, y) in [(0.0, 0.0), (150.0, 40.0), (300.0, 220.0)] {
-            let e = ExpectedFeature::of(&keypoint(x as f32, y as f32, 1.0, 1), &h).unwrap();
+            let e = ExpectedFeature::of(&keypoint(x as f32, y as f32, 1.0, 1), &h, 1.0).unwrap();
             let d = 1e-3;
             let [p, q, r] = [[x, y], [x + d, y], [x, y + d]].map(|p| h.apply(p).unwrap());
             let area = ((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])).abs();
@@ -268,6 +299,46 @@ mod tests {
         );
         assert!(!expected.admits(&keypoint(100.0, 50.0, 4.1, 1)));
         assert!(!expected.admits(&keypoint(100.0, 50.0, 0.9, 1)));
+    }
+
+    /// A point the map sends behind the camera (its `w` of the other sign than the target's
+    /// centre's) is not expected; the same map scaled by -1 expects the same points.
+    #[test]
+    fn points_behind_the_camera_are_not_expected() {
+        let m = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01, 0.0, 1.0);
+        let k_front = keypoint(10.0, 0.0, 1.0, 1);
+        let k_behind = keypoint(-150.0, 0.0, 1.0, 1);
+        for sign in [1.0, -1.0] {
+            let h = Homography(m * sign);
+            let front = sign; // w at the origin
+            assert!(ExpectedFeature::of(&k_front, &h, front).is_some(), "{sign}");
+            assert!(
+                ExpectedFeature::of(&k_behind, &h, front).is_none(),
+                "{sign}"
+            );
+        }
+    }
+
+    /// The radius is twice the last miss when that exceeds the least radius, the least radius
+    /// otherwise, and the window's margin when the last frame had no prediction.
+    #[test]
+    fn the_radius_follows_the_last_miss() {
+        let corners = [[
+            [100.0, 100.0],
+            [300.0, 100.0],
+            [300.0, 250.0],
+            [100.0, 250.0],
+        ]; 2];
+        let track = |miss_px| Track {
+            corners,
+            velocity: [[[0.0; 2]; 4]; 2],
+            model_features: None,
+            reference_inliers: 0,
+            miss_px,
+        };
+        assert_eq!(track(Some(2.5)).radius(0), EXPECTED_RADIUS_PX);
+        assert_eq!(track(Some(9.0)).radius(1), 18.0);
+        assert!((track(None).radius(0) - (0.12 * 200.0 + 16.0)).abs() < 1e-12);
     }
 
     /// The region is the box of the expected positions grown by the radius, in the window's
@@ -308,7 +379,7 @@ mod tests {
             velocity: [[[2.0, 1.0]; 4]; 2],
             model_features: None,
             reference_inliers: 0,
-            miss_px: 0.0,
+            miss_px: Some(0.0),
         };
         let mut found = corners.map(|c| c.map(|p| [p[0] + 2.0, p[1] + 1.0]));
         assert!(track.miss(&found) < 1e-12);

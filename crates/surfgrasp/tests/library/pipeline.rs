@@ -312,18 +312,20 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
             );
         }
     }
-    // A tracked frame's features are those of its window only, and of them only the
-    // keypoints near where a model feature it matches appears: here (the views do not
-    // move) where the frame before's homography puts a model feature that was an inlier
-    // in either view.
+    // A tracked frame's features are those of its window only. From the second tracked frame
+    // on (the first has no prediction's miss to size its radius by, and takes the window's
+    // margin), only the keypoints within 12 px of where a model feature it matches appears
+    // are described: here (the views do not move) where the frame before's homography puts a
+    // model feature that was an inlier of the full detection in either view.
     assert!(tracked[1].features[0].len() < full[1].features[0].len());
     let ev = &tracked[0].localisation.evidence;
     let inlier_features: Vec<usize> = [&ev.left, &ev.right]
         .iter()
         .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
         .collect();
-    for (v, before) in [&ev.left, &ev.right].into_iter().enumerate() {
-        let h = before.outline().expect("found").homography;
+    let before = &tracked[1].localisation.evidence;
+    for (v, seen) in [&before.left, &before.right].into_iter().enumerate() {
+        let h = seen.outline().expect("found").homography;
         let expected: Vec<[f64; 2]> = inlier_features
             .iter()
             .map(|&i| {
@@ -331,15 +333,18 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
                 h.apply([k.x as f64, k.y as f64]).unwrap()
             })
             .collect();
-        let described = &tracked[1].features[v].keypoints;
-        assert!(described.len() >= before.inliers.len() / 2, "view {v}");
+        let described = &tracked[2].features[v].keypoints;
+        assert!(described.len() >= seen.inliers.len() / 2, "view {v}");
+        assert!(described.len() < tracked[1].features[v].len(), "view {v}");
         for k in described {
             let nearest = expected
                 .iter()
                 .map(|p| (p[0] - k.x as f64).hypot(p[1] - k.y as f64))
                 .fold(f64::INFINITY, f64::min);
+            // The prediction moves by the difference of the two frames' outlines, which the
+            // same images keep small.
             assert!(
-                nearest <= 12.0 + 1e-6,
+                nearest <= 12.0 + 0.1,
                 "view {v}: a keypoint {nearest} px from any"
             );
         }
