@@ -69,13 +69,7 @@ impl Track {
         width: usize,
         height: usize,
     ) -> Option<(usize, usize, usize, usize)> {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in self.predicted(v) {
-            for k in 0..2 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
+        let (lo, hi) = self.predicted_box(v);
         if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
             return None;
         }
@@ -94,6 +88,18 @@ impl Track {
         useful.then_some((x0, y0, w, h))
     }
 
+    /// The box `(lo, hi)` of view `v`'s predicted outline.
+    fn predicted_box(&self, v: usize) -> ([f64; 2], [f64; 2]) {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in self.predicted(v) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        (lo, hi)
+    }
+
     /// The window's margin around a predicted outline whose box is `lo..hi`: 12 % of its
     /// larger side plus 16 px.
     fn margin(lo: [f64; 2], hi: [f64; 2]) -> f64 {
@@ -107,9 +113,7 @@ impl Track {
         match self.miss_px {
             Some(miss) => EXPECTED_RADIUS_PX.max(2.0 * miss),
             None => {
-                let p = self.predicted(v);
-                let lo = [0, 1].map(|k| p.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min));
-                let hi = [0, 1].map(|k| p.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max));
+                let (lo, hi) = self.predicted_box(v);
                 EXPECTED_RADIUS_PX.max(Self::margin(lo, hi))
             }
         }
