@@ -409,7 +409,22 @@ fn keypoints_of(
 /// order): neighbouring keypoints read the same rows of the integral table, which then stay
 /// in cache, where the strength order of `detect` would jump across the image at every step
 /// (on a 12-megapixel image the table is 50 MB).
-pub fn describe(ii: &IntegralImage, mut keypoints: Vec<Keypoint>, params: &SurfParams) -> Features {
+pub fn describe(ii: &IntegralImage, keypoints: Vec<Keypoint>, params: &SurfParams) -> Features {
+    let given = vec![None; keypoints.len()];
+    describe_oriented(ii, keypoints, &given, params)
+}
+
+/// [`describe`], with keypoint `i` described at orientation `given[i]` where that is `Some`
+/// instead of the one assignment would give it: for a caller that knows the orientation
+/// already (a tracker predicting it from the target's pose). The assignment skipped (its 113
+/// wavelet samples, their sort and the sweep of their angles) is most of a description's time.
+/// `given` holds one entry per keypoint (missing entries count as `None`).
+pub fn describe_oriented(
+    ii: &IntegralImage,
+    mut keypoints: Vec<Keypoint>,
+    given: &[Option<f32>],
+    params: &SurfParams,
+) -> Features {
     let len = params.descriptor_len();
     let mut order: Vec<usize> = (0..keypoints.len()).collect();
     order.sort_by(|&a, &b| {
@@ -427,10 +442,10 @@ pub fn describe(ii: &IntegralImage, mut keypoints: Vec<Keypoint>, params: &SurfP
         .with_min_len(8)
         .for_each(|((d, o), &i)| {
             let k = &keypoints[i];
-            *o = if params.upright {
-                0.0
-            } else {
-                orientation::orientation(ii, k.x, k.y, k.scale)
+            *o = match (params.upright, given.get(i).copied().flatten()) {
+                (true, _) => 0.0,
+                (false, Some(theta)) => theta,
+                (false, None) => orientation::orientation(ii, k.x, k.y, k.scale),
             };
             descriptor::describe(ii, k.x, k.y, k.scale, *o, d);
         });
@@ -545,6 +560,32 @@ mod tests {
                 seen_inside > all.len(),
                 "the regions hold keypoints: {seen_inside}"
             );
+        }
+    }
+
+    /// Described at the orientation assignment gives it, a keypoint has the descriptor
+    /// `describe` gives it, bit for bit; at another orientation, another descriptor.
+    #[test]
+    fn given_orientations_describe_as_assigned_ones() {
+        let (w, h) = (160, 128);
+        let ii = IntegralImage::new(w, h, &blobs(w, h, 120)).unwrap();
+        let p = SurfParams::default();
+        let kps = detect(&ii, &p, None).unwrap();
+        assert!(kps.len() > 20, "{}", kps.len());
+        let own = describe(&ii, kps.clone(), &p);
+        let given: Vec<Option<f32>> = own.keypoints.iter().map(|k| Some(k.orientation)).collect();
+        let again = describe_oriented(&ii, kps.clone(), &given, &p);
+        assert_eq!(again.keypoints, own.keypoints);
+        assert_eq!(again.descriptors, own.descriptors);
+        let turned: Vec<Option<f32>> = own
+            .keypoints
+            .iter()
+            .map(|k| Some((k.orientation + 1.0) % std::f32::consts::TAU))
+            .collect();
+        let other = describe_oriented(&ii, kps, &turned, &p);
+        for (i, t) in turned.iter().enumerate() {
+            assert_ne!(other.descriptor(i), own.descriptor(i), "keypoint {i}");
+            assert!((other.keypoints[i].orientation - t.unwrap()).abs() < 1e-6);
         }
     }
 

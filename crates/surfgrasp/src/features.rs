@@ -24,33 +24,53 @@ pub fn extract(
     params: &SurfParams,
     mask: Option<Mask<'_>>,
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
-    extract_kept(image, params, mask, None, |_| true)
+    extract_kept(image, params, mask, None, |_| Kept::Yes)
+}
+
+/// Whether [`extract_kept`] describes a keypoint, and at which orientation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kept {
+    /// Not described (left out of the features).
+    No,
+    /// Described at the orientation SURF assigns it.
+    Yes,
+    /// Described at this orientation (radians, as [`Keypoint::orientation`]), known from
+    /// elsewhere: SURF's assignment is then skipped.
+    At(f32),
 }
 
 /// [`extract`], describing only the keypoints that lie in `region` (when given; see
-/// [`surfgrasp_surf::detect_in`], which searches only there) and that `keep` accepts.
-/// Orientation and description are most of SURF's time (about three quarters of it on a
-/// 640x480 frame), and each depends on its own keypoint alone, so the kept keypoints'
-/// features are exactly those [`extract`] gives them.
+/// [`surfgrasp_surf::detect_in`], which searches only there) and that `keep` keeps, each at
+/// the orientation it says. Orientation and description are most of SURF's time (about three
+/// quarters of it on a 640x480 frame), and each depends on its own keypoint alone, so a
+/// keypoint kept with [`Kept::Yes`] has exactly the features [`extract`] gives it.
 pub fn extract_kept(
     image: &GrayImage,
     params: &SurfParams,
     mask: Option<Mask<'_>>,
     region: Option<Rect>,
-    keep: impl Fn(&Keypoint) -> bool,
+    keep: impl Fn(&Keypoint) -> Kept,
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let ii = image.integral()?;
     let integral = elapsed_ms(t0);
     let t1 = Instant::now();
-    let mut kps = match region {
+    let detected = match region {
         None => surfgrasp_surf::detect(&ii, params, mask)?,
         Some(r) => surfgrasp_surf::detect_in(&ii, params, mask, r)?,
     };
-    kps.retain(keep);
+    let (mut kps, mut given) = (Vec::new(), Vec::new());
+    for k in detected {
+        match keep(&k) {
+            Kept::No => continue,
+            Kept::Yes => given.push(None),
+            Kept::At(theta) => given.push(Some(theta)),
+        }
+        kps.push(k);
+    }
     let detect = elapsed_ms(t1);
     let t2 = Instant::now();
-    let features = surfgrasp_surf::describe(&ii, kps, params);
+    let features = surfgrasp_surf::describe_oriented(&ii, kps, &given, params);
     let describe = elapsed_ms(t2);
     Ok((
         features,
@@ -118,11 +138,12 @@ mod tests {
             .collect();
         let img = GrayImage::from_u8(w, h, px).unwrap();
         let params = SurfParams::default();
-        let keep = |k: &Keypoint| k.x < 80.0 && k.laplacian_sign > 0;
+        let chosen = |k: &Keypoint| k.x < 80.0 && k.laplacian_sign > 0;
+        let keep = |k: &Keypoint| if chosen(k) { Kept::Yes } else { Kept::No };
         let (all, _) = extract(&img, &params, None).unwrap();
         let (kept, _) = extract_kept(&img, &params, None, None, keep).unwrap();
         let expected: Vec<usize> = (0..all.len())
-            .filter(|&i| keep(&all.keypoints[i]))
+            .filter(|&i| chosen(&all.keypoints[i]))
             .collect();
         assert!(
             expected.len() >= 5 && expected.len() < all.len() / 2,

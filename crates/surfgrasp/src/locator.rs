@@ -653,11 +653,13 @@ impl Locator {
     ) -> Result<Features> {
         let crop = image.crop(x0, y0, w, h);
         let keep = |k: &surfgrasp_surf::Keypoint| {
-            let Some(e) = &expected else { return true };
+            let Some(e) = &expected else {
+                return features::Kept::Yes;
+            };
             let mut k = *k;
             k.x += x0 as f32;
             k.y += y0 as f32;
-            e.admits(&k)
+            e.kept(&k)
         };
         let region = expected.as_ref().and_then(|e| e.region((x0, y0)));
         let (mut f, _) = features::extract_kept(&crop, &self.targets[0].params, None, region, keep)

@@ -4,6 +4,8 @@
 
 use surfgrasp_surf::{Keypoint, Rect};
 
+use crate::features::Kept;
+
 use crate::geometry::polygon::target_corners;
 use crate::geometry::Point;
 use crate::homography::{from_four, Homography};
@@ -134,9 +136,12 @@ impl Track {
             (model.height as f64 - 1.0) / 2.0,
         ];
         let front = h.0[(2, 0)] * centre[0] + h.0[(2, 1)] * centre[1] + h.0[(2, 2)];
+        let plain = model.plain_features.unwrap_or(usize::MAX);
         let features: Vec<ExpectedFeature> = ids
             .iter()
-            .filter_map(|&i| ExpectedFeature::of(&model.features.keypoints[i], &h, front))
+            .filter_map(|&i| {
+                ExpectedFeature::of(&model.features.keypoints[i], &h, front, i < plain)
+            })
             .collect();
         let radius_px = self.radius(v);
         (!features.is_empty() && radius_px.is_finite()).then_some(Expected {
@@ -153,6 +158,9 @@ struct ExpectedFeature {
     y: f64,
     scale: f32,
     laplacian_sign: i8,
+    /// The orientation the view should give it, for a feature of the target image itself;
+    /// `None` for one of a simulated tilted view, whose orientation is that view's.
+    orientation: Option<f32>,
 }
 
 impl ExpectedFeature {
@@ -161,18 +169,43 @@ impl ExpectedFeature {
     /// `det J = det H / w^3` (`w` the point's third homogeneous coordinate under `H`). `None`
     /// when the point maps behind the camera: its `w` has not the sign `front` of the target's
     /// centre (the sign of `H` itself is arbitrary).
-    fn of(k: &Keypoint, h: &Homography, front: f64) -> Option<Self> {
+    ///
+    /// With `oriented`, its orientation too: SURF's orientation is the dominant direction of
+    /// the image's gradient around the point, and a map with Jacobian `J` carries gradients
+    /// by `J^-T`, so the view's orientation is that of `J^-T (cos t, sin t)` for the model's
+    /// `t` (`J^-T` is the cofactor matrix over `det J`).
+    fn of(k: &Keypoint, h: &Homography, front: f64, oriented: bool) -> Option<Self> {
         let m = &h.0;
         let (x, y) = (k.x as f64, k.y as f64);
         let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
         let [u, v] = h.apply([x, y])?;
         let local = (m.determinant() / (w * w * w)).abs().sqrt();
         let scale = (k.scale as f64 * local) as f32;
-        (u.is_finite() && v.is_finite() && scale.is_finite() && w * front > 0.0).then_some(Self {
+        let j = [
+            [
+                (m[(0, 0)] - u * m[(2, 0)]) / w,
+                (m[(0, 1)] - u * m[(2, 1)]) / w,
+            ],
+            [
+                (m[(1, 0)] - v * m[(2, 0)]) / w,
+                (m[(1, 1)] - v * m[(2, 1)]) / w,
+            ],
+        ];
+        let orientation = oriented.then(|| {
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            let (c, s) = ((k.orientation as f64).cos(), (k.orientation as f64).sin());
+            let g = [j[1][1] * c - j[1][0] * s, -j[0][1] * c + j[0][0] * s];
+            let t = (det.signum() * g[1]).atan2(det.signum() * g[0]);
+            t.rem_euclid(std::f64::consts::TAU) as f32
+        });
+        let finite = orientation.is_none_or(|t| t.is_finite());
+        let ahead = w * front > 0.0;
+        (u.is_finite() && v.is_finite() && scale.is_finite() && finite && ahead).then_some(Self {
             x: u,
             y: v,
             scale,
             laplacian_sign: k.laplacian_sign,
+            orientation,
         })
     }
 }
@@ -215,16 +248,42 @@ impl Expected {
     /// [`EXPECTED_SCALE_FACTOR`] of its. A keypoint no expected feature admits is unlikely to
     /// be one the track matches (unless the prediction missed by more than the radius, and
     /// then the full detection follows).
-    pub(super) fn admits(&self, k: &Keypoint) -> bool {
+    #[cfg(test)]
+    fn admits(&self, k: &Keypoint) -> bool {
+        self.nearest_admitting(k).is_some()
+    }
+
+    /// How keypoint `k` (in the whole image's pixels) is described: not at all unless an
+    /// expected feature [admits](Self::admits) it; at the nearest such feature's expected
+    /// orientation when it has one; else at its own.
+    pub(super) fn kept(&self, k: &Keypoint) -> Kept {
+        match self.nearest_admitting(k) {
+            None => Kept::No,
+            Some(ExpectedFeature {
+                orientation: Some(t),
+                ..
+            }) => Kept::At(*t),
+            Some(_) => Kept::Yes,
+        }
+    }
+
+    /// The nearest expected feature that admits `k` (the first of equally near ones).
+    fn nearest_admitting(&self, k: &Keypoint) -> Option<&ExpectedFeature> {
         let r2 = self.radius_px * self.radius_px;
         let (x, y) = (k.x as f64, k.y as f64);
-        self.features.iter().any(|e| {
+        let mut best: Option<(f64, &ExpectedFeature)> = None;
+        for e in &self.features {
             let (dx, dy) = (x - e.x, y - e.y);
-            e.laplacian_sign == k.laplacian_sign
-                && dx * dx + dy * dy <= r2
+            let d2 = dx * dx + dy * dy;
+            let admitted = e.laplacian_sign == k.laplacian_sign
+                && d2 <= r2
                 && k.scale <= e.scale * EXPECTED_SCALE_FACTOR
-                && e.scale <= k.scale * EXPECTED_SCALE_FACTOR
-        })
+                && e.scale <= k.scale * EXPECTED_SCALE_FACTOR;
+            if admitted && best.is_none_or(|(b, _)| d2 < b) {
+                best = Some((d2, e));
+            }
+        }
+        best.map(|(_, e)| e)
     }
 }
 
@@ -251,7 +310,7 @@ mod tests {
     fn a_similarity_moves_and_scales_an_expected_feature() {
         let (c, s) = (0.5 * 0.6f64, 0.5 * 0.8f64);
         let h = Homography::new(Matrix3::new(c, -s, 40.0, s, c, 25.0, 0.0, 0.0, 1.0));
-        let e = ExpectedFeature::of(&keypoint(10.0, 20.0, 3.0, -1), &h, 1.0).unwrap();
+        let e = ExpectedFeature::of(&keypoint(10.0, 20.0, 3.0, -1), &h, 1.0, false).unwrap();
         assert!((e.x - (c * 10.0 - s * 20.0 + 40.0)).abs() < 1e-9);
         assert!((e.y - (s * 10.0 + c * 20.0 + 25.0)).abs() < 1e-9);
         assert!((e.scale - 1.5).abs() < 1e-6, "{}", e.scale);
@@ -266,7 +325,8 @@ mod tests {
             0.6, 0.1, 30.0, -0.05, 0.55, 12.0, 4e-4, -3e-4, 1.0,
         ));
         for (x, y) in [(0.0, 0.0), (150.0, 40.0), (300.0, 220.0)] {
-            let e = ExpectedFeature::of(&keypoint(x as f32, y as f32, 1.0, 1), &h, 1.0).unwrap();
+            let e =
+                ExpectedFeature::of(&keypoint(x as f32, y as f32, 1.0, 1), &h, 1.0, false).unwrap();
             let d = 1e-3;
             let [p, q, r] = [[x, y], [x + d, y], [x, y + d]].map(|p| h.apply(p).unwrap());
             let area = ((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])).abs();
@@ -289,6 +349,7 @@ mod tests {
                 y: 50.0,
                 scale: 2.0,
                 laplacian_sign: 1,
+                orientation: None,
             }],
             radius_px: 12.0,
         };
@@ -305,6 +366,62 @@ mod tests {
         assert!(!expected.admits(&keypoint(100.0, 50.0, 0.9, 1)));
     }
 
+    /// The expected orientation turns with a rotation, and under a stretch follows the
+    /// gradient, which a map carries by `J^-T`: stretching x by 2 halves the gradient's x.
+    #[test]
+    fn expected_orientations_follow_the_gradient() {
+        let k = |t: f32| Keypoint {
+            orientation: t,
+            ..keypoint(30.0, 40.0, 2.0, 1)
+        };
+        let turn = 0.7f64;
+        let (c, s) = (turn.cos(), turn.sin());
+        let rotation = Homography::new(Matrix3::new(c, -s, 5.0, s, c, -3.0, 0.0, 0.0, 1.0));
+        let stretch = Homography::new(Matrix3::new(2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0));
+        let tau = std::f64::consts::TAU;
+        for t in [0.0f32, 1.0, 2.5, 4.0, 6.0] {
+            let e = ExpectedFeature::of(&k(t), &rotation, 1.0, true).unwrap();
+            let want = (t as f64 + turn).rem_euclid(tau);
+            let got = e.orientation.unwrap() as f64;
+            let diff = (got - want + tau / 2.0).rem_euclid(tau) - tau / 2.0;
+            assert!(diff.abs() < 1e-5, "{t}: {got} against {want}");
+            let e = ExpectedFeature::of(&k(t), &stretch, 1.0, true).unwrap();
+            let want = (t as f64)
+                .sin()
+                .atan2((t as f64).cos() / 2.0)
+                .rem_euclid(tau);
+            let got = e.orientation.unwrap() as f64;
+            let diff = (got - want + tau / 2.0).rem_euclid(tau) - tau / 2.0;
+            assert!(diff.abs() < 1e-5, "{t}: {got} against {want}");
+            assert!(ExpectedFeature::of(&k(t), &stretch, 1.0, false)
+                .unwrap()
+                .orientation
+                .is_none());
+        }
+    }
+
+    /// A keypoint is kept at the nearest admitting feature's orientation, at its own when
+    /// that feature has none, and not at all when none admits it.
+    #[test]
+    fn kept_at_the_nearest_admitting_features_orientation() {
+        let at = |x, orientation| ExpectedFeature {
+            x,
+            y: 50.0,
+            scale: 2.0,
+            laplacian_sign: 1,
+            orientation,
+        };
+        let expected = Expected {
+            features: vec![at(100.0, Some(1.0)), at(108.0, Some(2.0)), at(130.0, None)],
+            radius_px: 12.0,
+        };
+        assert_eq!(expected.kept(&keypoint(101.0, 50.0, 2.0, 1)), Kept::At(1.0));
+        assert_eq!(expected.kept(&keypoint(106.0, 50.0, 2.0, 1)), Kept::At(2.0));
+        assert_eq!(expected.kept(&keypoint(129.0, 50.0, 2.0, 1)), Kept::Yes);
+        assert_eq!(expected.kept(&keypoint(160.0, 50.0, 2.0, 1)), Kept::No);
+        assert_eq!(expected.kept(&keypoint(101.0, 50.0, 2.0, -1)), Kept::No);
+    }
+
     /// A point the map sends behind the camera (its `w` of the other sign than the target's
     /// centre's) is not expected; the same map scaled by -1 expects the same points.
     #[test]
@@ -315,9 +432,12 @@ mod tests {
         for sign in [1.0, -1.0] {
             let h = Homography(m * sign);
             let front = sign; // w at the origin
-            assert!(ExpectedFeature::of(&k_front, &h, front).is_some(), "{sign}");
             assert!(
-                ExpectedFeature::of(&k_behind, &h, front).is_none(),
+                ExpectedFeature::of(&k_front, &h, front, false).is_some(),
+                "{sign}"
+            );
+            assert!(
+                ExpectedFeature::of(&k_behind, &h, front, false).is_none(),
                 "{sign}"
             );
         }
@@ -354,6 +474,7 @@ mod tests {
             y,
             scale: 2.0,
             laplacian_sign: 1,
+            orientation: None,
         };
         let expected = Expected {
             features: vec![at(100.0, 50.0), at(140.5, 90.25)],
