@@ -92,14 +92,7 @@ impl Track {
 
     /// The box `(lo, hi)` of view `v`'s predicted outline.
     fn predicted_box(&self, v: usize) -> ([f64; 2], [f64; 2]) {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in self.predicted(v) {
-            for k in 0..2 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        (lo, hi)
+        bounding_box(self.predicted(v))
     }
 
     /// The window's margin around a predicted outline whose box is `lo..hi`: 12 % of its
@@ -151,6 +144,18 @@ impl Track {
     }
 }
 
+/// The smallest box `(lo, hi)` holding `points` (infinite and empty for no point).
+fn bounding_box(points: impl IntoIterator<Item = Point>) -> ([f64; 2], [f64; 2]) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
 /// One model feature as a view should show it.
 #[derive(Clone, Copy, Debug)]
 struct ExpectedFeature {
@@ -165,8 +170,8 @@ struct ExpectedFeature {
 
 impl ExpectedFeature {
     /// Model keypoint `k` mapped by `h`: its position `h(k)` and its scale times the map's
-    /// local scale `sqrt |det J|`, where the Jacobian of a homography at a point has
-    /// `det J = det H / w^3` (`w` the point's third homogeneous coordinate under `H`). `None`
+    /// local scale `sqrt |det J|`, `J` the map's Jacobian at the point (for a homography,
+    /// `det J = det H / w^3`, `w` the point's third homogeneous coordinate under `H`). `None`
     /// when the point maps behind the camera: its `w` has not the sign `front` of the target's
     /// centre (the sign of `H` itself is arbitrary).
     ///
@@ -179,8 +184,6 @@ impl ExpectedFeature {
         let (x, y) = (k.x as f64, k.y as f64);
         let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
         let [u, v] = h.apply([x, y])?;
-        let local = (m.determinant() / (w * w * w)).abs().sqrt();
-        let scale = (k.scale as f64 * local) as f32;
         let j = [
             [
                 (m[(0, 0)] - u * m[(2, 0)]) / w,
@@ -191,8 +194,9 @@ impl ExpectedFeature {
                 (m[(1, 1)] - v * m[(2, 1)]) / w,
             ],
         ];
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let scale = (k.scale as f64 * det.abs().sqrt()) as f32;
         let orientation = oriented.then(|| {
-            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
             let (c, s) = ((k.orientation as f64).cos(), (k.orientation as f64).sin());
             let g = [j[1][1] * c - j[1][0] * s, -j[0][1] * c + j[0][0] * s];
             let t = (det.signum() * g[1]).atan2(det.signum() * g[0]);
@@ -226,11 +230,7 @@ impl Expected {
         if self.features.is_empty() {
             return None;
         }
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for e in &self.features {
-            lo = [lo[0].min(e.x), lo[1].min(e.y)];
-            hi = [hi[0].max(e.x), hi[1].max(e.y)];
-        }
+        let (lo, hi) = bounding_box(self.features.iter().map(|e| [e.x, e.y]));
         let r = self.radius_px;
         let (ox, oy) = (origin.0 as f64, origin.1 as f64);
         // Finite positions (see ExpectedFeature::of) and a finite radius: the casts saturate
