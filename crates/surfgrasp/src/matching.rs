@@ -300,9 +300,12 @@ fn two_nearest_in(
 }
 
 /// Queries answered together: their dot products with a group's rows are one matrix product
-/// ([`screen::Screen::dots`]; 64 descriptors of 64 values are 16 KiB, and their products with
-/// a scene's thousand rows of a sign 256 KiB, within a core's second-level cache).
-const BATCH: usize = 64;
+/// ([`screen::Screen::dots`]; 128 descriptors of 64 values are 32 KiB, and their products
+/// with a scene's thousand rows of a sign 512 KiB, within a core's second-level cache). The
+/// product packs the group's rows again for every batch: at 128 queries a frame's recognition
+/// takes about 6 % less time than at 64, and at 256 no less than at 128 (the rendered video
+/// of `synth --sequence`, docs/measurements.md).
+const BATCH: usize = 128;
 
 /// Most values of one batch's products (4 MiB): against groups of more than 16,384 rows the
 /// batches are smaller, so that a scene of any size holds a worker's buffer to this.

@@ -202,11 +202,7 @@ fn select(c: &[f32], norms: (&[f32], &[f32]), ends: (f32, f32), k: usize, out: &
             m1[l] = if m1[l] < hi { m1[l] } else { hi };
         }
     }
-    let mut smallest = [f32::INFINITY; 2 * LANES];
-    smallest[..LANES].copy_from_slice(&m1);
-    smallest[LANES..].copy_from_slice(&m2);
-    smallest.sort_unstable_by(f32::total_cmp);
-    let bound = ends.0 + smallest[k.clamp(1, 2 * LANES) - 1];
+    let bound = ends.0 + kth_smallest(&m1, &m2, k);
     for (at, (cc, lc)) in c
         .chunks_exact(LANES)
         .zip(lower.chunks_exact(LANES))
@@ -222,6 +218,35 @@ fn select(c: &[f32], norms: (&[f32], &[f32]), ends: (f32, f32), k: usize, out: &
             mask &= mask - 1;
         }
     }
+}
+
+/// The `k`-th smallest (`k` from 1, at most `2 LANES`) of the lanes' smallest values `m1`
+/// and second smallest `m2` (`m1[l] <= m2[l]`, none NaN). For `k <= 2`, which most queries
+/// ask, without sorting: the smallest is the least `m1`, and the second the lesser of that
+/// lane's `m2` and the other lanes' least `m1` (the first of equal lanes taken).
+fn kth_smallest(m1: &[f32; LANES], m2: &[f32; LANES], k: usize) -> f32 {
+    let k = k.clamp(1, 2 * LANES);
+    if k <= 2 {
+        let mut at = 0;
+        for l in 1..LANES {
+            if m1[l] < m1[at] {
+                at = l;
+            }
+        }
+        if k == 1 {
+            return m1[at];
+        }
+        let others = (0..LANES)
+            .filter(|&l| l != at)
+            .map(|l| m1[l])
+            .fold(f32::INFINITY, f32::min);
+        return m2[at].min(others);
+    }
+    let mut smallest = [f32::INFINITY; 2 * LANES];
+    smallest[..LANES].copy_from_slice(m1);
+    smallest[LANES..].copy_from_slice(m2);
+    smallest.sort_unstable_by(f32::total_cmp);
+    smallest[k - 1]
 }
 
 #[cfg(test)]
@@ -299,6 +324,34 @@ mod tests {
                     assert!(got.windows(2).all(|w| w[0] < w[1]) && got.iter().all(|&j| j < rows));
                 }
             }
+        }
+    }
+
+    /// The `k`-th smallest of the lanes' two smallest values is the sorted sixteen's `k`-th,
+    /// with ties within and across lanes and infinite (padding) values, for every `k`.
+    #[test]
+    fn kth_smallest_is_the_sorted_values_kth() {
+        let mut st = 9u64;
+        for case in 0..500 {
+            let (mut m1, mut m2) = ([0f32; LANES], [0f32; LANES]);
+            for l in 0..LANES {
+                // Few distinct values, so that ties are common; some lanes padding.
+                let a = (lcg(&mut st) * 4.0).floor();
+                let b = (lcg(&mut st) * 4.0).floor();
+                let pad = case % 7 == 0 && l >= 5;
+                m1[l] = if pad { f32::INFINITY } else { a.min(b) };
+                m2[l] = if pad || lcg(&mut st) < 0.1 {
+                    f32::INFINITY
+                } else {
+                    a.max(b)
+                };
+            }
+            let mut all: Vec<f32> = m1.iter().chain(&m2).copied().collect();
+            all.sort_by(f32::total_cmp);
+            for k in 1..=2 * LANES {
+                assert_eq!(kth_smallest(&m1, &m2, k), all[k - 1], "{m1:?} {m2:?} k {k}");
+            }
+            assert_eq!(kth_smallest(&m1, &m2, 0), all[0]);
         }
     }
 
