@@ -30,6 +30,9 @@ pub struct EvalArgs {
     /// When the target is not found, do not look again at the images upsampled 2x
     #[arg(long)]
     pub no_upsampled_retry: bool,
+    /// Match the whole target model every time, not the target image's own features first
+    #[arg(long)]
+    pub no_plain_first: bool,
     /// Print the report as one JSON object instead of the tables
     #[arg(long)]
     pub json: bool,
@@ -40,7 +43,10 @@ pub struct EvalArgs {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
+    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
+    if a.no_plain_first {
+        params.detect.plain_first = None;
+    }
     let t0 = std::time::Instant::now();
     let n = surfgrasp_synth::manifest::Manifest::load(&a.manifest)?
         .scenes

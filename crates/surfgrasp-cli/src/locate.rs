@@ -253,6 +253,11 @@ fn settings(a: &LocateArgs, inp: &mut Inputs) -> Result<(LocateParams, Option<f6
         params.stream_second_look_every = n;
     }
     params.stream_tracking = !a.no_tracking;
+    // A tracking stream matches the whole model in every frame (its track starts from the
+    // inliers of both kinds of model feature); the settings printed say so.
+    if a.pairs.is_some() && params.stream_tracking {
+        params.detect.plain_first = None;
+    }
     Ok((params, box_depth))
 }
 

@@ -65,6 +65,10 @@ pub struct LocatorArgs {
     /// second look finds far targets, at about four times the features' time on those frames)
     #[arg(long)]
     pub no_upsampled_retry: bool,
+    /// Match the whole target model every time, not the target image's own features first (a
+    /// first look kept when well supported and the face within 25 degrees of frontal)
+    #[arg(long)]
+    pub no_plain_first: bool,
     #[command(flatten)]
     pub surf: SurfArgs,
     #[command(flatten)]
@@ -123,6 +127,9 @@ impl LocatorArgs {
             &self.recognise,
             self.no_upsampled_retry,
         )?;
+        if self.no_plain_first {
+            params.detect.plain_first = None;
+        }
         if let Some(e) = self.max_epipolar_px {
             if !(e.is_finite() && e > 0.0) {
                 bail!("--max-epipolar-px must be a positive number of pixels, got {e}");

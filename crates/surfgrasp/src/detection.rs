@@ -11,7 +11,7 @@ pub use crate::geometry::polygon::OutlineProblem;
 use crate::geometry::polygon::{outline_problem, signed_area, target_corners};
 use crate::geometry::Point;
 use crate::homography::{ransac_within, Homography, RansacParams};
-use crate::matching::{match_features_preferring, Match, MatchParams};
+use crate::matching::{match_features_preferring, match_first_features, Match, MatchParams};
 use crate::model::TargetModel;
 
 /// Settings of recognition; every default documented.
@@ -34,6 +34,43 @@ pub struct DetectParams {
     /// Smallest area of the inliers' bounding box in the target, as a share of the target's
     /// area (default **0.02**): a homography fitted to a tiny cluster extrapolates wildly.
     pub min_inlier_spread: f64,
+    /// Recognise a model with simulated tilted views on the target image's own features
+    /// first, and keep that result when it is well supported and the face nearly frontal
+    /// (default **on**, see [`PlainFirst`]): the tilted views, two thirds of a model's
+    /// features, are then not compared. `None`: the whole model every time.
+    pub plain_first: Option<PlainFirst>,
+}
+
+/// When the first look of [`detect_target`], on the target image's own features alone, is
+/// kept. It must pass every check of a detection, and these; otherwise the whole model is
+/// matched.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlainFirst {
+    /// Fewest homography inliers (default **30**, and never fewer than
+    /// [`DetectParams::min_inliers`]): about half of what a 320x240 target's own features
+    /// give at 0.4-0.5 m.
+    pub min_inliers: usize,
+    /// Smallest share of the matches that are inliers (default **0.3**).
+    pub min_inlier_ratio: f64,
+    /// Largest tilt of the face from fronto-parallel, degrees, judged by the homography's
+    /// foreshortening at the target's centre ([`Homography::anisotropy`], `1 / cos(tilt)`)
+    /// (default **25**). The tilted views' matches, weighted a sixteenth in the fit
+    /// ([`crate::model::TILTED_SIGMA_FACTOR`]), still sharpen the pose of a face tilted more:
+    /// on the 100-scene, 208-box set of docs/measurements.md, keeping the first look at any
+    /// tilt made 104 orientations worse and 60 better (by 0.02 degrees on average), up to 25
+    /// degrees 52 and 41 (0.004 degrees).
+    pub max_tilt_deg: f64,
+}
+
+impl Default for PlainFirst {
+    fn default() -> Self {
+        PlainFirst {
+            min_inliers: 30,
+            min_inlier_ratio: 0.3,
+            max_tilt_deg: 25.0,
+        }
+    }
 }
 
 impl Default for DetectParams {
@@ -46,6 +83,7 @@ impl Default for DetectParams {
             scale_range: [0.03, 30.0],
             min_corner_angle_deg: 12.0,
             min_inlier_spread: 0.02,
+            plain_first: Some(PlainFirst::default()),
         }
     }
 }
@@ -255,12 +293,43 @@ impl Detection {
 /// Recognises the target described by `model` among the scene's features: [`match_model`]
 /// then [`verify`].
 pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParams) -> Detection {
+    if let Some(found) = detect_plain_first(model, scene, params) {
+        return found;
+    }
     verify(
         model,
         scene,
         match_model(model, scene, &params.matching),
         params,
     )
+}
+
+/// The detection on the target image's own features alone (not its simulated tilted views'),
+/// when the model has both and the result passes [`DetectParams::plain_first`]; `None`
+/// otherwise. Its matches are exactly the whole model's matches of those features
+/// ([`match_first_features`]); the tilted views' would only add matches at scene features
+/// the image's own do not claim.
+fn detect_plain_first(
+    model: &TargetModel,
+    scene: &Features,
+    params: &DetectParams,
+) -> Option<Detection> {
+    let first = params.plain_first.as_ref()?;
+    let plain = model.plain_features.filter(|&p| p < model.features.len())?;
+    let matches = match_first_features(&model.features, scene, &params.matching, plain);
+    let d = verify(model, scene, matches, params);
+    let h = d.homography()?;
+    let inliers = d.inliers.len();
+    let share = inliers as f64 / d.matches.len().max(1) as f64;
+    let centre = [
+        (model.width as f64 - 1.0) / 2.0,
+        (model.height as f64 - 1.0) / 2.0,
+    ];
+    let frontal = h.anisotropy(centre) <= 1.0 / first.max_tilt_deg.to_radians().cos();
+    let kept = inliers >= first.min_inliers.max(params.min_inliers)
+        && share >= first.min_inlier_ratio
+        && frontal;
+    (d.is_found() && kept).then_some(d)
 }
 
 /// The model's ratio-test matches among the scene's features, the model's own features

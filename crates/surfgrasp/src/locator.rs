@@ -455,7 +455,7 @@ impl Locator {
     /// target. When neither pass finds it, the native pass's reason is reported with the
     /// retry's.
     pub fn locate_named(&self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
-        self.locate_frame(images, names, SecondLook::Allowed)
+        self.locate_frame(images, names, SecondLook::Allowed, &self.params)
     }
 
     /// The rig for images of these sizes (an error naming the image that does not fit).
@@ -464,12 +464,15 @@ impl Locator {
         self.rig.for_images(size(0), size(1), &self.rig_name)
     }
 
-    /// [`Locator::locate_named`], with the second look allowed or deferred by a stream.
+    /// [`Locator::locate_named`], with the second look allowed or deferred by a stream, and
+    /// the settings `params` (the locator's, or a tracking stream's
+    /// [`Locator::whole_model`]).
     fn locate_frame(
         &self,
         images: [&GrayImage; 2],
         names: [&str; 2],
         second_look: SecondLook,
+        params: &LocateParams,
     ) -> Result<Frame> {
         let rig = self.rig_for(images, names)?;
         let features_of = |i: usize, upsampled: bool| {
@@ -486,7 +489,7 @@ impl Locator {
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
         let mut loc =
-            localisation::localise_on_images(self.model(), (&lf, &rf), images, &rig, &self.params);
+            localisation::localise_on_images(self.model(), (&lf, &rf), images, &rig, params);
         let mut timing = PairTiming {
             features: features_ms,
             recognition_and_triangulation: elapsed_ms(t1),
@@ -496,7 +499,7 @@ impl Locator {
         };
         let mut features = [lf, rf];
         let mut upsampled = false;
-        let p = &self.params;
+        let p = params;
         let small = images
             .iter()
             .all(|im| im.width() * im.height() <= p.upsampled_retry_max_pixels);
@@ -543,7 +546,7 @@ impl Locator {
         }
         let t3 = Instant::now();
         let views = ([&features[0], &features[1]], images);
-        let (loc, objects) = self.all_objects(loc, views, upsampled, &rig);
+        let (loc, objects) = self.all_objects(loc, views, upsampled, &rig, p);
         timing.recognition_and_triangulation += elapsed_ms(t3);
         timing.total = elapsed_ms(t0);
         Ok(Frame {
@@ -568,6 +571,7 @@ impl Locator {
         (features, images): ([&Features; 2], [&GrayImage; 2]),
         upsampled: bool,
         rig: &StereoRig,
+        params: &LocateParams,
     ) -> (Localisation, Objects) {
         let primary = first.found().is_some().then(|| Object {
             target: 0,
@@ -591,7 +595,7 @@ impl Locator {
             index: &self.index,
             images,
             rig,
-            params: &self.params,
+            params,
         };
         let had_first = primary.is_some();
         let mut objects = locate_objects(&search, features, primary);
@@ -611,6 +615,14 @@ impl Locator {
             }
             None => (first, objects),
         }
+    }
+
+    /// The locator's settings with every model feature matched at once
+    /// ([`crate::detection::DetectParams::plain_first`] off).
+    fn whole_model(&self) -> LocateParams {
+        let mut p = self.params.clone();
+        p.detect.plain_first = None;
+        p
     }
 
     /// One frame of a stream: tracked where the memory predicts the target, when it found it
@@ -633,7 +645,13 @@ impl Locator {
             }
             tried = Some(elapsed_ms(t0));
         }
-        let mut frame = self.locate_frame(images, names, memory.second_look())?;
+        // A tracking stream's detection seeds the track with its inliers, of both kinds of
+        // model feature: the first look on the image's own would leave out the tilted views'.
+        let first = match self.params.stream_tracking && self.targets.len() == 1 {
+            true => Cow::Owned(self.whole_model()),
+            false => Cow::Borrowed(&self.params),
+        };
+        let mut frame = self.locate_frame(images, names, memory.second_look(), &first)?;
         if let Some(ms) = tried {
             frame.timing.tracking = Some(ms);
             frame.timing.total += ms;
@@ -697,18 +715,16 @@ impl Locator {
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
         // Matched only against the features it was found by (when the memory says so); the
-        // matches then name the whole model's features.
+        // matches then name the whole model's features. Those are all matched: a first look
+        // on the image's own features would drop the tilted views' the track kept.
+        let params = self.whole_model();
         let mut loc = match &track.model_features {
-            None => localisation::localise_on_images(
-                self.model(),
-                (&lf, &rf),
-                images,
-                &rig,
-                &self.params,
-            ),
+            None => {
+                localisation::localise_on_images(self.model(), (&lf, &rf), images, &rig, &params)
+            }
             Some(ids) => {
                 let subset = self.model().subset(ids);
-                localisation::localise_on_images(&subset, (&lf, &rf), images, &rig, &self.params)
+                localisation::localise_on_images(&subset, (&lf, &rf), images, &rig, &params)
             }
         };
         // A track stands on both views firmly: matched against a part of the model, a weak

@@ -427,6 +427,30 @@ pub fn match_features_preferring(
     params: &MatchParams,
     preferred: usize,
 ) -> Vec<Match> {
+    match_first(target, scene, params, preferred, target.len())
+}
+
+/// [`match_features_preferring`] for the first `count` target features alone: exactly its
+/// matches of those features when they are all preferred (`count <= preferred`), since a
+/// preferred feature's match never gives way to one of the others.
+pub fn match_first_features(
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+    count: usize,
+) -> Vec<Match> {
+    match_first(target, scene, params, count, count)
+}
+
+/// The matches of the first `count` target features, the first `preferred` of them preferred
+/// ([`match_features_preferring`]).
+fn match_first(
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+    preferred: usize,
+    count: usize,
+) -> Vec<Match> {
     if target.is_empty()
         || scene.is_empty()
         || target.descriptor_len != scene.descriptor_len
@@ -440,7 +464,7 @@ pub fn match_features_preferring(
     let queries: Vec<GroupQueries<'_>> = groups
         .iter()
         .map(|g| GroupQueries {
-            ids: (0..target.len())
+            ids: (0..count.min(target.len()))
                 .filter(|&i| gate_sign(target.keypoints[i].laplacian_sign, gate) == g.sign)
                 .collect(),
             screen: g.screen.as_ref(),

@@ -414,7 +414,8 @@ fn middlebury_crop_end_to_end_through_calib_txt() {
 }
 
 /// `locate --pairs`: every pair of a list located as a single call would locate it (the same
-/// JSON but for `timing_ms` and `frame`), a pair that cannot be read reported on its own line
+/// JSON but for `timing_ms` and `frame`; the untracked frames of a tracking stream as with
+/// `--no-plain-first`), a pair that cannot be read reported on its own line
 /// while the others go on (and the exit code non-zero), a malformed line an error naming the
 /// list and the line, and a list on standard input handled the same.
 #[test]
@@ -433,7 +434,8 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
     let truth: Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("truth.json")).unwrap()).unwrap();
     // A stream's frame is a single call's, but for its number, its timing and the ids its
-    // instances keep across frames.
+    // instances keep across frames; a tracking stream matches the whole model in the frames
+    // it does not track (its track starts from their inliers), as `--no-plain-first` does.
     let strip = |mut v: Value| {
         let o = v.as_object_mut().unwrap();
         o.remove("timing_ms");
@@ -443,19 +445,26 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
         }
         v
     };
-    let single = strip(json(&[
-        "locate",
-        "--json",
-        "--target",
-        s(&model),
-        "--left",
-        s(&d.join("left.png")),
-        "--right",
-        s(&d.join("right.png")),
-        "--rig",
-        s(&rig),
-    ]));
-    assert!(dist(xyz(&single["camera_xyz_m"]), xyz(&truth["camera_xyz_m"])) < 0.005);
+    let (left, right) = (d.join("left.png"), d.join("right.png"));
+    let call = |extra: &[&str]| {
+        let args = [
+            "locate",
+            "--json",
+            "--target",
+            s(&model),
+            "--left",
+            s(&left),
+            "--right",
+            s(&right),
+            "--rig",
+            s(&rig),
+        ];
+        strip(json(&[&args[..], extra].concat()))
+    };
+    let (single, whole) = (call(&["--no-tracking"]), call(&["--no-plain-first"]));
+    for v in [&single, &whole] {
+        assert!(dist(xyz(&v["camera_xyz_m"]), xyz(&truth["camera_xyz_m"])) < 0.005);
+    }
     let list = d.join("pairs.txt");
     std::fs::write(
         &list,
@@ -476,7 +485,20 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
         assert_eq!(v["frame"], i);
     }
     for i in [0, 3] {
-        assert_eq!(strip(lines[i].clone()), single, "frame {i}");
+        assert_eq!(strip(lines[i].clone()), whole, "frame {i}");
+    }
+    // Without tracking, every frame is a single call's.
+    let out = run(&[&args[..], &[s(&list), "--no-tracking"]].concat());
+    let untracked: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
+    for i in [0, 3] {
+        assert_eq!(
+            strip(untracked[i].clone()),
+            single,
+            "frame {i} without tracking"
+        );
     }
     assert!(lines[0]["timing_ms"]["target"].as_f64().unwrap() > 0.0);
     assert_eq!(lines[3]["timing_ms"]["target"], 0.0);
@@ -507,7 +529,7 @@ fn pair_lists_locate_each_frame_as_single_calls_do() {
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(strip(v.clone())["camera_xyz_m"], single["camera_xyz_m"]);
+    assert_eq!(strip(v.clone())["camera_xyz_m"], whole["camera_xyz_m"]);
     assert_eq!(v["frame"], 0);
 }
 

@@ -2,8 +2,9 @@
 //! sequences against their ground truth and against OpenCV's SIFT, and scenes without the
 //! target.
 
-use surfgrasp::detection::{detect_target, DetectParams};
+use surfgrasp::detection::{detect_target, match_model, verify, DetectParams, PlainFirst};
 use surfgrasp::homography::Homography;
+use surfgrasp::matching::match_first_features;
 use surfgrasp::model::TargetModel;
 use surfgrasp::{features, image_io, GrayImage};
 use surfgrasp_surf::SurfParams;
@@ -178,6 +179,95 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
         assert!(e < 1.0, "{what}: centre error {e} px");
     }
     eprintln!("worst centre error {worst:.3} px");
+}
+
+/// The first look on the target image's own features alone ([`DetectParams::plain_first`]):
+/// its matches are exactly the whole model's matches of those features, the exhaustive
+/// search being the reference; a frontal view is located on them alone, a view tilted by 50
+/// degrees on the whole model (beyond the first look's 25), both within 1 px of the true
+/// centre; held to a floor it cannot reach, or turned off, the detection is the whole
+/// model's, exactly. On synthetic views and OpenCV's box pair.
+#[test]
+fn the_first_look_on_the_image_features() {
+    let (tw, th, sw, sh) = (240usize, 180usize, 640usize, 480usize);
+    let target = texture_f32(tw, th, 11);
+    let background = texture_f32(sw, sh, 12);
+    let timg =
+        GrayImage::from_u8(tw, th, target.iter().map(|v| v.round() as u8).collect()).unwrap();
+    let model = model_of(&timg);
+    let plain = model.plain_features.expect("a model with tilted views");
+    assert!(plain < model.features.len());
+    let p = DetectParams::default();
+    let centre = [(tw as f64 - 1.0) / 2.0, (th as f64 - 1.0) / 2.0];
+    let mut took_first_look = Vec::new();
+    for (s, rot, tilt, axis) in [(1.0, 0.4, 0.0, 0.0), (0.7, -2.0, 50.0f64, 120.0f64)] {
+        let h = view(
+            (tw, th),
+            (sw, sh),
+            View {
+                s,
+                rot,
+                tilt: tilt.to_radians(),
+                axis: axis.to_radians(),
+                f: 700.0,
+            },
+        );
+        let pixels = paste(
+            Plane {
+                width: tw,
+                height: th,
+                pixels: &target,
+            },
+            Plane {
+                width: sw,
+                height: sh,
+                pixels: &background,
+            },
+            &h,
+            3,
+        );
+        let sf = scene_features(&GrayImage::from_u8(sw, sh, pixels).unwrap());
+        let whole = match_model(&model, &sf, &p.matching);
+        let first = match_first_features(&model.features, &sf, &p.matching, plain);
+        let want: Vec<_> = whole.iter().filter(|m| m.target < plain).copied().collect();
+        assert!(want.len() >= 20, "tilt {tilt}: {} matches", want.len());
+        assert_eq!(first, want, "tilt {tilt}");
+        let det = detect_target(&model, &sf, &p);
+        let (c, t) = (det.center().expect("found"), h.apply(centre).unwrap());
+        let e = (c[0] - t[0]).hypot(c[1] - t[1]);
+        assert!(e < 1.0, "tilt {tilt}: centre error {e} px");
+        took_first_look.push(det.matches.iter().all(|m| m.target < plain));
+        let unreachable = PlainFirst {
+            min_inliers: usize::MAX,
+            ..PlainFirst::default()
+        };
+        for exhaustive in [Some(unreachable), None] {
+            let q = DetectParams {
+                plain_first: exhaustive.clone(),
+                ..p.clone()
+            };
+            let reference = verify(&model, &sf, whole.clone(), &q);
+            assert_eq!(detect_target(&model, &sf, &q), reference, "{exhaustive:?}");
+        }
+    }
+    assert!(
+        took_first_look[0],
+        "the frontal view is located on the first look"
+    );
+    let Some(dir) = dataset::require("opencv-box") else {
+        return;
+    };
+    let t = image_io::load_gray(dir.join("box.png")).unwrap();
+    let s = image_io::load_gray(dir.join("box_in_scene.png")).unwrap();
+    let (model, sf) = (model_of(&t), scene_features(&s));
+    let plain = model.plain_features.expect("a model with tilted views");
+    let whole = match_model(&model, &sf, &p.matching);
+    let want: Vec<_> = whole.iter().filter(|m| m.target < plain).copied().collect();
+    assert!(!want.is_empty());
+    assert_eq!(
+        match_first_features(&model.features, &sf, &p.matching, plain),
+        want
+    );
 }
 
 /// OpenCV's own object/scene pair: the box is found, with a convex outline (the detector

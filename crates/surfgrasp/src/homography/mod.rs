@@ -86,6 +86,26 @@ impl Homography {
         ]
     }
 
+    /// How unevenly the mapping stretches at `p`: the ratio of its Jacobian's singular values
+    /// (at least 1; infinite where the Jacobian is singular or not finite). For a plane seen
+    /// tilted by `t` from fronto-parallel it is `1 / cos t` to first order (a weak-perspective
+    /// camera foreshortens one direction by `cos t`). The singular values of a 2x2 matrix
+    /// with squared Frobenius norm `F` and determinant `D` are
+    /// `sqrt((F +- sqrt(F^2 - 4 D^2)) / 2)`.
+    pub fn anisotropy(&self, p: Point) -> f64 {
+        let j = self.jacobian(p);
+        let f = j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2);
+        let d = (j[0][0] * j[1][1] - j[0][1] * j[1][0]).abs();
+        let root = (f * f - 4.0 * d * d).max(0.0).sqrt();
+        let (hi, lo) = ((f + root) / 2.0, (f - root) / 2.0);
+        let ratio = (hi / lo).sqrt();
+        if ratio.is_finite() {
+            ratio
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// Determinant of the Jacobian at `p` (the local area scale; negative where the mapping
     /// mirrors).
     #[inline]
@@ -257,6 +277,38 @@ mod tests {
 
     fn truth() -> Homography {
         Homography::from_rows([[0.8, -0.3, 120.0], [0.25, 0.9, 40.0], [2e-4, -3e-4, 1.0]])
+    }
+
+    /// A face tilted by `t` about an in-plane axis and seen by an affine camera, turned and
+    /// scaled: the anisotropy is `1 / cos t`. A projective map: the ratio of its Jacobian's
+    /// singular values from nalgebra's SVD. A singular map: infinite.
+    #[test]
+    fn anisotropy_is_the_singular_values_ratio() {
+        for (t, turn, scale) in [(0.0f64, 0.3f64, 0.7), (0.4, -1.1, 1.3), (1.1, 2.0, 0.5)] {
+            let (c, s) = (turn.cos(), turn.sin());
+            // Rotate, compress along x by cos t, rotate back partly, scale: singular values
+            // scale and scale * cos t.
+            let a = nalgebra::Matrix2::new(c, -s, s, c)
+                * nalgebra::Matrix2::new(t.cos(), 0.0, 0.0, 1.0)
+                * nalgebra::Matrix2::new(0.6, 0.8, -0.8, 0.6)
+                * scale;
+            let h = Homography::from_rows([
+                [a[(0, 0)], a[(0, 1)], 15.0],
+                [a[(1, 0)], a[(1, 1)], -4.0],
+                [0.0, 0.0, 1.0],
+            ]);
+            let got = h.anisotropy([30.0, 70.0]);
+            assert!((got - 1.0 / t.cos()).abs() < 1e-9, "tilt {t}: {got}");
+        }
+        let h = truth();
+        for p in [[0.0, 0.0], [150.0, 90.0], [300.0, 20.0]] {
+            let j = h.jacobian(p);
+            let sv = nalgebra::Matrix2::new(j[0][0], j[0][1], j[1][0], j[1][1]).singular_values();
+            let want = sv.max() / sv.min();
+            assert!((h.anisotropy(p) - want).abs() < 1e-9 * want, "{p:?}");
+        }
+        let flat = Homography::from_rows([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert_eq!(flat.anisotropy([3.0, 4.0]), f64::INFINITY);
     }
 
     fn grid() -> Vec<Point> {
