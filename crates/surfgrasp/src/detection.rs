@@ -37,7 +37,9 @@ pub struct DetectParams {
     /// Recognise a model with simulated tilted views on the target image's own features
     /// first, and keep that result when it is well supported and the face nearly frontal
     /// (default **on**, see [`PlainFirst`]): the tilted views, two thirds of a model's
-    /// features, are then not compared. `None`: the whole model every time.
+    /// features, are then not compared. `None`: the whole model every time. A tracking
+    /// stream ([`crate::Locator::stream`]) matches the whole model in all its frames, so that
+    /// its track starts from the inliers of both kinds of feature.
     pub plain_first: Option<PlainFirst>,
 }
 
@@ -59,7 +61,7 @@ pub struct PlainFirst {
     /// ([`crate::model::TILTED_SIGMA_FACTOR`]), still sharpen the pose of a face tilted more:
     /// on the 100-scene, 208-box set of docs/measurements.md, keeping the first look at any
     /// tilt made 104 orientations worse and 60 better (by 0.02 degrees on average), up to 25
-    /// degrees 52 and 41 (0.004 degrees).
+    /// degrees 54 and 41 (0.004 degrees).
     pub max_tilt_deg: f64,
 }
 

@@ -250,9 +250,10 @@ fn the_first_look_on_the_image_features() {
             assert_eq!(detect_target(&model, &sf, &q), reference, "{exhaustive:?}");
         }
     }
-    assert!(
-        took_first_look[0],
-        "the frontal view is located on the first look"
+    assert_eq!(
+        took_first_look,
+        [true, false],
+        "kept on the first look: the frontal view, not the one at 50 degrees"
     );
     let Some(dir) = dataset::require("opencv-box") else {
         return;
