@@ -26,6 +26,44 @@ fn scene_features(img: &GrayImage) -> surfgrasp_surf::Features {
         .0
 }
 
+/// Target and scene sizes of the synthetic views: `(tw, th, sw, sh)`.
+const SYNTHETIC: (usize, usize, usize, usize) = (240, 180, 640, 480);
+
+/// The synthetic views' textured target and cluttered background (at [`SYNTHETIC`]'s sizes),
+/// and the target's model.
+fn synthetic_target() -> (Vec<f32>, Vec<f32>, TargetModel) {
+    let (tw, th, sw, sh) = SYNTHETIC;
+    let target = texture_f32(tw, th, 11);
+    let background = texture_f32(sw, sh, 12);
+    let timg =
+        GrayImage::from_u8(tw, th, target.iter().map(|v| v.round() as u8).collect()).unwrap();
+    let model = model_of(&timg);
+    (target, background, model)
+}
+
+/// The target's pixels (`w x h`) pasted into the background's under `h`, supersampled 3x.
+fn pasted(
+    (target, tw, th): (&[f32], usize, usize),
+    (background, sw, sh): (&[f32], usize, usize),
+    h: &Homography,
+) -> GrayImage {
+    let pixels = paste(
+        Plane {
+            width: tw,
+            height: th,
+            pixels: target,
+        },
+        Plane {
+            width: sw,
+            height: sh,
+            pixels: background,
+        },
+        h,
+        3,
+    );
+    GrayImage::from_u8(sw, sh, pixels).unwrap()
+}
+
 /// How a planar target is seen: scaled by `s`, turned in-plane by `rot`, then tilted by
 /// `tilt` about the axis at angle `axis` (in the image plane), in perspective by a camera of
 /// focal length `f` pixels at the distance where the unscaled target appears at scale `s`.
@@ -110,12 +148,8 @@ fn view((tw, th): (usize, usize), (sw, sh): (usize, usize), v: View) -> Homograp
 /// invariant; the target model's simulated tilted views extend its range, docs/method.md.)
 #[test]
 fn synthetic_views_full_rotation_scale_and_tilt() {
-    let (tw, th, sw, sh) = (240usize, 180usize, 640usize, 480usize);
-    let target = texture_f32(tw, th, 11);
-    let background = texture_f32(sw, sh, 12);
-    let timg =
-        GrayImage::from_u8(tw, th, target.iter().map(|v| v.round() as u8).collect()).unwrap();
-    let model = model_of(&timg);
+    let (tw, th, sw, sh) = SYNTHETIC;
+    let (target, background, model) = synthetic_target();
     let mut cases = Vec::new();
     for k in 0..12 {
         cases.push((1.0, (k as f64 * 30.0 + 7.0).to_radians(), 0.0, 0.0));
@@ -142,25 +176,7 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
             f: 700.0,
         };
         let h = view((tw, th), (sw, sh), seen);
-        let scene = GrayImage::from_u8(
-            sw,
-            sh,
-            paste(
-                Plane {
-                    width: tw,
-                    height: th,
-                    pixels: &target,
-                },
-                Plane {
-                    width: sw,
-                    height: sh,
-                    pixels: &background,
-                },
-                &h,
-                3,
-            ),
-        )
-        .unwrap();
+        let scene = pasted((&target, tw, th), (&background, sw, sh), &h);
         let det = detect_target(&model, &scene_features(&scene), &DetectParams::default());
         let what = format!(
             "scale {s} rotation {:.0} deg tilt {:.0} deg",
@@ -189,12 +205,8 @@ fn synthetic_views_full_rotation_scale_and_tilt() {
 /// model's, exactly. On synthetic views and OpenCV's box pair.
 #[test]
 fn the_first_look_on_the_image_features() {
-    let (tw, th, sw, sh) = (240usize, 180usize, 640usize, 480usize);
-    let target = texture_f32(tw, th, 11);
-    let background = texture_f32(sw, sh, 12);
-    let timg =
-        GrayImage::from_u8(tw, th, target.iter().map(|v| v.round() as u8).collect()).unwrap();
-    let model = model_of(&timg);
+    let (tw, th, sw, sh) = SYNTHETIC;
+    let (target, background, model) = synthetic_target();
     let plain = model.plain_features.expect("a model with tilted views");
     assert!(plain < model.features.len());
     let p = DetectParams::default();
@@ -212,21 +224,7 @@ fn the_first_look_on_the_image_features() {
                 f: 700.0,
             },
         );
-        let pixels = paste(
-            Plane {
-                width: tw,
-                height: th,
-                pixels: &target,
-            },
-            Plane {
-                width: sw,
-                height: sh,
-                pixels: &background,
-            },
-            &h,
-            3,
-        );
-        let sf = scene_features(&GrayImage::from_u8(sw, sh, pixels).unwrap());
+        let sf = scene_features(&pasted((&target, tw, th), (&background, sw, sh), &h));
         let whole = match_model(&model, &sf, &p.matching);
         let first = match_first_features(&model.features, &sf, &p.matching, plain);
         let want: Vec<_> = whole.iter().filter(|m| m.target < plain).copied().collect();
