@@ -234,7 +234,7 @@ pub struct Locator {
 #[pymethods]
 impl Locator {
     #[new]
-    #[pyo3(signature = (models, rig, robot=None, method="default", centre="local", max_epipolar_px=None, upsampled_retry=true, min_inliers=None, ratio=None, box_depth=None, max_instances=None, threads=None))]
+    #[pyo3(signature = (models, rig, robot=None, method="default", centre="local", max_epipolar_px=None, upsampled_retry=true, min_inliers=None, ratio=None, box_depth=None, max_instances=None, threads=None, plain_first=true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         models: Vec<Model>,
@@ -249,6 +249,7 @@ impl Locator {
         box_depth: Option<f64>,
         max_instances: Option<usize>,
         threads: Option<usize>,
+        plain_first: bool,
     ) -> PyResult<Self> {
         let Some(first) = models.first() else {
             return Err(PyValueError::new_err("Locator needs at least one model"));
@@ -273,6 +274,9 @@ impl Locator {
                 )));
             }
             params.max_instances = n;
+        }
+        if !plain_first {
+            params.detect.plain_first = None;
         }
         if let Some(d) = box_depth.filter(|d| !(d.is_finite() && *d > 0.0)) {
             return Err(PyValueError::new_err(format!(

@@ -78,6 +78,26 @@ def test_the_sample_located_from_python_as_the_cli_locates_it(cli, sample):
         assert got[side]["image"]["keypoints"] == expected[side]["image"]["keypoints"]
 
 
+def test_plain_first_off_is_the_clis_whole_model(cli, sample):
+    """`plain_first=False` locates as `locate --no-plain-first` does, and differs from the
+    first look's result on the sample (whose face is within its 25 degrees), both within a
+    millimetre of the truth."""
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    size = truth["target_size_m"]
+    extra = ("--target-size", "%gx%g" % tuple(size))
+    whole = _cli_json(cli, sample, "--no-plain-first", *extra)
+    first = _cli_json(cli, sample, *extra)
+    got = _locator(sample, size, plain_first=False).locate(left, right)
+    assert np.linalg.norm(got.camera_xyz_m - whole["camera_xyz_m"]) < 1e-9
+    assert got.to_dict()["params"] == whole["params"]
+    assert whole["params"]["locate"]["detect"]["plain_first"] is None
+    assert first["params"]["locate"]["detect"]["plain_first"]["max_tilt_deg"] == 25.0
+    assert whole["left"]["matches"] != first["left"]["matches"]
+    for r in (whole, first):
+        assert np.linalg.norm(np.subtract(r["camera_xyz_m"], truth["camera_xyz_m"])) < 1e-3
+
+
 def test_the_pose_matrix_agrees_with_its_quaternion_and_the_grasp_is_present(sample):
     truth = json.loads((sample / "truth.json").read_text())
     _, left, right = _images(sample)
