@@ -11,7 +11,9 @@ pub use crate::geometry::polygon::OutlineProblem;
 use crate::geometry::polygon::{outline_problem, signed_area, target_corners};
 use crate::geometry::Point;
 use crate::homography::{ransac_within, Homography, RansacParams};
-use crate::matching::{match_features_preferring, match_first_features, Match, MatchParams};
+use crate::matching::{
+    match_features_after, match_features_preferring, match_first_features, Match, MatchParams,
+};
 use crate::model::TargetModel;
 
 /// Settings of recognition; every default documented.
@@ -293,45 +295,65 @@ impl Detection {
 }
 
 /// Recognises the target described by `model` among the scene's features: [`match_model`]
-/// then [`verify`].
+/// then [`verify`], or a first look on the target image's own features where that is kept
+/// ([`DetectParams::plain_first`]). When it is not, its matches are kept and only the
+/// simulated tilted views' features are matched against the scene besides
+/// ([`match_features_after`]), so the result is the whole model's exactly.
 pub fn detect_target(model: &TargetModel, scene: &Features, params: &DetectParams) -> Detection {
-    if let Some(found) = detect_plain_first(model, scene, params) {
-        return found;
-    }
-    verify(
-        model,
-        scene,
-        match_model(model, scene, &params.matching),
-        params,
-    )
+    let matches = match first_look(model, scene, params) {
+        FirstLook::Kept(found) => return *found,
+        FirstLook::Declined { plain, matches } => {
+            match_features_after(&model.features, scene, &params.matching, plain, matches)
+        }
+        FirstLook::NotTaken => match_model(model, scene, &params.matching),
+    };
+    verify(model, scene, matches, params)
+}
+
+/// What became of a first look on the target image's own features.
+enum FirstLook {
+    /// Kept: the detection (boxed: it is far larger than the other variants).
+    Kept(Box<Detection>),
+    /// Not kept: the first `plain` features' matches.
+    Declined { plain: usize, matches: Vec<Match> },
+    /// Not taken: off, or a model without simulated tilted views.
+    NotTaken,
 }
 
 /// The detection on the target image's own features alone (not its simulated tilted views'),
-/// when the model has both and the result passes [`DetectParams::plain_first`]; `None`
-/// otherwise. Its matches are exactly the whole model's matches of those features
-/// ([`match_first_features`]); the tilted views' would only add matches at scene features
-/// the image's own do not claim.
-fn detect_plain_first(
-    model: &TargetModel,
-    scene: &Features,
-    params: &DetectParams,
-) -> Option<Detection> {
-    let first = params.plain_first.as_ref()?;
-    let plain = model.plain_features.filter(|&p| p < model.features.len())?;
+/// kept when the model has both and the result passes [`DetectParams::plain_first`]. Its
+/// matches are exactly the whole model's matches of those features ([`match_first_features`]);
+/// the tilted views' would only add matches at scene features the image's own do not claim.
+fn first_look(model: &TargetModel, scene: &Features, params: &DetectParams) -> FirstLook {
+    let (Some(first), Some(plain)) = (
+        params.plain_first.as_ref(),
+        model.plain_features.filter(|&p| p < model.features.len()),
+    ) else {
+        return FirstLook::NotTaken;
+    };
     let matches = match_first_features(&model.features, scene, &params.matching, plain);
     let d = verify(model, scene, matches, params);
-    let h = d.homography()?;
-    let inliers = d.inliers.len();
-    let share = inliers as f64 / d.matches.len().max(1) as f64;
     let centre = [
         (model.width as f64 - 1.0) / 2.0,
         (model.height as f64 - 1.0) / 2.0,
     ];
-    let frontal = h.anisotropy(centre) <= 1.0 / first.max_tilt_deg.to_radians().cos();
-    let kept = inliers >= first.min_inliers.max(params.min_inliers)
-        && share >= first.min_inlier_ratio
-        && frontal;
-    (d.is_found() && kept).then_some(d)
+    let most_tilt = 1.0 / first.max_tilt_deg.to_radians().cos();
+    let frontal = d
+        .homography()
+        .is_some_and(|h| h.anisotropy(centre) <= most_tilt);
+    let inliers = d.inliers.len();
+    let share = inliers as f64 / d.matches.len().max(1) as f64;
+    let kept = d.is_found()
+        && frontal
+        && inliers >= first.min_inliers.max(params.min_inliers)
+        && share >= first.min_inlier_ratio;
+    match kept {
+        true => FirstLook::Kept(Box::new(d)),
+        false => FirstLook::Declined {
+            plain,
+            matches: d.matches,
+        },
+    }
 }
 
 /// The model's ratio-test matches among the scene's features, the model's own features

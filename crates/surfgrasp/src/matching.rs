@@ -427,7 +427,9 @@ pub fn match_features_preferring(
     params: &MatchParams,
     preferred: usize,
 ) -> Vec<Match> {
-    match_first(target, scene, params, preferred, target.len())
+    let mut out = ratio_matches(target, scene, params, 0..target.len());
+    keep_one_per_scene_feature(&mut out, preferred);
+    cross_checked(out, target, scene, params)
 }
 
 /// [`match_features_preferring`] for the first `count` target features alone: exactly its
@@ -439,17 +441,45 @@ pub fn match_first_features(
     params: &MatchParams,
     count: usize,
 ) -> Vec<Match> {
-    match_first(target, scene, params, count, count)
+    let mut out = ratio_matches(target, scene, params, 0..count.min(target.len()));
+    keep_one_per_scene_feature(&mut out, count);
+    cross_checked(out, target, scene, params)
 }
 
-/// The matches of the first `count` target features, the first `preferred` of them preferred
-/// ([`match_features_preferring`]).
-fn match_first(
+/// [`match_features_preferring`]'s matches, given `first`, those of
+/// [`match_first_features`] for its `preferred` features: only the other target features are
+/// compared with the scene. A scene feature one of `first` claims stays its; the others go to
+/// the nearest of the rest, as in the whole matching. With `cross_check`, which filters after
+/// that choice, everything is matched again.
+pub fn match_features_after(
     target: &Features,
     scene: &Features,
     params: &MatchParams,
     preferred: usize,
-    count: usize,
+    first: Vec<Match>,
+) -> Vec<Match> {
+    if params.cross_check {
+        return match_features_preferring(target, scene, params, preferred);
+    }
+    let mut out = first;
+    out.extend(ratio_matches(
+        target,
+        scene,
+        params,
+        preferred.min(target.len())..target.len(),
+    ));
+    keep_one_per_scene_feature(&mut out, preferred);
+    out
+}
+
+/// The ratio-test matches of the target features `span`, in target order: each one's nearest
+/// scene feature, kept when nearer than `ratio` times the second nearest (with a single
+/// comparable scene point there is no second neighbour, and no match).
+fn ratio_matches(
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+    span: std::ops::Range<usize>,
 ) -> Vec<Match> {
     if target.is_empty()
         || scene.is_empty()
@@ -464,7 +494,8 @@ fn match_first(
     let queries: Vec<GroupQueries<'_>> = groups
         .iter()
         .map(|g| GroupQueries {
-            ids: (0..count.min(target.len()))
+            ids: span
+                .clone()
                 .filter(|&i| gate_sign(target.keypoints[i].laplacian_sign, gate) == g.sign)
                 .collect(),
             screen: g.screen.as_ref(),
@@ -475,7 +506,6 @@ fn match_first(
     let found = answer_in_batches(target, &queries, |g, i, dots, scratch| {
         let q = target.descriptor(i);
         let (j, d1, d2) = two_nearest_in(q, &groups[g], len, dots, &mut scratch.candidates)?;
-        // With a single comparable scene point there is no second neighbour: no test.
         (d2.is_finite() && d1 < r2 * d2).then(|| Match {
             target: i,
             scene: j,
@@ -488,14 +518,17 @@ fn match_first(
             forward[i] = m;
         }
     }
-    let mut out: Vec<Match> = forward.into_iter().flatten().collect();
-    // One match per scene feature, the closest (among the preferred target features first):
-    // several target features (the same blob seen at two levels of the target pyramid, say)
-    // must not count one scene point twice as evidence. Ties go to the lower target index,
-    // so the result is deterministic.
+    forward.into_iter().flatten().collect()
+}
+
+/// Keeps one match per scene feature, the closest (among the first `preferred` target
+/// features' first): several target features (the same blob seen at two levels of the target
+/// pyramid, say) must not count one scene point twice as evidence. `matches` are in target
+/// order and ties go to the lower target index, so the result is deterministic.
+fn keep_one_per_scene_feature(matches: &mut Vec<Match>, preferred: usize) {
     let mut best: std::collections::HashMap<usize, Match> = std::collections::HashMap::new();
     let rank = |m: &Match| (m.target >= preferred, m.distance);
-    for m in &out {
+    for m in matches.iter() {
         best.entry(m.scene)
             .and_modify(|b| {
                 if rank(m) < rank(b) {
@@ -504,14 +537,23 @@ fn match_first(
             })
             .or_insert(*m);
     }
-    out.retain(|m| best.get(&m.scene).is_some_and(|b| b.target == m.target));
+    matches.retain(|m| best.get(&m.scene).is_some_and(|b| b.target == m.target));
+}
+
+/// With `cross_check`, the `matches` whose scene feature's nearest target feature is theirs.
+fn cross_checked(
+    mut matches: Vec<Match>,
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+) -> Vec<Match> {
     if params.cross_check {
-        out.retain(|m| {
+        matches.retain(|m| {
             two_nearest(scene, target, m.scene, params.laplacian_gate)
                 .is_some_and(|(back, _, _)| back == m.target)
         });
     }
-    out
+    matches
 }
 
 #[cfg(test)]
@@ -646,6 +688,79 @@ mod tests {
                     .collect::<Vec<_>>(),
                 "gate {gate}"
             );
+        }
+    }
+
+    /// Matching the first `preferred` target features, then the rest after them, gives the
+    /// whole matching's result exactly; the first part alone is the whole matching's matches of
+    /// those features. Coarse values make ties and scene features claimed by several target
+    /// features of both parts common; with and without the cross-check.
+    #[test]
+    fn the_preferred_features_first_then_the_rest_is_the_whole_matching() {
+        let mut st = 17u64;
+        let n = 64;
+        let mk = |st: &mut u64, count: usize| {
+            let mut f = Features {
+                descriptor_len: n,
+                ..Default::default()
+            };
+            for _ in 0..count {
+                f.keypoints.push(Keypoint {
+                    x: 0.0,
+                    y: 0.0,
+                    scale: 2.0,
+                    orientation: 0.0,
+                    response: 1.0,
+                    laplacian_sign: if lcg(st) < 0.5 { 1 } else { -1 },
+                    octave: 0,
+                });
+                f.descriptors
+                    .extend((0..n).map(|_| (lcg(st) * 3.0).floor() * 0.3));
+            }
+            f
+        };
+        let (t, s) = (mk(&mut st, 300), mk(&mut st, 60));
+        for cross_check in [false, true] {
+            let p = MatchParams {
+                ratio: 0.97,
+                cross_check,
+                ..Default::default()
+            };
+            for preferred in [0, 1, 97, 150, 300, 400] {
+                let whole = match_features_preferring(&t, &s, &p, preferred);
+                let first = match_first_features(&t, &s, &p, preferred);
+                let part: Vec<Match> = whole
+                    .iter()
+                    .filter(|m| m.target < preferred)
+                    .copied()
+                    .collect();
+                assert_eq!(
+                    first, part,
+                    "preferred {preferred}, cross-check {cross_check}"
+                );
+                let after = match_features_after(&t, &s, &p, preferred, first);
+                assert_eq!(
+                    after, whole,
+                    "preferred {preferred}, cross-check {cross_check}"
+                );
+                if preferred == 97 && !cross_check {
+                    // Scene features claimed from both parts, so the rule between them is tried.
+                    let shared =
+                        whole.iter().any(|m| m.target < 97) && whole.iter().any(|m| m.target >= 97);
+                    let claimed_twice = (0..s.len()).any(|j| {
+                        let ends = match_features_preferring(&t, &s, &p, t.len());
+                        ends.iter().filter(|m| m.scene == j).count() == 1
+                            && ratio_matches(&t, &s, &p, 0..t.len())
+                                .iter()
+                                .filter(|m| m.scene == j)
+                                .map(|m| m.target < 97)
+                                .collect::<std::collections::HashSet<_>>()
+                                .len()
+                                == 2
+                    });
+                    assert!(shared && claimed_twice);
+                }
+            }
         }
     }
 
