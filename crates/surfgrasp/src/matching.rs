@@ -616,35 +616,38 @@ mod tests {
         }
     }
 
+    /// `count` features of 64 values, each one of `levels` multiples of `step` (coarse values
+    /// make exact ties between candidates likely), of either Laplacian sign at random.
+    fn coarse_features(st: &mut u64, count: usize, levels: usize, step: f32) -> Features {
+        let n = 64;
+        let mut f = Features {
+            descriptor_len: n,
+            ..Default::default()
+        };
+        for _ in 0..count {
+            let sign = if lcg(st) < 0.5 { 1 } else { -1 };
+            f.keypoints.push(Keypoint {
+                x: 0.0,
+                y: 0.0,
+                scale: 2.0,
+                orientation: 0.0,
+                response: 1.0,
+                laplacian_sign: sign,
+                octave: 0,
+            });
+            f.descriptors
+                .extend((0..n).map(|_| (lcg(st) * levels as f32).floor() * step));
+        }
+        f
+    }
+
     /// The grouped, early-abandoning matcher gives exactly what the definition gives: for each
     /// target feature, the two nearest same-sign scene features by [`dist2`], ties to the lower
     /// index, then the ratio test.
     #[test]
     fn grouped_scan_equals_the_filtered_brute_force() {
         let mut st = 11u64;
-        let n = 64;
-        let mk = |st: &mut u64, count: usize| {
-            let mut f = Features {
-                descriptor_len: n,
-                ..Default::default()
-            };
-            for _ in 0..count {
-                let sign = if lcg(st) < 0.5 { 1 } else { -1 };
-                f.keypoints.push(Keypoint {
-                    x: 0.0,
-                    y: 0.0,
-                    scale: 2.0,
-                    orientation: 0.0,
-                    response: 1.0,
-                    laplacian_sign: sign,
-                    octave: 0,
-                });
-                // Coarse values make exact ties between candidates likely.
-                f.descriptors
-                    .extend((0..n).map(|_| (lcg(st) * 4.0).floor() * 0.25));
-            }
-            f
-        };
+        let mk = |st: &mut u64, count: usize| coarse_features(st, count, 4, 0.25);
         for gate in [true, false] {
             // More target features than one batch holds, and a last batch part full.
             let (t, s) = (mk(&mut st, 2 * BATCH + 37), mk(&mut st, 150));
@@ -698,27 +701,7 @@ mod tests {
     #[test]
     fn the_preferred_features_first_then_the_rest_is_the_whole_matching() {
         let mut st = 17u64;
-        let n = 64;
-        let mk = |st: &mut u64, count: usize| {
-            let mut f = Features {
-                descriptor_len: n,
-                ..Default::default()
-            };
-            for _ in 0..count {
-                f.keypoints.push(Keypoint {
-                    x: 0.0,
-                    y: 0.0,
-                    scale: 2.0,
-                    orientation: 0.0,
-                    response: 1.0,
-                    laplacian_sign: if lcg(st) < 0.5 { 1 } else { -1 },
-                    octave: 0,
-                });
-                f.descriptors
-                    .extend((0..n).map(|_| (lcg(st) * 3.0).floor() * 0.3));
-            }
-            f
-        };
+        let mk = |st: &mut u64, count: usize| coarse_features(st, count, 3, 0.3);
         let (t, s) = (mk(&mut st, 300), mk(&mut st, 60));
         for cross_check in [false, true] {
             let p = MatchParams {
