@@ -43,10 +43,13 @@ pub struct EvalArgs {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let mut params = locate_params(a.method, a.centre, &a.recognise, a.no_upsampled_retry)?;
-    if a.no_plain_first {
-        params.detect.plain_first = None;
-    }
+    let params = locate_params(
+        a.method,
+        a.centre,
+        &a.recognise,
+        a.no_upsampled_retry,
+        a.no_plain_first,
+    )?;
     let t0 = std::time::Instant::now();
     let n = surfgrasp_synth::manifest::Manifest::load(&a.manifest)?
         .scenes

@@ -126,10 +126,8 @@ impl LocatorArgs {
             self.centre,
             &self.recognise,
             self.no_upsampled_retry,
+            self.no_plain_first,
         )?;
-        if self.no_plain_first {
-            params.detect.plain_first = None;
-        }
         if let Some(e) = self.max_epipolar_px {
             if !(e.is_finite() && e > 0.0) {
                 bail!("--max-epipolar-px must be a positive number of pixels, got {e}");
@@ -170,8 +168,12 @@ pub fn locate_params(
     centre: CentreArg,
     recognise: &RecogniseArgs,
     no_upsampled_retry: bool,
+    no_plain_first: bool,
 ) -> Result<LocateParams> {
     let mut detect = recognise.params()?;
+    if no_plain_first {
+        detect.plain_first = None;
+    }
     if recognise.min_inliers.is_none() {
         detect.min_inliers = surfgrasp::localisation::STEREO_MIN_INLIERS;
     }

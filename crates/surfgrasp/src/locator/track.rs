@@ -128,7 +128,7 @@ impl Track {
             (model.width as f64 - 1.0) / 2.0,
             (model.height as f64 - 1.0) / 2.0,
         ];
-        let front = h.0[(2, 0)] * centre[0] + h.0[(2, 1)] * centre[1] + h.0[(2, 2)];
+        let front = h.w(centre);
         let plain = model.plain_features.unwrap_or(usize::MAX);
         let features: Vec<ExpectedFeature> = ids
             .iter()
@@ -180,20 +180,9 @@ impl ExpectedFeature {
     /// by `J^-T`, so the view's orientation is that of `J^-T (cos t, sin t)` for the model's
     /// `t` (`J^-T` is the cofactor matrix over `det J`).
     fn of(k: &Keypoint, h: &Homography, front: f64, oriented: bool) -> Option<Self> {
-        let m = &h.0;
-        let (x, y) = (k.x as f64, k.y as f64);
-        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
-        let [u, v] = h.apply([x, y])?;
-        let j = [
-            [
-                (m[(0, 0)] - u * m[(2, 0)]) / w,
-                (m[(0, 1)] - u * m[(2, 1)]) / w,
-            ],
-            [
-                (m[(1, 0)] - v * m[(2, 0)]) / w,
-                (m[(1, 1)] - v * m[(2, 1)]) / w,
-            ],
-        ];
+        let p = [k.x as f64, k.y as f64];
+        let [u, v] = h.apply(p)?;
+        let (w, j) = (h.w(p), h.jacobian(p));
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
         let scale = (k.scale as f64 * det.abs().sqrt()) as f32;
         let orientation = oriented.then(|| {
