@@ -417,12 +417,21 @@ impl Moments {
     }
 }
 
+/// How far, pixels, the corners of a patch may depart from a row path's model (every motion
+/// `(a, 0)`, the top and bottom corners on one row each) and still take it: a rectified rig's
+/// motions come out of the rectification's arithmetic as `-1 +- 3e-14`, not `-1`. Over the
+/// largest shift ([`MAX_SHIFT_PX`] + 1 pixel of reach) the row path then places every pixel
+/// within about 3e-9 px of the general path's position, far below the alignment's precision
+/// (hundredths of a pixel).
+const ROW_TOLERANCE_PX: f64 = 1e-9;
+
 /// The motion `a` when all four corners move by `(a, 0)` and the top and bottom corners lie
-/// on one right-image row each (see [`Patch::row_motion`]).
+/// on one right-image row each, within [`ROW_TOLERANCE_PX`] (see [`Patch::row_motion`]).
 fn row_motion(k: &[(Point, [f64; 2]); 4]) -> Option<f64> {
     let a = k[0].1[0];
-    let same = k.iter().all(|q| q.1 == [a, 0.0]);
-    (same && k[0].0[1] == k[1].0[1] && k[2].0[1] == k[3].0[1]).then_some(a)
+    let near = |x: f64, y: f64| (x - y).abs() <= ROW_TOLERANCE_PX;
+    let same = k.iter().all(|q| near(q.1[0], a) && near(q.1[1], 0.0));
+    (same && near(k[0].0[1], k[1].0[1]) && near(k[2].0[1], k[3].0[1])).then_some(a)
 }
 
 /// The [`Moments`] of the patch's pixels for shifts `shift` (pixels along and across the
@@ -696,6 +705,38 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A calibrated rig's motions carry the rectification's rounding (`-1 +- 3e-14`, as the
+    /// rendered videos' rig gives): such a patch still takes the row path, and one whose
+    /// corners really move differently does not.
+    #[test]
+    fn rounding_in_the_motions_keeps_the_row_path() {
+        let images = pair([0.03, -0.02, 20.0], None);
+        let rig = rig();
+        let rect = rig.rectifier();
+        let (left, right) = (Samples::new(&images[0]), Samples::new(&images[1]));
+        let plane = |p: [f64; 2]| 20.0 + 0.03 * p[0] - 0.02 * p[1];
+        let (patch, _) = patch_at(&left, &right, &rect, [150, 100], &plane).unwrap();
+        let a = patch.row_motion.unwrap();
+        let nudged = |da: [f64; 4], dy: f64| {
+            let mut k = patch.corners;
+            for (q, d) in k.iter_mut().zip(da) {
+                q.1[0] += d;
+            }
+            k[1].0[1] += dy;
+            row_motion(&k)
+        };
+        let kept = nudged([2.8e-14, -2.8e-14, -2.8e-14, 2.8e-14], 1e-12);
+        assert!(
+            kept.is_some_and(|b| (b - a).abs() < 1e-13),
+            "{kept:?} against {a}"
+        );
+        assert_eq!(nudged([0.0, 1e-6, 0.0, 0.0], 0.0), None);
+        assert_eq!(nudged([0.0; 4], 1e-6), None);
+        let mut k = patch.corners;
+        k[2].1[1] = 1e-6;
+        assert_eq!(row_motion(&k), None);
     }
 
     /// A flat face has nothing to align.
