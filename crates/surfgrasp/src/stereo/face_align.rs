@@ -122,14 +122,23 @@ impl Samples<'_> {
     }
 }
 
+/// The pixel cell of a coordinate on the image (`v >= 0`, as every sampled point is
+/// [`Samples::inside`]): `floor(v)`, which for a non-negative value is its truncation, one
+/// instruction where `f64::floor` without SSE 4.1 is a bit-manipulating routine (a tenth of
+/// the alignment's time).
+#[inline(always)]
+fn cell(v: f64) -> usize {
+    debug_assert!(v >= 0.0);
+    v as usize
+}
+
 /// [`Samples::with_gradient`] on the row-major `pixels` of an image `width` wide. The row
 /// terms share one interpolation's weights: columns `i - 1 .. i + 2` are blended between the
 /// two rows first.
 #[inline]
 fn with_gradient<T: Copy + Into<f64>>(pixels: &[T], width: usize, p: Point) -> (f64, f64, f64) {
-    let (x0, y0) = (p[0].floor(), p[1].floor());
-    let (fx, fy) = (p[0] - x0, p[1] - y0);
-    let (i, j) = (x0 as usize, y0 as usize);
+    let (i, j) = (cell(p[0]), cell(p[1]));
+    let (fx, fy) = (p[0] - i as f64, p[1] - j as f64);
     // Columns i - 1 .. i + 2 of rows j and j + 1 (one bounds check a row).
     let row = |b: usize| -> [f64; 4] {
         let r = &pixels[b * width + i - 1..b * width + i + 3];
@@ -494,9 +503,10 @@ fn row_moments<T: Copy + Into<f64>>(
         let x0 = tl.0[0] + t * (bl.0[0] - tl.0[0]) + shift[0] * a;
         let x1 = tr.0[0] + t * (br.0[0] - tr.0[0]) + shift[0] * a;
         let dx = (x1 - x0) / span;
-        let (j, fy) = (y.floor() as usize, y - y.floor());
-        let first = x0.min(x1).floor() as usize - 1;
-        let last = x0.max(x1).floor() as usize + 2;
+        let j = cell(y);
+        let fy = y - j as f64;
+        let first = cell(x0.min(x1)) - 1;
+        let last = cell(x0.max(x1)) + 2;
         if last - first >= ROW_SPAN {
             return None;
         }
@@ -508,7 +518,8 @@ fn row_moments<T: Copy + Into<f64>>(
         }
         for col in 0..patch.side {
             let x = x0 + col as f64 * dx;
-            let (i, fx) = (x.floor() as usize - first, x - x.floor());
+            let k = cell(x);
+            let (i, fx) = (k - first, x - k as f64);
             let lerp = |v: &[f64; ROW_SPAN], k: usize| (1.0 - fx) * v[k] + fx * v[k + 1];
             let v = lerp(&values, i);
             let gx = 0.5 * (lerp(&values, i + 1) - lerp(&values, i - 1));
