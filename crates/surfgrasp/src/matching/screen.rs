@@ -44,9 +44,16 @@ const REL: f32 = 1e-4;
 const ABS: f32 = 1e-30;
 /// Largest descriptor value magnitude the error bound is used for.
 const MAX_ABS: f32 = 1e15;
-/// Whether `v` is finite and within [`MAX_ABS`].
-fn bounded(v: f32) -> bool {
-    v.abs() <= MAX_ABS
+/// `|v|^2` of a descriptor, or `None` when one of its values is not finite or exceeds
+/// [`MAX_ABS`]. One pass, the test counted rather than short-circuited so that it compiles
+/// to vector compares (a query is tested once per search).
+fn bounded_norm(v: &[f32]) -> Option<f32> {
+    let (mut norm, mut outside) = (0f32, 0u32);
+    for &x in v {
+        norm += x * x;
+        outside += u32::from(!(x.abs() <= MAX_ABS));
+    }
+    (outside == 0).then_some(norm)
 }
 
 /// Largest `k` of [`Screen::candidates`] (a larger one is taken as this: fewer
@@ -72,14 +79,14 @@ impl Screen {
     /// The screen of `rows` (rows of `len` values), or `None` when a value is not finite or
     /// exceeds [`MAX_ABS`] (the full scan is then used).
     pub(super) fn new(rows: &[f32], len: usize) -> Option<Screen> {
-        if len == 0 || !rows.len().is_multiple_of(len) || !rows.iter().all(|&v| bounded(v)) {
+        if len == 0 || !rows.len().is_multiple_of(len) {
             return None;
         }
         let n = rows.len() / len;
         let mut upper = vec![f32::INFINITY; n.div_ceil(LANES) * LANES];
         let mut lower = vec![f32::NAN; upper.len()];
         for (j, row) in rows.chunks_exact(len).enumerate() {
-            let norm: f32 = row.iter().map(|v| v * v).sum();
+            let norm = bounded_norm(row)?;
             upper[j] = (1.0 + REL) * norm;
             lower[j] = (1.0 - REL) * norm;
         }
@@ -159,14 +166,12 @@ impl Screen {
         out: &mut Vec<usize>,
     ) -> bool {
         out.clear();
-        if k == 0
-            || q.len() != self.len
-            || dots.len() != self.stride()
-            || !q.iter().all(|&v| bounded(v))
-        {
+        if k == 0 || q.len() != self.len || dots.len() != self.stride() {
             return false;
         }
-        let qn: f32 = q.iter().map(|v| v * v).sum();
+        let Some(qn) = bounded_norm(q) else {
+            return false;
+        };
         let ends = ((1.0 + REL) * qn + ABS, (1.0 - REL) * qn - ABS);
         select(
             dots,
@@ -411,6 +416,10 @@ mod tests {
         assert!(screen.dots(&[0.5f32; 128], &q, &mut a));
         assert!(!screen.candidates(&q, &a, 2, &mut out));
         assert!(out.is_empty());
+        for v in [f32::NAN, -1e20] {
+            q[0] = v;
+            assert!(!screen.candidates(&q, &a, 2, &mut out), "{v}");
+        }
         assert!(!screen.candidates(&[0.5; 128], &a, 2, &mut out));
         // A row of dot products that is not this screen's is refused; rows that are not the
         // screen's give no products.
