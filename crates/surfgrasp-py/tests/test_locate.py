@@ -94,6 +94,12 @@ def test_plain_first_off_is_the_clis_whole_model(cli, sample):
     assert whole["params"]["locate"]["detect"]["plain_first"] is None
     assert first["params"]["locate"]["detect"]["plain_first"]["max_tilt_deg"] == 25.0
     assert whole["left"]["matches"] != first["left"]["matches"]
+    # Which features each view was matched against: the whole model's, or on the first look
+    # the target image's own, fewer.
+    keypoints = whole["target"]["keypoints"]
+    assert got.to_dict()["left"]["model_features"] == keypoints
+    assert whole["left"]["model_features"] == keypoints
+    assert 0 < first["left"]["model_features"] < keypoints
     for r in (whole, first):
         assert np.linalg.norm(np.subtract(r["camera_xyz_m"], truth["camera_xyz_m"])) < 1e-3
 

@@ -222,6 +222,10 @@ impl fmt::Display for Miss {
 pub struct Detection {
     /// Ratio-test matches.
     pub matches: Vec<Match>,
+    /// How many of the model's features were matched against the scene: all of them, the
+    /// target image's own alone when the first look is kept ([`DetectParams::plain_first`]),
+    /// or those a track follows. `matches` is out of these.
+    pub model_features: usize,
     /// Indices into `matches` of the homography's inliers.
     pub inliers: Vec<usize>,
     /// RMS reprojection error of the inliers in the scene, pixels.
@@ -231,11 +235,12 @@ pub struct Detection {
 }
 
 impl Detection {
-    fn not_found(miss: Miss, matches: Vec<Match>, inliers: Vec<usize>, rms: Option<f64>) -> Self {
+    fn not_found(miss: Miss, matches: Vec<Match>, model_features: usize) -> Self {
         Detection {
             matches,
-            inliers,
-            inlier_rms_px: rms,
+            model_features,
+            inliers: Vec::new(),
+            inlier_rms_px: None,
             outcome: Err(miss),
         }
     }
@@ -332,7 +337,10 @@ fn first_look(model: &TargetModel, scene: &Features, params: &DetectParams) -> F
         return FirstLook::NotTaken;
     };
     let matches = match_first_features(&model.features, scene, &params.matching, plain);
-    let d = verify(model, scene, matches, params);
+    let d = Detection {
+        model_features: plain,
+        ..verify(model, scene, matches, params)
+    };
     let centre = [
         (model.width as f64 - 1.0) / 2.0,
         (model.height as f64 - 1.0) / 2.0,
@@ -378,7 +386,7 @@ pub fn verify(
             found: matches.len(),
             needed: need,
         };
-        return Detection::not_found(miss, matches, Vec::new(), None);
+        return Detection::not_found(miss, matches, model.features.len());
     }
     let point = |k: surfgrasp_surf::Keypoint| [k.x as f64, k.y as f64];
     let src: Vec<Point> = matches
@@ -397,7 +405,7 @@ pub fn verify(
         .collect();
     let outline = target_corners(model.width, model.height);
     let Some(r) = ransac_within(&src, &dst, Some(&sigma), &params.ransac, &outline) else {
-        return Detection::not_found(Miss::NoHomography, matches, Vec::new(), None);
+        return Detection::not_found(Miss::NoHomography, matches, model.features.len());
     };
     let (inl, rms) = (r.inliers, Some(r.rms_px));
     let checked = check_consensus(inl.len(), matches.len(), need, params)
@@ -405,6 +413,7 @@ pub fn verify(
         .and_then(|o| check_spread(model, &src, &inl, params).map(|()| o));
     Detection {
         matches,
+        model_features: model.features.len(),
         inliers: inl,
         inlier_rms_px: rms,
         outcome: checked,

@@ -364,6 +364,8 @@ fn match_json_contract_and_saved_model() {
             && v["matches"].as_u64().unwrap() >= v["inliers"].as_u64().unwrap()
     );
     assert!(v["inlier_rms_px"].as_f64().unwrap() < 3.0);
+    // `match` compares every feature of the model (no first look on the image's own).
+    assert_eq!(v["model_features"], v["target"]["keypoints"]);
     assert_eq!(v["homography"].as_array().unwrap().len(), 3);
     assert_eq!(v["corners"].as_array().unwrap().len(), 4);
     assert_eq!(v["center"].as_array().unwrap().len(), 2);

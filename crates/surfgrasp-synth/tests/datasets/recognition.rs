@@ -234,7 +234,8 @@ fn the_first_look_on_the_image_features() {
         let (c, t) = (det.center().expect("found"), h.apply(centre).unwrap());
         let e = (c[0] - t[0]).hypot(c[1] - t[1]);
         assert!(e < 1.0, "tilt {tilt}: centre error {e} px");
-        took_first_look.push(det.matches.iter().all(|m| m.target < plain));
+        let own_only = det.matches.iter().all(|m| m.target < plain);
+        took_first_look.push((det.model_features, own_only));
         let unreachable = PlainFirst {
             min_inliers: usize::MAX,
             ..PlainFirst::default()
@@ -250,8 +251,9 @@ fn the_first_look_on_the_image_features() {
     }
     assert_eq!(
         took_first_look,
-        [true, false],
-        "kept on the first look: the frontal view, not the one at 50 degrees"
+        [(plain, true), (model.features.len(), false)],
+        "kept on the first look (its matches of the image's own features, out of those alone): \
+         the frontal view, not the one at 50 degrees"
     );
     let Some(dir) = dataset::require("opencv-box") else {
         return;

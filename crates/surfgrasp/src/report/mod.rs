@@ -72,6 +72,10 @@ pub struct DetectionReport {
     pub reason: Option<String>,
     /// Ratio-test matches.
     pub matches: usize,
+    /// How many of the target model's features were matched against the view (`matches` is
+    /// out of these): all, or the target image's own when the first look on them was kept,
+    /// or those a tracked frame follows.
+    pub model_features: usize,
     /// Homography inliers.
     pub inliers: usize,
     pub inlier_rms_px: Option<f64>,
@@ -97,6 +101,7 @@ impl DetectionReport {
             found: d.is_found(),
             reason,
             matches: d.matches.len(),
+            model_features: d.model_features,
             inliers: d.inliers.len(),
             inlier_rms_px: d.inlier_rms_px,
             homography: d.homography().map(|h| h.rows()),

@@ -293,6 +293,7 @@ pub fn transfer(
     };
     let detection = Detection {
         matches: other.matches.clone(),
+        model_features: other.model_features,
         inliers: agree,
         inlier_rms_px: None,
         outcome: Ok(Outline::new(h_other, corners, centre)),
