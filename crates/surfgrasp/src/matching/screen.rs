@@ -48,12 +48,12 @@ const MAX_ABS: f32 = 1e15;
 /// [`MAX_ABS`]. One pass, the test counted rather than short-circuited so that it compiles
 /// to vector compares (a query is tested once per search).
 fn bounded_norm(v: &[f32]) -> Option<f32> {
-    let (mut norm, mut outside) = (0f32, 0u32);
+    let (mut norm, mut within) = (0f32, 0usize);
     for &x in v {
         norm += x * x;
-        outside += u32::from(!(x.abs() <= MAX_ABS));
+        within += usize::from(x.abs() <= MAX_ABS);
     }
-    (outside == 0).then_some(norm)
+    (within == v.len()).then_some(norm)
 }
 
 /// Largest `k` of [`Screen::candidates`] (a larger one is taken as this: fewer
