@@ -683,15 +683,23 @@ mod tests {
         );
     }
 
-    /// A rectified rig's patches take the row path, which gives the general path's sums.
-    #[test]
-    fn the_row_path_sums_as_the_general_one() {
+    /// The views of a slanted plane seen by the rectified test rig, and the patch at left
+    /// pixel (150, 100).
+    fn slanted_patch() -> ([GrayImage; 2], Patch) {
         let images = pair([0.03, -0.02, 20.0], None);
         let rig = rig();
         let rect = rig.rectifier();
         let (left, right) = (Samples::new(&images[0]), Samples::new(&images[1]));
         let plane = |p: [f64; 2]| 20.0 + 0.03 * p[0] - 0.02 * p[1];
-        let (mut patch, _) = patch_at(&left, &right, &rect, [150, 100], &plane).unwrap();
+        let (patch, _) = patch_at(&left, &right, &rect, [150, 100], &plane).unwrap();
+        (images, patch)
+    }
+
+    /// A rectified rig's patches take the row path, which gives the general path's sums.
+    #[test]
+    fn the_row_path_sums_as_the_general_one() {
+        let (images, mut patch) = slanted_patch();
+        let right = Samples::new(&images[1]);
         assert!(patch.row_motion.is_some());
         for shift in [[0.0, 0.0], [0.37, -0.21], [-1.2, 0.8]] {
             let fast = moments(&right, &patch, shift);
@@ -723,12 +731,7 @@ mod tests {
     /// corners really move differently does not.
     #[test]
     fn rounding_in_the_motions_keeps_the_row_path() {
-        let images = pair([0.03, -0.02, 20.0], None);
-        let rig = rig();
-        let rect = rig.rectifier();
-        let (left, right) = (Samples::new(&images[0]), Samples::new(&images[1]));
-        let plane = |p: [f64; 2]| 20.0 + 0.03 * p[0] - 0.02 * p[1];
-        let (patch, _) = patch_at(&left, &right, &rect, [150, 100], &plane).unwrap();
+        let (_, patch) = slanted_patch();
         let a = patch.row_motion.unwrap();
         let nudged = |da: [f64; 4], dy: f64| {
             let mut k = patch.corners;
