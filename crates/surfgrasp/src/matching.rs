@@ -427,9 +427,7 @@ pub fn match_features_preferring(
     params: &MatchParams,
     preferred: usize,
 ) -> Vec<Match> {
-    let mut out = ratio_matches(target, scene, params, 0..target.len());
-    keep_one_per_scene_feature(&mut out, preferred);
-    cross_checked(out, target, scene, params)
+    matches_of(target, scene, params, 0..target.len(), preferred)
 }
 
 /// [`match_features_preferring`] for the first `count` target features alone: exactly its
@@ -441,8 +439,20 @@ pub fn match_first_features(
     params: &MatchParams,
     count: usize,
 ) -> Vec<Match> {
-    let mut out = ratio_matches(target, scene, params, 0..count.min(target.len()));
-    keep_one_per_scene_feature(&mut out, count);
+    matches_of(target, scene, params, 0..count.min(target.len()), count)
+}
+
+/// The ratio-test matches of the target features `span`, one per scene feature (the first
+/// `preferred` target features winning), cross-checked when asked.
+fn matches_of(
+    target: &Features,
+    scene: &Features,
+    params: &MatchParams,
+    span: std::ops::Range<usize>,
+    preferred: usize,
+) -> Vec<Match> {
+    let mut out = ratio_matches(target, scene, params, span);
+    keep_one_per_scene_feature(&mut out, preferred);
     cross_checked(out, target, scene, params)
 }
 
