@@ -1,4 +1,7 @@
-//! `surfgrasp bench`: detect+describe timings, medians over repeated runs after a warm-up.
+//! `surfgrasp bench`: detect+describe timings, medians over repeated runs after a warm-up;
+//! `locate` on the built-in sample, and a rendered video as a stream ([`stream`]).
+
+mod stream;
 
 use std::path::PathBuf;
 
@@ -34,6 +37,12 @@ pub struct BenchArgs {
     /// one run, e.g. 1,4,16,64
     #[arg(long, requires = "locate", value_name = "N,...", value_delimiter = ',')]
     pub targets: Vec<usize>,
+    /// Time a video made by `synth --sequence` (its manifest.json) as one stream, with
+    /// tracking and with `--no-tracking` one after the other in each of `--runs` rounds (after
+    /// one untimed round): per round the medians over the frames with and without the target,
+    /// the ratios between the modes, and both modes' errors against the truth
+    #[arg(long, value_name = "MANIFEST", conflicts_with_all = ["locate", "image"])]
+    pub stream: Option<PathBuf>,
     #[command(flatten)]
     pub surf: SurfArgs,
 }
@@ -196,6 +205,11 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    if let Some(manifest) = &a.stream {
+        let report = stream::bench_stream(manifest, &a.surf.params(), a.runs)?;
+        println!("{}", json!({ "stream": report }));
+        return Ok(());
+    }
     if a.locate && !a.targets.is_empty() {
         return bench_targets(&a);
     }

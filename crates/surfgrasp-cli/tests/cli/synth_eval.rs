@@ -620,3 +620,81 @@ fn a_rendered_sequence_is_located_frame_by_frame_against_its_truth() {
     assert_eq!(v["summary"]["found"], 14, "{}", v["summary"]);
     assert_eq!(v["summary"]["false_positives"], 0, "{}", v["summary"]);
 }
+
+/// `bench --stream` on a rendered video: both modes find every frame with the target and no
+/// other, `--no-tracking` tracks none and tracking every frame that follows a found one but
+/// the first, the errors are those `eval` measures for the stream, each ratio is the quotient
+/// of the medians it reports, and the rounds agree. A set that is not a video, or no set at
+/// all, is refused naming the file.
+#[test]
+fn bench_stream_times_a_video_with_and_without_tracking() {
+    let tmp = temp_dir();
+    let d = tmp.path().join("seq");
+    ok(&["synth", "--out", s(&d), "--sequence", "16", "--seed", "5"]);
+    let manifest = d.join("manifest.json");
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    let present: Vec<bool> = m["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["present"].as_bool().unwrap())
+        .collect();
+    let in_view = present.iter().filter(|&&p| p).count();
+    // Tracked at most where the frame before was found; not where the target comes back.
+    let followable = (1..16).filter(|&i| present[i] && present[i - 1]).count();
+    let out = ok(&[
+        "--threads",
+        "2",
+        "bench",
+        "--stream",
+        s(&manifest),
+        "--runs",
+        "1",
+    ]);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let b = &v["stream"];
+    assert_eq!(b["frames"], 16);
+    assert_eq!(b["present"], in_view);
+    assert_eq!(b["rounds"], 1);
+    assert_eq!(b["identical_rounds"], true);
+    for mode in ["tracking", "no_tracking"] {
+        assert_eq!(b[mode]["found"], in_view, "{mode}: {b}");
+        assert_eq!(b[mode]["false_positives"], 0, "{mode}");
+        assert_eq!(b[mode]["error_mm"]["n"], in_view, "{mode}");
+        assert!(b[mode]["error_mm"]["max"].as_f64().unwrap() < 2.0, "{mode}");
+    }
+    assert_eq!(b["no_tracking"]["tracked"], 0);
+    let tracked = b["tracking"]["tracked"].as_u64().unwrap() as usize;
+    assert!(
+        tracked <= followable && tracked + 2 >= followable,
+        "{tracked} of {followable}"
+    );
+    // `eval` runs a sequence as one tracking stream: the same errors.
+    let e: Value = serde_json::from_str(&ok(&["eval", s(&manifest), "--json"])).unwrap();
+    assert_eq!(
+        b["tracking"]["error_mm"]["median"],
+        e["summary"]["error_mm"]["median"]
+    );
+    let (t, n) = (&b["tracking"]["rounds"][0], &b["no_tracking"]["rounds"][0]);
+    let f = |v: &Value| v.as_f64().unwrap();
+    let found = f(&n["present_total"]);
+    for (ratio, part) in [
+        ("tracking_over_no_tracking", f(&t["present_total"])),
+        ("absent_over_found_no_tracking", f(&t["absent_total"])),
+    ] {
+        let r = f(&b["ratios"][ratio]["rounds"][0]);
+        assert!((r - part / found).abs() <= 1e-12 * r, "{ratio}: {r}");
+    }
+    let err = |k: &str| f(&b[k]["error_mm"]["median"]);
+    let r = f(&b["ratios"]["error_tracking_over_no_tracking"]);
+    assert!((r - err("tracking") / err("no_tracking")).abs() <= 1e-12 * r);
+
+    let mut not_video = m.clone();
+    not_video.as_object_mut().unwrap().remove("pairs");
+    let still = d.join("still.json");
+    std::fs::write(&still, not_video.to_string()).unwrap();
+    let out = run(&["bench", "--stream", s(&still), "--runs", "1"]);
+    crate::common::failure(&out, "still.json", "not a video");
+    let out = run(&["bench", "--stream", s(&d.join("none.json")), "--runs", "1"]);
+    crate::common::failure(&out, "none.json", "");
+}

@@ -166,24 +166,24 @@ fn v3(a: Option<[f64; 3]>) -> Option<Vector3<f64>> {
     a.map(Vector3::from)
 }
 
-/// Runs `locate` on every scene of a manifest (scenes in parallel, or a sequence's frames in
-/// order as a stream; results in manifest order)
-/// with the manifest's rig, or with `rig_files` when given (a calibrated rig, to measure what
-/// calibration costs in accuracy). `progress` is called once per scene.
-pub fn evaluate(
+/// The manifest at `manifest_path`, the folder its paths are relative to, and a locator of its
+/// target or targets (each with the manifest's face size) with the manifest's rig and robot,
+/// or with `rig_files` when given.
+pub fn manifest_locator(
     manifest_path: &Path,
     rig_files: Option<&[std::path::PathBuf]>,
     params: &LocateParams,
     surf: &surfgrasp_surf::SurfParams,
-    progress: &(dyn Fn() + Sync),
-) -> Result<(Manifest, Vec<SceneResult>)> {
+) -> Result<(Manifest, std::path::PathBuf, Locator)> {
     let m = Manifest::load(manifest_path)?;
-    let base = manifest_path.parent().unwrap_or(Path::new("."));
-    let rig = match rig_files {
+    let base = manifest_path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let mut rig = match rig_files {
         Some(files) => load_rig(files)?,
         None => load_rig(&[base.join(&m.rig)])?,
     };
-    let mut rig = rig;
     rig.robot = Some(load_robot(base.join(&m.robot))?);
     let mut models = Vec::new();
     let files: Vec<(Option<String>, String)> = match m.targets.is_empty() {
@@ -200,9 +200,24 @@ pub fn evaluate(
         model.name = name;
         models.push(model);
     }
-    let several = !m.targets.is_empty();
     let locator =
         Locator::with_targets(models, rig, params.clone())?.with_rig_name("the manifest's rig");
+    Ok((m, base, locator))
+}
+
+/// Runs `locate` on every scene of a manifest (scenes in parallel, or a sequence's frames in
+/// order as a stream; results in manifest order)
+/// with the manifest's rig, or with `rig_files` when given (a calibrated rig, to measure what
+/// calibration costs in accuracy). `progress` is called once per scene.
+pub fn evaluate(
+    manifest_path: &Path,
+    rig_files: Option<&[std::path::PathBuf]>,
+    params: &LocateParams,
+    surf: &surfgrasp_surf::SurfParams,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Manifest, Vec<SceneResult>)> {
+    let (m, base, locator) = manifest_locator(manifest_path, rig_files, params, surf)?;
+    let several = !m.targets.is_empty();
     let names = several.then(|| locator.target_names().to_vec());
     let score = |s: &ManifestScene, f: &Frame| {
         let mut r = score(s, f);
@@ -235,8 +250,8 @@ pub fn evaluate(
     Ok((m, rows))
 }
 
-/// One scene's result against its truth.
-fn score(s: &ManifestScene, run: &Frame) -> SceneResult {
+/// One scene's result against its truth (its objects' left to [`score_objects`]).
+pub fn score(s: &ManifestScene, run: &Frame) -> SceneResult {
     let (loc, time_ms) = (&run.localisation, run.timing.total);
     let found = loc.found();
     let camera = found.map(|f| f.camera_xyz);
