@@ -94,6 +94,11 @@ impl Manifest {
         serde_json::from_str(&text)
             .map_err(|e| Error::file(path.display(), format!("not a synth manifest: {e}")))
     }
+
+    /// The folder the paths of the manifest at `path` are relative to.
+    pub fn folder(path: &Path) -> &Path {
+        path.parent().unwrap_or(Path::new("."))
+    }
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {

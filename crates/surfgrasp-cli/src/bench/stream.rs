@@ -105,8 +105,7 @@ pub struct StreamBench {
 /// Runs the benchmark on the sequence at `manifest` (see the module documentation): `rounds`
 /// timed rounds after one untimed one.
 pub fn bench_stream(manifest: &Path, surf: &SurfParams, rounds: usize) -> Result<StreamBench> {
-    let tracking = LocateParams::default();
-    let (m, base, with) = manifest_locator(manifest, None, &tracking, surf)?;
+    let m = Manifest::load(manifest)?;
     anyhow::ensure!(
         m.pairs.is_some(),
         "{}: not a video (the manifest lists no pairs): bench --stream times a set made by synth --sequence",
@@ -117,6 +116,9 @@ pub fn bench_stream(manifest: &Path, surf: &SurfParams, rounds: usize) -> Result
         "{}: no frame of the video holds the target",
         manifest.display()
     );
+    // Checked before the models are built: a refused set costs nothing.
+    let (base, tracking) = (Manifest::folder(manifest), LocateParams::default());
+    let with = manifest_locator(&m, base, None, &tracking, surf)?;
     let untracked = LocateParams {
         stream_tracking: false,
         ..tracking
@@ -127,7 +129,7 @@ pub fn bench_stream(manifest: &Path, surf: &SurfParams, rounds: usize) -> Result
     let mut runs: [Vec<Vec<FrameRun>>; 2] = [Vec::new(), Vec::new()];
     for _ in 0..rounds + 1 {
         for (k, locator) in [&with, &without].into_iter().enumerate() {
-            runs[k].push(run_video(locator, &m, &base)?);
+            runs[k].push(run_video(locator, &m, base)?);
         }
     }
     let identical = runs
@@ -216,7 +218,7 @@ fn run_medians(run: &[FrameRun]) -> RunMedians {
 fn mode_report(runs: &[Vec<FrameRun>]) -> ModeReport {
     let first = &runs[0];
     let rounds: Vec<RunMedians> = runs.iter().map(|r| run_medians(r)).collect();
-    let over = |f: fn(&RunMedians) -> Option<f64>| median(rounds.iter().filter_map(f));
+    let over = |f: fn(&RunMedians) -> f64| median(rounds.iter().map(f)).unwrap_or(f64::NAN);
     let errors: Vec<f64> = first.iter().filter_map(|f| f.error_mm).collect();
     ModeReport {
         found: first.iter().filter(|f| f.found && f.present).count(),
@@ -224,13 +226,12 @@ fn mode_report(runs: &[Vec<FrameRun>]) -> ModeReport {
         tracked: first.iter().filter(|f| f.tracked).count(),
         error_mm: Stats::of(&errors),
         median_ms: RunMedians {
-            present_total: over(|r| Some(r.present_total)).unwrap_or(f64::NAN),
-            present_features: over(|r| Some(r.present_features)).unwrap_or(f64::NAN),
+            present_total: over(|r| r.present_total),
+            present_features: over(|r| r.present_features),
             present_recognition_triangulation_pose: over(|r| {
-                Some(r.present_recognition_triangulation_pose)
-            })
-            .unwrap_or(f64::NAN),
-            absent_total: over(|r| r.absent_total),
+                r.present_recognition_triangulation_pose
+            }),
+            absent_total: median(rounds.iter().filter_map(|r| r.absent_total)),
         },
         rounds,
     }

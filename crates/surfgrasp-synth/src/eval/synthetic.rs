@@ -166,20 +166,16 @@ fn v3(a: Option<[f64; 3]>) -> Option<Vector3<f64>> {
     a.map(Vector3::from)
 }
 
-/// The manifest at `manifest_path`, the folder its paths are relative to, and a locator of its
-/// target or targets (each with the manifest's face size) with the manifest's rig and robot,
-/// or with `rig_files` when given.
+/// A locator of manifest `m`'s target or targets (each with the manifest's face size) with its
+/// rig and robot, or with `rig_files` when given; `base` is the folder its paths are relative
+/// to ([`Manifest::folder`]).
 pub fn manifest_locator(
-    manifest_path: &Path,
+    m: &Manifest,
+    base: &Path,
     rig_files: Option<&[std::path::PathBuf]>,
     params: &LocateParams,
     surf: &surfgrasp_surf::SurfParams,
-) -> Result<(Manifest, std::path::PathBuf, Locator)> {
-    let m = Manifest::load(manifest_path)?;
-    let base = manifest_path
-        .parent()
-        .unwrap_or(Path::new("."))
-        .to_path_buf();
+) -> Result<Locator> {
     let mut rig = match rig_files {
         Some(files) => load_rig(files)?,
         None => load_rig(&[base.join(&m.rig)])?,
@@ -200,9 +196,7 @@ pub fn manifest_locator(
         model.name = name;
         models.push(model);
     }
-    let locator =
-        Locator::with_targets(models, rig, params.clone())?.with_rig_name("the manifest's rig");
-    Ok((m, base, locator))
+    Ok(Locator::with_targets(models, rig, params.clone())?.with_rig_name("the manifest's rig"))
 }
 
 /// Runs `locate` on every scene of a manifest (scenes in parallel, or a sequence's frames in
@@ -216,7 +210,9 @@ pub fn evaluate(
     surf: &surfgrasp_surf::SurfParams,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Manifest, Vec<SceneResult>)> {
-    let (m, base, locator) = manifest_locator(manifest_path, rig_files, params, surf)?;
+    let m = Manifest::load(manifest_path)?;
+    let base = Manifest::folder(manifest_path);
+    let locator = manifest_locator(&m, base, rig_files, params, surf)?;
     let several = !m.targets.is_empty();
     let names = several.then(|| locator.target_names().to_vec());
     let score = |s: &ManifestScene, f: &Frame| {
