@@ -714,11 +714,13 @@ impl Locator {
         let (lf, rf) = (l?, r?);
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
-        // Matched only against the features it was found by (when the memory says so); the
-        // matches then name the whole model's features. Those are all matched: a first look
-        // on the image's own features would drop the tilted views' the track kept.
+        // Matched only against the features it was found by and the image's own (when the
+        // memory says so); the matches then name the whole model's features. Those are all
+        // matched: a first look on the image's own features would drop the tilted views' the
+        // track kept.
         let params = self.whole_model();
-        let mut loc = match &track.model_features {
+        let matched = track.matched(self.model());
+        let mut loc = match &matched {
             None => {
                 localisation::localise_on_images(self.model(), (&lf, &rf), images, &rig, &params)
             }
@@ -737,7 +739,7 @@ impl Locator {
         if loc.found().is_none() || !firm {
             return Ok(None);
         }
-        if let Some(ids) = &track.model_features {
+        if let Some(ids) = &matched {
             for d in [&mut loc.evidence.left, &mut loc.evidence.right] {
                 for m in &mut d.matches {
                     m.target = ids[m.target];
@@ -832,10 +834,11 @@ impl StreamMemory {
         }
     }
 
-    /// The model features the next frame's tracking matches, after `frame` found the target,
-    /// and the reference inlier count. After a full detection: its inliers' features, and its
-    /// inlier count. After a tracked frame: the same features again, while matching only them
-    /// keeps at least two thirds of that support (a turning face shows features the set
+    /// The model features the next frame's tracking expects (and matches, with the target
+    /// image's own: [`Track::matched`]), after `frame` found the target, and the reference
+    /// inlier count. After a full detection: its inliers' features, and its inlier count.
+    /// After a tracked frame: the same features again, while tracking keeps at least two
+    /// thirds of that support (a turning face shows features the set
     /// lacks); otherwise the whole model, once, to renew them. (At half the support, with
     /// only the keypoints near the set's expected features described, the rendered video kept
     /// a set of 84 features for seven frames, on about 36 inliers where the whole model gave

@@ -29,8 +29,10 @@ const EXPECTED_SCALE_FACTOR: f32 = 2.0;
 pub(super) struct Track {
     pub(super) corners: [[Point; 4]; 2],
     pub(super) velocity: [[Point; 4]; 2],
-    /// The model features to match next: those that were inliers in either view (increasing
-    /// indices), or `None` for the whole model.
+    /// The model features it was found by: those that were inliers in either view
+    /// (increasing indices), or `None` for the whole model. Keypoints are described only
+    /// where these should appear ([`Track::expected`]); they are matched against these and
+    /// the target image's own ([`Track::matched`]).
     pub(super) model_features: Option<Vec<usize>>,
     /// The weaker view's inliers when the whole model was last matched.
     pub(super) reference_inliers: usize,
@@ -114,7 +116,22 @@ impl Track {
         }
     }
 
-    /// Where view `v` should show the model features the track matches: each one mapped by
+    /// The model features a tracked frame's keypoints are matched against (increasing
+    /// indices; `None`: the whole model): those it was found by and every feature of the
+    /// target image itself (the first [`TargetModel::plain_features`]). Matching is a small
+    /// part of a tracked frame. Without the image's own features, a described keypoint whose
+    /// own model feature was not an inlier before can only match another feature, or none:
+    /// with the target's size given, the tracked centre's median error was 12 % above a full
+    /// detection's on nine rendered videos with strong tilt, blur or noise, and 6 % with them
+    /// (docs/measurements.md).
+    pub(super) fn matched(&self, model: &TargetModel) -> Option<Vec<usize>> {
+        let ids = self.model_features.as_ref()?;
+        let plain = model.plain_features.unwrap_or(model.features.len());
+        let tilted = ids.iter().copied().filter(|&i| i >= plain);
+        Some((0..plain).chain(tilted).collect())
+    }
+
+    /// Where view `v` should show the model features the track was found by: each one mapped by
     /// the homography of the target's corners onto the predicted outline. `None` when the
     /// track matches the whole model (its features cover the face, so no keypoint would be
     /// left out), the predicted outline has no homography, or no feature maps in front of it.
@@ -452,6 +469,43 @@ mod tests {
         assert_eq!(track(Some(2.5)).radius(0), EXPECTED_RADIUS_PX);
         assert_eq!(track(Some(9.0)).radius(1), 18.0);
         assert!((track(None).radius(0) - (0.12 * 200.0 + 16.0)).abs() < 1e-12);
+    }
+
+    /// A tracked frame matches the features it was found by and all of the target image's
+    /// own (the first `plain_features`), each once and in increasing order; the whole model
+    /// when the track names none; all of a model without tilted views.
+    #[test]
+    fn a_track_matches_its_features_and_the_images_own() {
+        let model = |plain_features| TargetModel {
+            width: 40,
+            height: 30,
+            params: Default::default(),
+            features: surfgrasp_surf::Features {
+                keypoints: vec![keypoint(1.0, 1.0, 1.0, 1); 10],
+                descriptor_len: 0,
+                descriptors: Vec::new(),
+            },
+            target_size_m: None,
+            plain_features,
+            name: None,
+        };
+        let track = |model_features| Track {
+            corners: [[[0.0; 2]; 4]; 2],
+            velocity: [[[0.0; 2]; 4]; 2],
+            model_features,
+            reference_inliers: 0,
+            miss_px: None,
+        };
+        let found_by = Some(vec![1, 3, 6, 8]);
+        assert_eq!(
+            track(found_by.clone()).matched(&model(Some(5))),
+            Some(vec![0, 1, 2, 3, 4, 6, 8])
+        );
+        assert_eq!(
+            track(found_by).matched(&model(None)),
+            Some((0..10).collect())
+        );
+        assert_eq!(track(None).matched(&model(Some(5))), None);
     }
 
     /// The region is the box of the expected positions grown by the radius, in the window's

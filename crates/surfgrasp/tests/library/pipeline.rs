@@ -323,7 +323,17 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
         .iter()
         .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
         .collect();
+    // Its keypoints are matched against those features and every one of the target image's
+    // own: some of its inliers are image features the full detection did not count.
+    let plain = model.plain_features.expect("a model with tilted views");
     let before = &tracked[1].localisation.evidence;
+    let extra: Vec<usize> = [&before.left, &before.right]
+        .iter()
+        .flat_map(|d| d.inliers.iter().map(|&i| d.matches[i].target))
+        .filter(|t| !inlier_features.contains(t))
+        .collect();
+    assert!(!extra.is_empty());
+    assert!(extra.iter().all(|&t| t < plain), "{extra:?}");
     for (v, seen) in [&before.left, &before.right].into_iter().enumerate() {
         let h = seen.outline().expect("found").homography;
         let expected: Vec<[f64; 2]> = inlier_features
