@@ -838,9 +838,9 @@ impl StreamMemory {
     /// image's own: [`Track::matched`]), after `frame` found the target, and the reference
     /// inlier count. After a full detection: its inliers' features, and its inlier count.
     /// After a tracked frame: the same features again, while tracking keeps at least two
-    /// thirds of that support (a turning face shows features the set
-    /// lacks); otherwise the whole model, once, to renew them. (At half the support, with
-    /// only the keypoints near the set's expected features described, the rendered video kept
+    /// thirds of that support (a turning face shows features the set lacks); otherwise the
+    /// whole model, once, to renew them. (At half the support, with only the keypoints near
+    /// the set's expected features described, the rendered video kept
     /// a set of 84 features for seven frames, on about 36 inliers where the whole model gave
     /// 65, and the median error grew by a tenth.) The set is not narrowed to a tracked
     /// frame's own inliers: they are a part of it, and dropping the rest would lose the
