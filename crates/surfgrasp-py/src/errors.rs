@@ -44,7 +44,8 @@ pub fn to_py(e: LibError) -> PyErr {
         | LibError::FeaturelessTarget { .. } => PyValueError::new_err(msg),
         LibError::Camera { .. }
         | LibError::ImagesDiffer { .. }
-        | LibError::NotCalibratedSize { .. } => CalibrationError::new_err(msg),
+        | LibError::NotCalibratedSize { .. }
+        | LibError::StreamSizeChanged { .. } => CalibrationError::new_err(msg),
         _ => Error::new_err(msg),
     }
 }

@@ -85,6 +85,17 @@ pub enum Error {
         view: View,
         calibrated: (usize, usize),
     },
+    /// A stream's image whose size is not that of the stream's first image of its view, when
+    /// the rig gives no calibration size: one camera matrix cannot hold for both sizes.
+    #[error("{image}: image is {}x{} px but the stream's first {view} image, {first}, is {}x{} and {rig} gives no calibration size, so its camera matrix cannot fit both", size.0, size.1, first_size.0, first_size.1)]
+    StreamSizeChanged {
+        image: String,
+        size: (usize, usize),
+        first: String,
+        first_size: (usize, usize),
+        rig: String,
+        view: View,
+    },
     /// A pixel buffer that does not hold `width * height` pixels.
     #[error("{}a {width}x{height} image needs {} pixels, got {actual}", context.as_deref().map(|c| format!("{c}: ")).unwrap_or_default(), width * height)]
     PixelCount {

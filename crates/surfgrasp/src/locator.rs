@@ -29,6 +29,7 @@ use surfgrasp_surf::Features;
 
 use crate::error::{Error, Result};
 use crate::features;
+use crate::geometry::View;
 use crate::identities::Identities;
 use crate::image_io::{load_gray, GrayImage};
 use crate::localisation::{
@@ -634,6 +635,7 @@ impl Locator {
         names: [&str; 2],
         memory: &StreamMemory,
     ) -> Result<Frame> {
+        self.check_stream_size(images, names, memory)?;
         let mut tried = None;
         let tracking = self.params.stream_tracking
             && self.targets.len() == 1
@@ -657,6 +659,37 @@ impl Locator {
             frame.timing.total += ms;
         }
         Ok(frame)
+    }
+
+    /// An error when a view's camera has no calibration size (it takes each image's) and
+    /// `images` differ in size from the stream's first pair: a stream's camera does not
+    /// change its resolution under one camera matrix, and a position from the wrong one would
+    /// be confidently wrong (half the size, twice the distance).
+    fn check_stream_size(
+        &self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        memory: &StreamMemory,
+    ) -> Result<()> {
+        let Some(first) = &memory.first_images else {
+            return Ok(());
+        };
+        let cameras = [&self.rig.left, &self.rig.right];
+        for (v, view) in [View::Left, View::Right].into_iter().enumerate() {
+            let size = (images[v].width(), images[v].height());
+            let first_size = (first[v].width, first[v].height);
+            if (cameras[v].width, cameras[v].height) == (0, 0) && size != first_size {
+                return Err(Error::StreamSizeChanged {
+                    image: names[v].to_string(),
+                    size,
+                    first: first[v].name.clone(),
+                    first_size,
+                    rig: self.rig_name.clone(),
+                    view,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The features of `image`'s window `(x0, y0, w, h)`, in the whole image's pixels. With
@@ -799,6 +832,8 @@ struct StreamMemory {
     /// Frames tracked since the last full detection, and the instances that one found.
     since_full: usize,
     full_instances: usize,
+    /// The first pair located, whose sizes a rig without calibration sizes then holds to.
+    first_images: Option<[ImageInfo; 2]>,
 }
 
 impl StreamMemory {
@@ -813,6 +848,7 @@ impl StreamMemory {
             identities: Identities::default(),
             since_full: 0,
             full_instances: 0,
+            first_images: None,
         }
     }
 
@@ -873,6 +909,9 @@ impl StreamMemory {
     /// giving its instances their track ids.
     fn record(&mut self, frame: Option<&mut Frame>) {
         let Some(frame) = frame else { return };
+        if self.first_images.is_none() {
+            self.first_images = Some(frame.images.clone());
+        }
         self.identities.assign(&mut frame.objects.objects);
         if frame.tracked {
             self.since_full += 1;

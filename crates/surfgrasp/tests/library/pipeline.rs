@@ -59,6 +59,60 @@ fn the_second_look_runs_only_when_wanted_and_allowed() {
 }
 
 #[test]
+fn a_stream_holds_a_rig_without_calibration_sizes_to_its_first_pair() {
+    use surfgrasp::StereoPair;
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let mut rig = s.rig.clone();
+    for cam in [&mut rig.left, &mut rig.right] {
+        (cam.width, cam.height) = (0, 0);
+    }
+    let (wide_l, wide_r) = (s.left.upsampled_2x(), s.right.upsampled_2x());
+    let pair = |wide: bool, n: usize| {
+        let (l, r) = match wide {
+            true => (wide_l.clone(), wide_r.clone()),
+            false => (s.left.clone(), s.right.clone()),
+        };
+        Ok(StereoPair::new(l, r, [format!("l{n}"), format!("r{n}")]))
+    };
+    let locator = Locator::new(model, rig, LocateParams::default())
+        .unwrap()
+        .with_rig_name("rig.yaml");
+    // Alone, the wide pair is located with the one camera matrix, which fits neither size
+    // for both: the distance comes out wrong.
+    let alone = locator.locate(&wide_l, &wide_r).unwrap();
+    let wrong = alone.found().expect("the wide pair alone is located");
+    assert!((wrong.camera_xyz - s.truth_camera_xyz).norm() > 0.01);
+    // In a stream, the first pair fixes the sizes: the wide one is refused, naming both.
+    let frames: Vec<_> = locator
+        .stream([pair(false, 0), pair(true, 1), pair(false, 2)])
+        .collect();
+    let first = frames[0]
+        .as_ref()
+        .unwrap()
+        .found()
+        .expect("the sample is found");
+    assert!((first.camera_xyz - s.truth_camera_xyz).norm() < 2e-3);
+    let e = frames[1].as_ref().unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(e, surfgrasp::Error::StreamSizeChanged { .. }),
+        "{text}"
+    );
+    let sizes = format!(
+        "{}x{} px but the stream's first left image, l0, is {}x{}",
+        wide_l.width(),
+        wide_l.height(),
+        s.left.width(),
+        s.left.height()
+    );
+    assert!(text.starts_with("l1: ") && text.contains(&sizes) && text.contains("rig.yaml"));
+    // The stream goes on with the first pair's size.
+    let last = frames[2].as_ref().unwrap().found().expect("found again");
+    assert!((last.camera_xyz - s.truth_camera_xyz).norm() < 2e-3);
+}
+
+#[test]
 fn images_of_another_size_than_the_rig_are_an_error_naming_both() {
     let s = paper_sample().unwrap();
     let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
