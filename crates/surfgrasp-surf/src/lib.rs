@@ -563,6 +563,77 @@ mod tests {
         }
     }
 
+    /// An image cropped at a multiple of [`SurfParams::coarsest_step`] has, well inside it,
+    /// the whole image's keypoints shifted by the crop's corner: every octave samples the same
+    /// pixels. Cropped half a coarsest step off, the coarsest octave samples other pixels and
+    /// its keypoints move.
+    #[test]
+    fn a_crop_at_the_coarsest_step_has_the_whole_images_keypoints() {
+        let (w, h) = (480, 400);
+        let pixels = blobs(w, h, 400);
+        let params = SurfParams {
+            initial_step: 4,
+            octaves: 3,
+            ..SurfParams::default()
+        };
+        let step = params.coarsest_step();
+        assert_eq!(step, 16);
+        let all = detect(&IntegralImage::new(w, h, &pixels).unwrap(), &params, None).unwrap();
+        // Only the coarsest octave (filters 27-99 px, step 16) has scales above 6.8.
+        let coarse = |k: &Keypoint| k.scale > 1.2 * 51.0 / 9.0;
+        let (cw, ch) = (400, 336);
+        let crop_at = |x0: usize, y0: usize| {
+            let crop: Vec<u8> = (y0..y0 + ch)
+                .flat_map(|y| pixels[y * w + x0..y * w + x0 + cw].iter().copied())
+                .collect();
+            let ii = IntegralImage::new(cw, ch, &crop).unwrap();
+            detect(&ii, &params, None).unwrap()
+        };
+        // Keypoints whose largest filter and the search's reach fit well inside the crop.
+        let interior = |x0: usize, y0: usize| {
+            let m = 99.0 / 2.0 + 3.0 * step as f32;
+            let (x0, y0) = (x0 as f32, y0 as f32);
+            all.iter()
+                .filter(move |k| {
+                    k.x >= x0 + m
+                        && k.x < x0 + cw as f32 - m
+                        && k.y >= y0 + m
+                        && k.y < y0 + ch as f32 - m
+                })
+                .copied()
+                .collect::<Vec<_>>()
+        };
+        let found_in = |crop: &[Keypoint], k: &Keypoint, (x0, y0): (f32, f32)| {
+            crop.iter().any(|c| {
+                (c.x + x0 - k.x).abs() < 1e-3
+                    && (c.y + y0 - k.y).abs() < 1e-3
+                    && c.scale == k.scale
+                    && c.response == k.response
+                    && c.laplacian_sign == k.laplacian_sign
+            })
+        };
+        let (x0, y0) = (4 * step, 3 * step);
+        let inside = interior(x0, y0);
+        assert!(
+            inside.iter().filter(|k| coarse(k)).count() >= 5,
+            "coarse keypoints inside"
+        );
+        let aligned = crop_at(x0, y0);
+        for k in &inside {
+            assert!(found_in(&aligned, k, (x0 as f32, y0 as f32)), "{k:?}");
+        }
+        let (x1, y1) = (x0 + step / 2, y0 + step / 2);
+        let off = crop_at(x1, y1);
+        let moved = interior(x1, y1)
+            .iter()
+            .filter(|k| coarse(k) && !found_in(&off, k, (x1 as f32, y1 as f32)))
+            .count();
+        assert!(
+            moved > 0,
+            "half a step off, the coarsest octave's keypoints move"
+        );
+    }
+
     /// Described at the orientation assignment gives it, a keypoint has the descriptor
     /// `describe` gives it, bit for bit; at another orientation, another descriptor.
     #[test]

@@ -79,6 +79,13 @@ impl Default for SurfParams {
 }
 
 impl SurfParams {
+    /// The sampling step of the last octave, `initial_step * 2^(octaves - 1)`: every octave's
+    /// step divides it, so an image cropped at a multiple of it samples every octave at the
+    /// pixels the whole image does.
+    pub fn coarsest_step(&self) -> usize {
+        self.initial_step << self.octaves.saturating_sub(1).min(usize::BITS as usize - 1)
+    }
+
     /// Length of one descriptor: 64, or 128 when [`Self::extended`].
     pub fn descriptor_len(&self) -> usize {
         if self.extended {

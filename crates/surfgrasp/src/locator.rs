@@ -723,10 +723,11 @@ impl Locator {
     }
 
     /// The target searched for only where `track` predicts it: the features of a window
-    /// around each view's predicted outline (aligned to 8 pixels, so that every octave's
-    /// samples fall where they fall in the whole image, and keypoints well inside the window
-    /// are the whole image's), matched against the model and put through every check of
-    /// [`localisation::localise`], with at least `detect.min_inliers` inliers in each view.
+    /// around each view's predicted outline (aligned to SURF's coarsest sampling step, so
+    /// that every octave's samples fall where they fall in the whole image, and keypoints
+    /// well inside the window are the whole image's), matched against the model and put
+    /// through every check of [`localisation::localise`], with at least `detect.min_inliers`
+    /// inliers in each view.
     /// `None` when it does not find the target so, or the windows would not save work.
     fn locate_tracked(
         &self,
@@ -735,7 +736,11 @@ impl Locator {
         track: &Track,
     ) -> Result<Option<Frame>> {
         let rig = self.rig_for(images, names)?;
-        let windows = [0, 1].map(|v| track.window(v, images[v].width(), images[v].height()));
+        let align = self.targets[0].params.coarsest_step();
+        let windows = [0, 1].map(|v| {
+            let size = (images[v].width(), images[v].height());
+            track.window(v, size, align)
+        });
         let [Some(wl), Some(wr)] = windows else {
             return Ok(None);
         };

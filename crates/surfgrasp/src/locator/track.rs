@@ -65,13 +65,14 @@ impl Track {
     /// The window of view `v` (`x0, y0, w, h`) to search in a `width x height` image: the box
     /// of the outline predicted at constant velocity, widened by 12 % of its larger side
     /// plus 16 px on every side (the prediction's error and the descriptors' support), its
-    /// corner aligned down to 8 pixels. `None` when the prediction is not finite or the window
-    /// would cover more than half the image.
+    /// corner aligned down to a multiple of `align` pixels (SURF's coarsest sampling step, 8
+    /// by default). `None` when the prediction is not finite or the window would cover more
+    /// than half the image.
     pub(super) fn window(
         &self,
         v: usize,
-        width: usize,
-        height: usize,
+        (width, height): (usize, usize),
+        align: usize,
     ) -> Option<(usize, usize, usize, usize)> {
         let (lo, hi) = self.predicted_box(v);
         if !(lo.iter().chain(&hi).all(|v| v.is_finite())) {
@@ -80,8 +81,8 @@ impl Track {
         let margin = Self::margin(lo, hi);
         let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
         let (x0, y0) = (
-            clamp(lo[0] - margin, width) / 8 * 8,
-            clamp(lo[1] - margin, height) / 8 * 8,
+            clamp(lo[0] - margin, width) / align.max(1) * align.max(1),
+            clamp(lo[1] - margin, height) / align.max(1) * align.max(1),
         );
         let (x1, y1) = (
             clamp(hi[0] + margin + 1.0, width),
@@ -555,5 +556,38 @@ mod tests {
         found[1][2][1] -= 4.0;
         found[0][0][0] += 1.0;
         assert!((track.miss(&found) - 5.0).abs() < 1e-12);
+    }
+
+    /// The window holds the predicted outline with its margin, its corner at a multiple of
+    /// the alignment asked for (SURF's coarsest step), and is refused where it would cover
+    /// more than half the image.
+    #[test]
+    fn the_window_holds_the_prediction_at_the_alignment() {
+        let outline = [
+            [203.0, 151.0],
+            [291.0, 151.0],
+            [291.0, 219.0],
+            [203.0, 219.0],
+        ];
+        let track = Track {
+            corners: [outline; 2],
+            velocity: [[[10.0, -5.0]; 4]; 2],
+            model_features: None,
+            reference_inliers: 0,
+            miss_px: None,
+        };
+        // Predicted at 213..301 x 146..214; margin 12 % of 88 plus 16 px.
+        let margin = 0.12 * 88.0 + 16.0;
+        for align in [1, 8, 16, 32] {
+            let (x0, y0, w, h) = track.window(0, (640, 480), align).unwrap();
+            assert_eq!((x0 % align, y0 % align), (0, 0), "{align}");
+            assert!(x0 as f64 <= 213.0 - margin && x0 as f64 > 213.0 - margin - align as f64);
+            assert!(y0 as f64 <= 146.0 - margin && y0 as f64 > 146.0 - margin - align as f64);
+            assert!((x0 + w) as f64 >= 301.0 + margin && (y0 + h) as f64 >= 214.0 + margin);
+        }
+        assert!(
+            track.window(0, (200, 160), 8).is_none(),
+            "over half the image"
+        );
     }
 }
