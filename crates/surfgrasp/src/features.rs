@@ -99,13 +99,17 @@ pub fn extract_upsampled(
 ) -> Result<(Features, FeatureTiming), surfgrasp_surf::SurfError> {
     let t0 = Instant::now();
     let (mut features, mut timing) = extract(&image.upsampled_2x(), params, None)?;
-    for k in &mut features.keypoints {
-        k.x = (k.x + 0.5) / 2.0 - 0.5;
-        k.y = (k.y + 0.5) / 2.0 - 0.5;
-        k.scale /= 2.0;
-    }
+    features.keypoints.iter_mut().for_each(from_upsampled);
     timing.total = elapsed_ms(t0);
     Ok((features, timing))
+}
+
+/// Maps a keypoint of an image's 2x upsampling ([`GrayImage::upsampled_2x`]) to the image's
+/// pixels: `x = (X + 1/2) / 2 - 1/2`, `scale = S / 2` (see [`extract_upsampled`]).
+pub fn from_upsampled(k: &mut Keypoint) {
+    k.x = (k.x + 0.5) / 2.0 - 0.5;
+    k.y = (k.y + 0.5) / 2.0 - 0.5;
+    k.scale /= 2.0;
 }
 
 #[cfg(test)]

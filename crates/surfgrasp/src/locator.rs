@@ -87,7 +87,8 @@ pub struct Frame {
     pub features: [Features; 2],
     /// The left and right images.
     pub images: [ImageInfo; 2],
-    /// Whether the result is the second look's at 2x.
+    /// Whether the result was found on the images upsampled 2x: the second look's, or (with
+    /// `tracked`) a stream's windows upsampled because the frame before was found so.
     pub upsampled: bool,
     /// Whether the target was found by tracking (in the region where the stream predicted
     /// it) rather than by the full detection.
@@ -692,33 +693,43 @@ impl Locator {
         Ok(())
     }
 
-    /// The features of `image`'s window `(x0, y0, w, h)`, in the whole image's pixels. With
-    /// `expected` features, only keypoints where one of them should be are searched for (in
-    /// the box of those places) and described: about a third of the window's.
+    /// The features of `image`'s window `(x0, y0, w, h)`, in the whole image's pixels,
+    /// found on the window upsampled 2x when `upsampled` (as the second look finds them on
+    /// the whole image). With `expected` features, only keypoints where one of them should
+    /// be are searched for (in the box of those places) and described: about a third of the
+    /// window's.
     fn window_features(
         &self,
         image: &GrayImage,
         name: &str,
         (x0, y0, w, h): (usize, usize, usize, usize),
         expected: Option<track::Expected>,
+        upsampled: bool,
     ) -> Result<Features> {
         let crop = image.crop(x0, y0, w, h);
+        let crop = if upsampled { crop.upsampled_2x() } else { crop };
+        let to_image = |k: &mut surfgrasp_surf::Keypoint| {
+            if upsampled {
+                features::from_upsampled(k);
+            }
+            k.x += x0 as f32;
+            k.y += y0 as f32;
+        };
         let keep = |k: &surfgrasp_surf::Keypoint| {
             let Some(e) = &expected else {
                 return features::Kept::Yes;
             };
             let mut k = *k;
-            k.x += x0 as f32;
-            k.y += y0 as f32;
+            to_image(&mut k);
             e.kept(&k)
         };
-        let region = expected.as_ref().and_then(|e| e.region((x0, y0)));
+        let region = expected.as_ref().and_then(|e| match upsampled {
+            true => e.region_upsampled((x0, y0)),
+            false => e.region((x0, y0)),
+        });
         let (mut f, _) = features::extract_kept(&crop, &self.targets[0].params, None, region, keep)
             .map_err(|e| Error::surf(name, e))?;
-        for k in &mut f.keypoints {
-            k.x += x0 as f32;
-            k.y += y0 as f32;
-        }
+        f.keypoints.iter_mut().for_each(to_image);
         Ok(f)
     }
 
@@ -746,7 +757,8 @@ impl Locator {
         };
         let t0 = Instant::now();
         let features_in = |v: usize, window| {
-            self.window_features(images[v], names[v], window, track.expected(v, self.model()))
+            let expected = track.expected(v, self.model());
+            self.window_features(images[v], names[v], window, expected, track.upsampled)
         };
         let (l, r) = rayon::join(|| features_in(0, wl), || features_in(1, wr));
         let (lf, rf) = (l?, r?);
@@ -801,7 +813,7 @@ impl Locator {
             localisation: loc,
             features: [lf, rf],
             images: ImageInfo::of(images, names),
-            upsampled: false,
+            upsampled: track.upsampled,
             tracked: true,
             timing: PairTiming {
                 features: features_ms,
@@ -946,6 +958,7 @@ impl StreamMemory {
                     model_features,
                     reference_inliers,
                     miss_px,
+                    upsampled: frame.upsampled,
                 })
             }
             _ => None,

@@ -621,6 +621,57 @@ fn a_rendered_sequence_is_located_frame_by_frame_against_its_truth() {
     assert_eq!(v["summary"]["false_positives"], 0, "{}", v["summary"]);
 }
 
+/// A target so far (1.3-1.8 m) that only the second look at 2x finds it is tracked at 2x:
+/// the window around the prediction is upsampled, not the whole pair. The frames before the
+/// target leaves the view are all found within 3 mm of the truth, a frame is tracked only
+/// after a found one, and `--no-tracking` finds the same frames, all at 2x and none tracked.
+#[test]
+fn a_far_target_found_at_2x_is_tracked_at_2x_in_its_window() {
+    let tmp = temp_dir();
+    let d = tmp.path().join("far");
+    ok(&[
+        "synth",
+        "--out",
+        s(&d),
+        "--sequence",
+        "16",
+        "--seed",
+        "21",
+        "--distance",
+        "1.3,1.8",
+    ]);
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap();
+    let scenes = m["scenes"].as_array().unwrap();
+    // Frames 0-8 hold the target (9 and 10 do not).
+    let list = std::fs::read_to_string(d.join("pairs.txt")).unwrap();
+    let first: Vec<&str> = list.lines().take(9).collect();
+    let pairs = d.join("first.txt");
+    std::fs::write(&pairs, first.join("\n") + "\n").unwrap();
+    let locate = |extra: &[&str]| -> Vec<Value> {
+        let (t, r) = (d.join("target.png"), d.join("rig.yml"));
+        let mut args = vec!["locate", "--target", s(&t), "--rig", s(&r), "--json"];
+        args.extend(["--pairs", s(&pairs)]);
+        args.extend(extra);
+        ok(&args)
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let (tracking, full) = (locate(&[]), locate(&["--no-tracking"]));
+    assert_eq!((tracking.len(), full.len()), (9, 9));
+    for (i, f) in tracking.iter().chain(&full).enumerate() {
+        let truth = xyz(&scenes[i % 9]["camera_xyz_m"]);
+        assert_eq!(f["found"], true, "frame {}: {}", i % 9, f["reason"]);
+        assert_eq!(f["upsampled"], true, "frame {}", i % 9);
+        let e = dist(xyz(&f["camera_xyz_m"]), truth);
+        assert!(e < 3e-3, "frame {}: {e} m from the truth", i % 9);
+    }
+    let tracked: Vec<usize> = (0..9).filter(|&i| tracking[i]["tracked"] == true).collect();
+    assert!(tracked.len() >= 4 && !tracked.contains(&0), "{tracked:?}");
+    assert!(full.iter().all(|f| f["tracked"] == false));
+}
+
 /// `bench --stream` on a rendered video: both modes find every frame with the target and no
 /// other, `--no-tracking` tracks none and tracking every frame that follows a found one but
 /// the first, the errors are those `eval` measures for the stream, each ratio is the quotient

@@ -40,6 +40,9 @@ pub(super) struct Track {
     /// largest corner distance in either view, pixels; `None` when that frame had no
     /// prediction (the frame before it did not find the target).
     pub(super) miss_px: Option<f64>,
+    /// Whether the frame that made this track found the target on the images upsampled 2x
+    /// (the second look, or a window tracked so): its window is then searched upsampled too.
+    pub(super) upsampled: bool,
 }
 
 impl Track {
@@ -247,6 +250,17 @@ impl Expected {
             y0: (lo[1] - r - oy).floor() as i64,
             x1: ((hi[0] + r - ox).floor() as i64).saturating_add(1),
             y1: ((hi[1] + r - oy).floor() as i64).saturating_add(1),
+        })
+    }
+
+    /// [`Expected::region`] in the pixels of the window upsampled 2x (a window pixel `x`
+    /// is at `2 x + 1/2` there; see [`crate::features::from_upsampled`]), rounded outwards.
+    pub(super) fn region_upsampled(&self, origin: (usize, usize)) -> Option<Rect> {
+        self.region(origin).map(|r| Rect {
+            x0: r.x0.saturating_mul(2),
+            y0: r.y0.saturating_mul(2),
+            x1: r.x1.saturating_mul(2).saturating_add(1),
+            y1: r.y1.saturating_mul(2).saturating_add(1),
         })
     }
 
@@ -466,6 +480,7 @@ mod tests {
             model_features: None,
             reference_inliers: 0,
             miss_px,
+            upsampled: false,
         };
         assert_eq!(track(Some(2.5)).radius(0), EXPECTED_RADIUS_PX);
         assert_eq!(track(Some(9.0)).radius(1), 18.0);
@@ -496,6 +511,7 @@ mod tests {
             model_features,
             reference_inliers: 0,
             miss_px: None,
+            upsampled: false,
         };
         let found_by = Some(vec![1, 3, 6, 8]);
         assert_eq!(
@@ -526,10 +542,19 @@ mod tests {
         };
         let r = expected.region((96, 40)).unwrap();
         assert_eq!((r.x0, r.y0, r.x1, r.y1), (-8, -2, 57, 63));
+        // In the window upsampled 2x, a window pixel x is at 2 x + 1/2.
+        let u = expected.region_upsampled((96, 40)).unwrap();
+        let inside = |r: &Rect, x: f64, y: f64| {
+            r.x0 as f64 <= x && x < r.x1 as f64 && r.y0 as f64 <= y && y < r.y1 as f64
+        };
         for (x, y) in [(88.0, 50.0), (152.5, 90.25), (140.5, 102.25), (100.0, 38.0)] {
             assert!(expected.admits(&keypoint(x, y, 2.0, 1)));
             let (cx, cy) = (x as f64 - 96.0, y as f64 - 40.0);
-            assert!(r.x0 as f64 <= cx && cx < r.x1 as f64 && r.y0 as f64 <= cy && cy < r.y1 as f64);
+            assert!(inside(&r, cx, cy));
+            assert!(inside(&u, 2.0 * cx + 0.5, 2.0 * cy + 0.5));
+            let mut k = keypoint((2.0 * cx + 0.5) as f32, (2.0 * cy + 0.5) as f32, 4.0, 1);
+            crate::features::from_upsampled(&mut k);
+            assert_eq!((k.x, k.y, k.scale), (cx as f32, cy as f32, 2.0));
         }
         let none = Expected {
             features: Vec::new(),
@@ -549,6 +574,7 @@ mod tests {
             model_features: None,
             reference_inliers: 0,
             miss_px: Some(0.0),
+            upsampled: false,
         };
         let mut found = corners.map(|c| c.map(|p| [p[0] + 2.0, p[1] + 1.0]));
         assert!(track.miss(&found) < 1e-12);
@@ -575,6 +601,7 @@ mod tests {
             model_features: None,
             reference_inliers: 0,
             miss_px: None,
+            upsampled: false,
         };
         // Predicted at 213..301 x 146..214; margin 12 % of 88 plus 16 px.
         let margin = 0.12 * 88.0 + 16.0;
