@@ -35,6 +35,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<locate::Model>()?;
     m.add_class::<locate::Rig>()?;
     m.add_class::<locate::Locator>()?;
+    m.add_class::<locate::Stream>()?;
     m.add("Error", py.get_type::<errors::Error>())?;
     m.add("FileError", py.get_type::<errors::FileError>())?;
     m.add(

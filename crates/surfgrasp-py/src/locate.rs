@@ -4,7 +4,7 @@
 //! Python result's `to_dict()` is that output exactly.
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use numpy::PyReadonlyArray2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -226,7 +226,17 @@ fn rigid_of_matrix(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Rigid> {
 /// Runs the library's locator on stereo pairs of arrays.
 #[pyclass(module = "surfgrasp._native", frozen)]
 pub struct Locator {
-    inner: surfgrasp::Locator,
+    inner: Arc<surfgrasp::Locator>,
+    inputs: LocateInputs,
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+/// A stream of one [`Locator`]'s pairs, handed over one at a time: the library's
+/// [`surfgrasp::Stream`], which tracks the target from the pair before.
+#[pyclass(module = "surfgrasp._native", frozen)]
+pub struct Stream {
+    inner: Mutex<surfgrasp::Stream<Arc<surfgrasp::Locator>>>,
+    locator: Arc<surfgrasp::Locator>,
     inputs: LocateInputs,
     pool: Option<Arc<rayon::ThreadPool>>,
 }
@@ -296,7 +306,7 @@ impl Locator {
             .map_err(to_py)?
             .with_rig_name(&rig.name);
         Ok(Locator {
-            inner,
+            inner: Arc::new(inner),
             inputs: LocateInputs {
                 target: first.name.clone(),
                 target_ms: 0.0,
@@ -315,29 +325,85 @@ impl Locator {
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
     ) -> PyResult<String> {
-        let t0 = std::time::Instant::now();
-        let (ls, rs) = (Source::new(left, "left")?, Source::new(right, "right")?);
-        let (lg, rg) = (ls.gray(), rs.gray());
-        let frame = py.detach(|| {
-            in_pool(&self.pool, || {
-                let (l, r) = (lg.to_image(), rg.to_image());
-                let ms = t0.elapsed().as_secs_f64() * 1e3;
-                self.inner
-                    .locate_named([&l, &r], ["<left array>", "<right array>"])
-                    .map(|f| (f, ms))
-            })
-        });
-        let (frame, ms) = frame.map_err(to_py)?;
-        let inputs = LocateInputs {
-            images_ms: ms,
-            ..self.inputs.clone()
-        };
-        let report = LocateReport::new(&frame, &self.inner, &inputs);
-        // Through a `Value`, as the CLI prints it (f32 settings then read as the CLI's f64s).
-        serde_json::to_value(&report)
-            .map(|v| v.to_string())
-            .map_err(|e| PyValueError::new_err(e.to_string()))
+        let (pool, inputs) = (&self.pool, &self.inputs);
+        located_json(
+            py,
+            (left, right),
+            pool,
+            (&self.inner, inputs),
+            |images, names| self.inner.locate_named(images, names),
+        )
     }
+
+    /// A stream of this locator's pairs ([`Stream`]), none located yet.
+    fn stream(&self) -> Stream {
+        Stream {
+            inner: Mutex::new(surfgrasp::Stream::new(Arc::clone(&self.inner))),
+            locator: Arc::clone(&self.inner),
+            inputs: self.inputs.clone(),
+            pool: self.pool.clone(),
+        }
+    }
+}
+
+#[pymethods]
+impl Stream {
+    /// Locates the target in the stream's next pair of arrays, tracked from the pair before
+    /// where it can be; the JSON of a `surfgrasp locate --pairs --json` line. An error leaves
+    /// the stream as it was.
+    fn locate_json(
+        &self,
+        py: Python<'_>,
+        left: &Bound<'_, PyAny>,
+        right: &Bound<'_, PyAny>,
+    ) -> PyResult<String> {
+        let (pool, inputs) = (&self.pool, &self.inputs);
+        located_json(
+            py,
+            (left, right),
+            pool,
+            (&self.locator, inputs),
+            |images, names| {
+                // Two Python threads on one stream take turns. A lock poisoned by a panic (the
+                // library does not panic on any input) holds the memory of the frame before.
+                let mut stream = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+                stream.locate(images, names)
+            },
+        )
+    }
+}
+
+/// Runs `locate` on the arrays `left`, `right` (converted as [`Source`] takes them) outside the
+/// interpreter's lock, in the pool, and returns the frame's JSON as `surfgrasp locate --json`
+/// prints it for `locator`, with `inputs` and the time the arrays took to convert.
+fn located_json(
+    py: Python<'_>,
+    (left, right): (&Bound<'_, PyAny>, &Bound<'_, PyAny>),
+    pool: &Option<Arc<rayon::ThreadPool>>,
+    (locator, inputs): (&surfgrasp::Locator, &LocateInputs),
+    locate: impl FnOnce([&surfgrasp::GrayImage; 2], [&str; 2]) -> surfgrasp::Result<surfgrasp::Frame>
+        + Send,
+) -> PyResult<String> {
+    let t0 = std::time::Instant::now();
+    let (ls, rs) = (Source::new(left, "left")?, Source::new(right, "right")?);
+    let (lg, rg) = (ls.gray(), rs.gray());
+    let located = py.detach(|| {
+        in_pool(pool, || {
+            let (l, r) = (lg.to_image(), rg.to_image());
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            locate([&l, &r], ["<left array>", "<right array>"]).map(|f| (f, ms))
+        })
+    });
+    let (frame, ms) = located.map_err(to_py)?;
+    let inputs = LocateInputs {
+        images_ms: ms,
+        ..inputs.clone()
+    };
+    let report = LocateReport::new(&frame, locator, &inputs);
+    // Through a `Value`, as the CLI prints it (f32 settings then read as the CLI's f64s).
+    serde_json::to_value(&report)
+        .map(|v| v.to_string())
+        .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 fn locate_params(

@@ -2,6 +2,7 @@
 the rendering's ground truth."""
 
 import json
+import subprocess
 import threading
 
 import numpy as np
@@ -174,6 +175,47 @@ def test_four_threads_locating_at_once_give_the_sequential_results(sample):
         t.join()
     for a, b in zip(out, ref):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_stream_tracks_and_locates_as_locate_pairs_does(cli, sample, tmp_path):
+    """A Stream gives, pair by pair, the results of `locate --pairs` on the same images: the
+    same frames tracked, found and not, the same positions; an error raises and the stream
+    goes on; each stream keeps its own memory."""
+    truth = json.loads((sample / "truth.json").read_text())
+    size = truth["target_size_m"]
+    target, left, right = _images(sample)
+    mirrored = (np.ascontiguousarray(left[:, ::-1]), np.ascontiguousarray(right[:, ::-1]))
+    for name, img in [("ml.png", mirrored[0]), ("mr.png", mirrored[1])]:
+        cv2.imwrite(str(tmp_path / name), img)
+    # The sample, its mirror image (no target), the target image (not the rig's size).
+    views = {"s": (sample / "left.png", sample / "right.png", left, right),
+             "m": (tmp_path / "ml.png", tmp_path / "mr.png", *mirrored),
+             "x": (sample / "target.png", sample / "target.png", target, target)}
+    order = "sssmssxss"
+    (tmp_path / "pairs.txt").write_text(
+        "".join("%s %s\n" % views[k][:2] for k in order))
+    out = subprocess.run([str(cli), "locate", "--target", str(sample / "target.png"),
+                          "--target-size", "%gx%g" % tuple(size), "--rig",
+                          str(sample / "rig.yaml"), "--robot", str(sample / "robot.yaml"),
+                          "--pairs", str(tmp_path / "pairs.txt"), "--json"],
+                         capture_output=True, text=True)
+    assert out.returncode == 1 and "1 of 9 pairs" in out.stderr, out.stderr
+    expected = [json.loads(line) for line in out.stdout.splitlines()]
+    stream = _locator(sample, size).stream()
+    for k, exp in zip(order, expected):
+        if k == "x":
+            assert "error" in exp
+            with pytest.raises(surfgrasp.CalibrationError, match="left"):
+                stream.locate(*views[k][2:])
+            continue
+        got = stream.locate(*views[k][2:]).to_dict()
+        for key in ("found", "tracked", "upsampled", "reason", "camera_xyz_m", "robot_xyz_m"):
+            assert got[key] == exp[key], (k, key)
+    tracked = [e.get("tracked") for e in expected]
+    assert tracked == [False, True, True, False, False, True, None, True, True], tracked
+    # A new stream starts afresh; the locator itself never tracks.
+    assert not _locator(sample, size).stream().locate(left, right).tracked
+    assert not _locator(sample, size).locate(left, right).tracked
 
 
 def test_model_save_load_round_trip_locates_the_same(sample, tmp_path):

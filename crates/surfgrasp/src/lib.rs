@@ -83,7 +83,7 @@ pub mod util;
 pub use error::{Error, Result};
 pub use image_io::GrayImage;
 pub use localisation::{Found, LocateParams, NotFound, Outcome};
-pub use locator::{Frame, Locator, StereoPair};
+pub use locator::{Frame, Locator, StereoPair, Stream};
 pub use model::TargetModel;
 pub use stereo::rig::StereoRig;
 pub use surfgrasp_surf;

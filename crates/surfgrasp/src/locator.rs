@@ -20,6 +20,7 @@ use crate::util::elapsed_ms;
 use std::borrow::Cow;
 use std::fmt;
 use std::io::BufRead;
+use std::ops::Deref;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -406,16 +407,10 @@ impl Locator {
     where
         I: IntoIterator<Item = Result<StereoPair>> + 'a,
     {
-        let mut memory = StreamMemory::new(&self.params);
+        let mut stream = Stream::new(self);
         pairs.into_iter().map(move |pair| {
             let pair = pair?;
-            let mut frame = self.locate_in_stream(
-                [&pair.left, &pair.right],
-                [&pair.names[0], &pair.names[1]],
-                &memory,
-            );
-            memory.record(frame.as_mut().ok());
-            frame
+            stream.locate([&pair.left, &pair.right], [&pair.names[0], &pair.names[1]])
         })
     }
 
@@ -429,7 +424,7 @@ impl Locator {
         &'a self,
         mut list: PairList<R>,
     ) -> impl Iterator<Item = Result<ListedFrame>> + 'a {
-        let mut memory = StreamMemory::new(&self.params);
+        let mut stream = Stream::new(self);
         let mut next = list.next().map(|paths| paths.map(Decoding::start));
         std::iter::from_fn(move || {
             let (paths, pair) = match next.take()? {
@@ -438,10 +433,8 @@ impl Locator {
             };
             next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
-            let mut frame = pair.and_then(|p| {
-                self.locate_in_stream([&p.left, &p.right], [&p.names[0], &p.names[1]], &memory)
-            });
-            memory.record(frame.as_mut().ok());
+            let frame =
+                pair.and_then(|p| stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]));
             Some(Ok(ListedFrame {
                 paths,
                 decode_ms,
@@ -823,6 +816,37 @@ impl Locator {
                 total,
             },
         }))
+    }
+}
+
+/// A stream whose pairs are handed over one at a time (a camera's callback, a Python loop):
+/// what [`Locator::stream`] carries from frame to frame (the track, the second look's rule,
+/// the instances' identities, the first pair's sizes) beside the locator it belongs to, borrowed
+/// (`Stream<&Locator>`) or shared (`Stream<Arc<Locator>>`).
+pub struct Stream<L: Deref<Target = Locator>> {
+    locator: L,
+    memory: StreamMemory,
+}
+
+impl<L: Deref<Target = Locator>> Stream<L> {
+    /// A stream of `locator`'s before its first pair.
+    pub fn new(locator: L) -> Self {
+        let memory = StreamMemory::new(&locator.params);
+        Stream { locator, memory }
+    }
+
+    /// The locator.
+    pub fn locator(&self) -> &Locator {
+        &self.locator
+    }
+
+    /// Locates the target in the stream's next pair (`names` label errors and the frame), as
+    /// [`Locator::stream`] does: tracked from the pair before where it can be. An error leaves
+    /// the stream as it was, for the next pair.
+    pub fn locate(&mut self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
+        let mut frame = self.locator.locate_in_stream(images, names, &self.memory);
+        self.memory.record(frame.as_mut().ok());
+        frame
     }
 }
 

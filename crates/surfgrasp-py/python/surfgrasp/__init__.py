@@ -29,7 +29,7 @@ from ._native import (CalibrationError, Error, FileError, Model, Rig, set_max_im
 __all__ = [
     "SURF_create", "SURF", "KeyPoint", "detector_settings", "KEYPOINT_DTYPE",
     "detect",
-    "Model", "Rig", "Locator", "LocateResult", "Pose", "Error", "FileError",
+    "Model", "Rig", "Locator", "Stream", "LocateResult", "Pose", "Error", "FileError",
     "CalibrationError", "set_max_image_mpx", "to_gray",
 ]
 __version__ = "0.1.0"
@@ -105,7 +105,8 @@ class LocateResult:
 
     ``found`` and, when not found, ``reason``; ``camera_xyz_m`` and ``robot_xyz_m`` (the face
     centre, shape (3,), or None); ``pose`` (camera frame) and ``robot_pose`` (:class:`Pose` or
-    None); ``grasp`` (a dict, with a box depth); ``to_dict()``: the ``locate --json`` object.
+    None); ``grasp`` (a dict, with a box depth); ``tracked`` (a :class:`Stream`'s pair found
+    where the pair before predicted it); ``to_dict()``: the ``locate --json`` object.
     """
 
     def __init__(self, report: Dict[str, Any]) -> None:
@@ -121,6 +122,7 @@ class LocateResult:
         self.robot_pose = None if not robot else Pose(robot["position_m"],
                                                       robot["quaternion_xyzw"])
         self.grasp: Optional[Dict[str, Any]] = report.get("grasp")
+        self.tracked: bool = bool(report.get("tracked", False))
         #: Every located instance of every target (dicts as ``locate --json``'s ``objects``:
         #: ``target``, ``instance``, ``camera_xyz_m``, ``robot_xyz_m``, ``pose``, ...).
         self.objects: List[Dict[str, Any]] = report.get("objects", [])
@@ -167,4 +169,28 @@ class Locator:
     def locate(self, left: np.ndarray, right: np.ndarray) -> LocateResult:
         """Locates the target in the rectified or raw stereo pair ``left``, ``right`` (arrays
         as :func:`detect` takes, of the sizes the rig was calibrated for)."""
+        return LocateResult(json.loads(self._native.locate_json(left, right)))
+
+    def stream(self) -> "Stream":
+        """A :class:`Stream` of pairs for this locator: a camera loop's, tracked from pair to
+        pair. Each stream keeps its own memory; the locator itself stays stateless."""
+        return Stream(self._native.stream())
+
+
+class Stream:
+    """Consecutive stereo pairs of one camera, handed over one at a time (``Locator.stream()``).
+
+    ``locate(left, right)`` locates the target as ``Locator.locate`` does, but first where the
+    pair before predicts it, only in windows there: several times faster while that holds, and
+    with every check of a full detection (which runs in the same call when it does not hold).
+    ``result.tracked`` says which. The results are those of ``surfgrasp locate --pairs`` on the
+    same images. An error (an array of the wrong size, say) raises and leaves the stream as it
+    was. Calls on one stream from several threads take turns.
+    """
+
+    def __init__(self, native: Any) -> None:
+        self._native = native
+
+    def locate(self, left: np.ndarray, right: np.ndarray) -> LocateResult:
+        """Locates the target in the stream's next pair ``left``, ``right``."""
         return LocateResult(json.loads(self._native.locate_json(left, right)))

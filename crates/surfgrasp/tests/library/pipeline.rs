@@ -58,6 +58,54 @@ fn the_second_look_runs_only_when_wanted_and_allowed() {
     }
 }
 
+/// Pairs handed over one at a time to a `Stream` give the frames `Locator::stream` gives
+/// for the same pairs: the same tracked flags and results; each stream has its own memory.
+#[test]
+fn pairs_handed_over_one_at_a_time_are_the_streams_frames() {
+    use std::sync::Arc;
+    use surfgrasp::{StereoPair, Stream};
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let (empty_l, empty_r) = (s.left.mirrored(), s.right.mirrored());
+    let images = |f: bool| match f {
+        true => (&s.left, &s.right),
+        false => (&empty_l, &empty_r),
+    };
+    let with_target = [true, true, false, true, true];
+    let pairs = with_target.iter().map(|&f| {
+        let (l, r) = images(f);
+        Ok(StereoPair::new(
+            l.clone(),
+            r.clone(),
+            ["l".into(), "r".into()],
+        ))
+    });
+    let whole: Vec<_> = locator.stream(pairs).map(|f| f.unwrap()).collect();
+    let shared = Arc::new(locator);
+    let mut one = Stream::new(Arc::clone(&shared));
+    let mut other = Stream::new(&*shared);
+    for (i, &f) in with_target.iter().enumerate() {
+        let (l, r) = images(f);
+        let frame = one.locate([l, r], ["l", "r"]).unwrap();
+        assert_eq!(frame.tracked, whole[i].tracked, "frame {i}");
+        let (a, b) = (frame.found(), whole[i].found());
+        assert_eq!(
+            a.map(|x| x.camera_xyz),
+            b.map(|x| x.camera_xyz),
+            "frame {i}"
+        );
+    }
+    assert!(whole.iter().any(|f| f.tracked));
+    // The other stream has seen nothing yet: its first frame is a full detection.
+    assert!(
+        !other
+            .locate([&s.left, &s.right], ["l", "r"])
+            .unwrap()
+            .tracked
+    );
+}
+
 #[test]
 fn a_stream_holds_a_rig_without_calibration_sizes_to_its_first_pair() {
     use surfgrasp::StereoPair;
