@@ -829,7 +829,7 @@ pub struct Stream<L: Deref<Target = Locator>> {
 }
 
 impl<L: Deref<Target = Locator>> Stream<L> {
-    /// A stream of `locator`'s before its first pair.
+    /// A stream of `locator`'s pairs, before the first.
     pub fn new(locator: L) -> Self {
         let memory = StreamMemory::new(&locator.params);
         Stream { locator, memory }
