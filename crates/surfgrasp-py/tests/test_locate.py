@@ -218,6 +218,31 @@ def test_a_stream_tracks_and_locates_as_locate_pairs_does(cli, sample, tmp_path)
     assert not _locator(sample, size).locate(left, right).tracked
 
 
+def test_threads_sharing_a_stream_take_turns(sample):
+    """Four threads on one stream, each with the sample pair: the calls take turns, so the
+    first to run is the full detection and the three after it are tracked, whatever the order;
+    every one finds the target where the locator alone does."""
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    loc = _locator(sample, truth["target_size_m"])
+    alone = loc.locate(left, right).camera_xyz_m
+    stream = loc.stream()
+    out = [None] * 4
+
+    def work(k):
+        out[k] = stream.locate(left, right)
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert all(r.found for r in out)
+    assert sorted(r.tracked for r in out) == [False, True, True, True]
+    for r in out:
+        assert np.linalg.norm(r.camera_xyz_m - alone) < 1e-4
+
+
 def test_model_save_load_round_trip_locates_the_same(sample, tmp_path):
     truth = json.loads((sample / "truth.json").read_text())
     target, left, right = _images(sample)
