@@ -83,9 +83,10 @@ impl Track {
         }
         let margin = Self::margin(lo, hi);
         let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
+        let step = align.max(1);
         let (x0, y0) = (
-            clamp(lo[0] - margin, width) / align.max(1) * align.max(1),
-            clamp(lo[1] - margin, height) / align.max(1) * align.max(1),
+            clamp(lo[0] - margin, width) / step * step,
+            clamp(lo[1] - margin, height) / step * step,
         );
         let (x1, y1) = (
             clamp(hi[0] + margin + 1.0, width),
