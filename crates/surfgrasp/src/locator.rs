@@ -408,9 +408,12 @@ impl Locator {
         I: IntoIterator<Item = Result<StereoPair>> + 'a,
     {
         let mut stream = Stream::new(self);
-        pairs.into_iter().map(move |pair| {
-            let pair = pair?;
-            stream.locate([&pair.left, &pair.right], [&pair.names[0], &pair.names[1]])
+        pairs.into_iter().map(move |pair| match pair {
+            Ok(p) => stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]),
+            Err(e) => {
+                stream.skip();
+                Err(e)
+            }
         })
     }
 
@@ -433,8 +436,13 @@ impl Locator {
             };
             next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
-            let frame =
-                pair.and_then(|p| stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]));
+            let frame = match pair {
+                Ok(p) => stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]),
+                Err(e) => {
+                    stream.skip();
+                    Err(e)
+                }
+            };
             Some(Ok(ListedFrame {
                 paths,
                 decode_ms,
@@ -848,6 +856,13 @@ impl<L: Deref<Target = Locator>> Stream<L> {
         self.memory.record(frame.as_mut().ok());
         frame
     }
+
+    /// Takes note of a pair that could not be handed over (a file that could not be read, a
+    /// message that could not be decoded): the stream is left as an error pair leaves it,
+    /// and the track's prediction covers the frame that passed.
+    pub fn skip(&mut self) {
+        self.memory.record(None);
+    }
 }
 
 /// Whether a frame may take the second look at 2x.
@@ -946,10 +961,15 @@ impl StreamMemory {
         ((ids.len() >= self.min_subset).then_some(ids), inliers)
     }
 
-    /// Takes note of a frame's result (`None`: the pair was an error, which changes nothing),
-    /// giving its instances their track ids.
+    /// Takes note of a frame's result, giving its instances their track ids. `None`: the
+    /// pair was an error, which changes nothing but the time the track's prediction covers.
     fn record(&mut self, frame: Option<&mut Frame>) {
-        let Some(frame) = frame else { return };
+        let Some(frame) = frame else {
+            if let Some(track) = &mut self.track {
+                track.intervals += 1;
+            }
+            return;
+        };
         if self.first_images.is_none() {
             self.first_images = Some(frame.images.clone());
         }
@@ -967,10 +987,11 @@ impl StreamMemory {
             (true, (Some(l), Some(r))) => {
                 let corners = [l.corners, r.corners];
                 let velocity = self.track.as_ref().map_or([[[0.0; 2]; 4]; 2], |t| {
+                    let frames = t.intervals as f64;
                     [0, 1].map(|v| {
                         [0, 1, 2, 3].map(|i| {
                             let (a, b) = (corners[v][i], t.corners[v][i]);
-                            [a[0] - b[0], a[1] - b[1]]
+                            [(a[0] - b[0]) / frames, (a[1] - b[1]) / frames]
                         })
                     })
                 });
@@ -979,6 +1000,7 @@ impl StreamMemory {
                 Some(Track {
                     corners,
                     velocity,
+                    intervals: 1,
                     model_features,
                     reference_inliers,
                     miss_px,

@@ -23,12 +23,16 @@ const EXPECTED_RADIUS_PX: f64 = 12.0;
 const EXPECTED_SCALE_FACTOR: f32 = 2.0;
 
 /// Where a stream last found the target: each view's outline corners (left, right), how far
-/// they moved since the frame before (zero when that frame did not find it), and which model
-/// features it was found by.
+/// they moved per frame since the frame before (zero when that frame did not find it), and
+/// which model features it was found by.
 #[derive(Clone, Debug)]
 pub(super) struct Track {
     pub(super) corners: [[Point; 4]; 2],
     pub(super) velocity: [[Point; 4]; 2],
+    /// Frames from the one that made this track to the next one located: one, and one more
+    /// for each pair between them that could not be located (a file that could not be read,
+    /// say), so that the prediction covers the time that passed.
+    pub(super) intervals: usize,
     /// The model features it was found by: those that were inliers in either view
     /// (increasing indices), or `None` for the whole model. Keypoints are described only
     /// where these should appear ([`Track::expected`]); they are matched against these and
@@ -46,11 +50,12 @@ pub(super) struct Track {
 }
 
 impl Track {
-    /// View `v`'s outline predicted at constant velocity.
+    /// View `v`'s outline predicted at constant velocity, [`Track::intervals`] frames on.
     pub(super) fn predicted(&self, v: usize) -> [Point; 4] {
+        let t = self.intervals as f64;
         [0, 1, 2, 3].map(|i| {
             let (c, d) = (self.corners[v][i], self.velocity[v][i]);
-            [c[0] + d[0], c[1] + d[1]]
+            [c[0] + t * d[0], c[1] + t * d[1]]
         })
     }
 
@@ -478,6 +483,7 @@ mod tests {
         let track = |miss_px| Track {
             corners,
             velocity: [[[0.0; 2]; 4]; 2],
+            intervals: 1,
             model_features: None,
             reference_inliers: 0,
             miss_px,
@@ -509,6 +515,7 @@ mod tests {
         let track = |model_features| Track {
             corners: [[[0.0; 2]; 4]; 2],
             velocity: [[[0.0; 2]; 4]; 2],
+            intervals: 1,
             model_features,
             reference_inliers: 0,
             miss_px: None,
@@ -572,6 +579,7 @@ mod tests {
         let track = Track {
             corners,
             velocity: [[[2.0, 1.0]; 4]; 2],
+            intervals: 1,
             model_features: None,
             reference_inliers: 0,
             miss_px: Some(0.0),
@@ -599,6 +607,7 @@ mod tests {
         let track = Track {
             corners: [outline; 2],
             velocity: [[[10.0, -5.0]; 4]; 2],
+            intervals: 1,
             model_features: None,
             reference_inliers: 0,
             miss_px: None,

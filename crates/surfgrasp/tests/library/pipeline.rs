@@ -463,6 +463,68 @@ fn a_stream_tracks_what_it_found_and_falls_back_when_it_is_gone() {
     }
 }
 
+/// `img` moved `dx` pixels along x (negative: to the left), the uncovered columns black.
+fn shifted(img: &GrayImage, dx: isize) -> GrayImage {
+    let (w, h) = (img.width(), img.height());
+    let src = img.to_u8();
+    let mut out = vec![0u8; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let from = x as isize - dx;
+            if (0..w as isize).contains(&from) {
+                out[y * w + x] = src[y * w + from as usize];
+            }
+        }
+    }
+    GrayImage::from_u8(w, h, out).unwrap()
+}
+
+/// A pair that could not be read in the middle of a stream is a frame that passed: the
+/// target moving 20 px a frame is predicted 40 px on after it, and tracked there. (Predicted
+/// one frame on, it would be looked for 20 px short, beyond the 12 px within which a tracked
+/// frame describes keypoints, and the full detection would run.)
+#[test]
+fn a_stream_predicts_across_a_pair_it_could_not_read() {
+    use surfgrasp::{Error, StereoPair};
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    // Frames 0-5, the target 20 px further left each; frame 3 unreadable.
+    let pair = |k: isize| {
+        let (l, r) = (shifted(&s.left, -20 * k), shifted(&s.right, -20 * k));
+        StereoPair::new(l, r, [format!("l{k}"), format!("r{k}")])
+    };
+    let pairs = (0..6).map(|k| match k {
+        3 => Err(Error::file("l3.png", "could not be read")),
+        k => Ok(pair(k)),
+    });
+    let frames: Vec<_> = locator.stream(pairs).collect();
+    assert!(frames[3].is_err());
+    let tracked: Vec<Option<bool>> = frames
+        .iter()
+        .map(|f| f.as_ref().ok().map(|f| f.tracked))
+        .collect();
+    assert_eq!(
+        tracked,
+        [
+            Some(false),
+            Some(true),
+            Some(true),
+            None,
+            Some(true),
+            Some(true)
+        ]
+    );
+    // Each tracked position is the one the full detection gives on the same pair.
+    for k in [1, 2, 4, 5] {
+        let t = frames[k].as_ref().unwrap().found().expect("tracked");
+        let p = pair(k as isize);
+        let full = locator.locate(&p.left, &p.right).unwrap();
+        let f = full.found().expect("found alone");
+        assert!((t.camera_xyz - f.camera_xyz).norm() < 5e-4, "frame {k}");
+    }
+}
+
 /// While one instance is tracked, the whole frame is still searched every
 /// `stream_search_every` frames (another instance may have come into view); with one
 /// instance wanted, never again while tracking holds.
