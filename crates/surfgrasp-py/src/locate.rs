@@ -349,13 +349,16 @@ impl Locator {
 #[pymethods]
 impl Stream {
     /// Locates the target in the stream's next pair of arrays, tracked from the pair before
-    /// where it can be; the JSON of a `surfgrasp locate --pairs --json` line. An error leaves
-    /// the stream as it was.
+    /// where it can be; the JSON of a `surfgrasp locate --pairs --json` line. `stamp`: when
+    /// the pair was taken, in seconds ([`surfgrasp::Stream::locate_at`]). An error leaves the
+    /// stream as it was.
+    #[pyo3(signature = (left, right, stamp=None))]
     fn locate_json(
         &self,
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
+        stamp: Option<f64>,
     ) -> PyResult<String> {
         let (pool, inputs) = (&self.pool, &self.inputs);
         located_json(
@@ -367,7 +370,10 @@ impl Stream {
                 // Two Python threads on one stream take turns. A lock poisoned by a panic (the
                 // library does not panic on any input) holds the memory of the frame before.
                 let mut stream = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-                stream.locate(images, names)
+                match stamp {
+                    Some(t) => stream.locate_at(images, names, t),
+                    None => stream.locate(images, names),
+                }
             },
         )
     }

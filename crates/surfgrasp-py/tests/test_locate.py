@@ -218,6 +218,40 @@ def test_a_stream_tracks_and_locates_as_locate_pairs_does(cli, sample, tmp_path)
     assert not _locator(sample, size).locate(left, right).tracked
 
 
+def _shifted(img, dx):
+    """`img` moved `dx` pixels along x (negative: to the left), the uncovered columns black."""
+    out = np.zeros_like(img)
+    if dx < 0:
+        out[:, :dx] = img[:, -dx:]
+    else:
+        out[:, dx:] = img[:, :img.shape[1] - dx]
+    return out
+
+
+def test_a_stamped_stream_tracks_across_dropped_pairs(sample):
+    """The target moves 10 px every 0.1 s and the pairs of 0.3-0.7 s never arrive: with
+    stamps the pair of 0.8 s is tracked where the target is; counted in calls it is predicted
+    50 px short and detected in full. Either way it is found where the locator alone finds it.
+    A stamp that is not finite raises."""
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    loc = _locator(sample, truth["target_size_m"])
+    stamps = [0.0, 0.1, 0.2, 0.8]
+    pairs = [(_shifted(left, -round(100 * t)), _shifted(right, -round(100 * t))) for t in stamps]
+    stamped, counted = loc.stream(), loc.stream()
+    got_stamped = [stamped.locate(l, r, stamp=t) for (l, r), t in zip(pairs, stamps)]
+    got_counted = [counted.locate(l, r) for l, r in pairs]
+    assert [g.tracked for g in got_stamped] == [False, True, True, True]
+    assert [g.tracked for g in got_counted] == [False, True, True, False]
+    for (l, r), a, b in zip(pairs, got_stamped, got_counted):
+        alone = loc.locate(l, r).camera_xyz_m
+        assert a.found and b.found
+        assert np.linalg.norm(a.camera_xyz_m - alone) < 5e-4
+        assert np.linalg.norm(b.camera_xyz_m - alone) < 5e-4
+    with pytest.raises(ValueError, match="stamp"):
+        stamped.locate(*pairs[-1], stamp=float("nan"))
+
+
 def test_threads_sharing_a_stream_take_turns(sample):
     """Four threads on one stream, each with the sample pair: the calls take turns, so the
     first to run is the full detection and the three after it are tracked, whatever the order;

@@ -28,6 +28,11 @@ pub struct Time {
 }
 
 impl Time {
+    /// The time in seconds (`nanosec` taken as it is, even beyond a second, as a sum).
+    pub fn seconds(&self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+
     /// The system clock now.
     pub fn now() -> Time {
         let d = std::time::SystemTime::now()
@@ -263,3 +268,34 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 ros2_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
+
+#[cfg(test)]
+mod tests {
+    use super::Time;
+
+    #[test]
+    fn a_stamp_in_seconds_adds_its_nanoseconds() {
+        assert_eq!(
+            Time {
+                sec: 12,
+                nanosec: 500_000_000
+            }
+            .seconds(),
+            12.5
+        );
+        assert_eq!(
+            Time {
+                sec: -1,
+                nanosec: 250_000_000
+            }
+            .seconds(),
+            -0.75
+        );
+        let late = Time {
+            sec: i32::MAX,
+            nanosec: u32::MAX,
+        }
+        .seconds();
+        assert!(late.is_finite() && late > i32::MAX as f64 + 4.0);
+    }
+}

@@ -381,7 +381,11 @@ fn locate_loop(shared: &Shared, config: &Config, targets: &Targets, outputs: &Ou
                 carried = Some(incoming);
                 return None;
             }
-            match stereo_pair(&incoming, &config.topics) {
+            // Stamped, so that a track moves by the time since the pair it was made by: the
+            // slot keeps only the newest pair, and pairs that arrive while one is located
+            // are dropped.
+            let stamp = incoming.left.header.stamp.seconds();
+            match stereo_pair(&incoming, &config.topics).map(|p| p.with_stamp(stamp)) {
                 Ok(pair) => {
                     let wanted = shared.overlay_wanted.load(Ordering::Relaxed);
                     *meta.borrow_mut() = Some(Meta {

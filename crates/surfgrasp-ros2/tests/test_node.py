@@ -484,3 +484,49 @@ def test_a_video_is_tracked_and_stays_on_the_truth(tmp_path):
     finally:
         alive = n.close()
     assert alive, "the node died or did not stop cleanly:\n" + n.output()
+
+
+def shifted(img, dx):
+    """`img` moved `dx` pixels along x (negative: to the left), the uncovered columns black."""
+    out = np.zeros_like(img)
+    if dx < 0:
+        out[:, :dx] = img[:, -dx:]
+    else:
+        out[:, dx:] = img[:, :img.shape[1] - dx]
+    return out
+
+
+def test_the_track_moves_by_the_time_between_stamps(tmp_path):
+    """The built-in sample moved 10 px every 0.1 s, the pairs of 0.3-0.7 s never sent (as
+    when the node's slot drops them): the node predicts by the left images' stamps, so the
+    pair of 0.8 s is tracked too (predicted one frame on, it would fall 50 px short and be
+    searched in full). Each position is where `surfgrasp locate` puts the same pair."""
+    sample = tmp_path / "sample"
+    subprocess.run([CLI, "locate", "--save-sample", str(sample)], check=True,
+                   stdout=subprocess.DEVNULL)
+    size = "x".join(map(str, json.loads((sample / "truth.json").read_text())["target_size_m"]))
+    args = ["--target", str(sample / "target.png"), "--rig", str(sample / "rig.yaml"),
+            "--target-size", size]
+    left, right = peer.load_gray(sample / "left.png"), peer.load_gray(sample / "right.png")
+    n = Node(tmp_path, args + ["--max-instances", "1", "--diagnostics-period", "0.2"])
+    try:
+        p = n.peer
+        stamps = [0.0, 0.1, 0.2, 0.8]
+        for k, t in enumerate(stamps):
+            dx = -round(100 * t)
+            l, r = shifted(left, dx), shifted(right, dx)
+            d = located(p, m.Time(sec=2_000_000_200, nanosec=round(t * 1e9)), l, r, None)
+            assert len(d.detections) == 1, f"at {t} s"
+            for name, img in (("l%d.png" % k, l), ("r%d.png" % k, r)):
+                peer.cv2.imwrite(str(tmp_path / name), img)
+            alone = json.loads(subprocess.run(
+                [CLI, "locate", *args, "--left", str(tmp_path / ("l%d.png" % k)), "--right",
+                 str(tmp_path / ("r%d.png" % k)), "--max-instances", "1", "--json"],
+                check=True, capture_output=True, text=True).stdout)
+            pos = d.detections[0].results[0].pose.pose.position
+            assert dist_mm(pos, alone["camera_xyz_m"]) < 0.5, f"at {t} s"
+        diag = p.diagnostics_when(lambda d: int(d["frames_processed"]) >= len(stamps))
+        assert int(diag["frames_tracked"]) == 3, diag
+    finally:
+        alive = n.close()
+    assert alive, "the node died or did not stop cleanly:\n" + n.output()

@@ -30,7 +30,7 @@ use surfgrasp_surf::Features;
 
 use crate::error::{Error, Result};
 use crate::features;
-use crate::geometry::View;
+use crate::geometry::{Point, View};
 use crate::identities::Identities;
 use crate::image_io::{load_gray, GrayImage};
 use crate::localisation::{
@@ -125,6 +125,9 @@ pub struct StereoPair {
     pub names: [String; 2],
     /// The time decoding took, milliseconds (0 for pairs made in memory).
     pub decode_ms: f64,
+    /// When the pair was taken, seconds on any clock that does not go back ([`Stream::locate_at`]);
+    /// `None`: one frame after the pair before.
+    pub stamp_s: Option<f64>,
 }
 
 impl StereoPair {
@@ -135,7 +138,14 @@ impl StereoPair {
             right,
             names,
             decode_ms: 0.0,
+            stamp_s: None,
         }
+    }
+
+    /// The pair, taken at `stamp_s` seconds ([`StereoPair::stamp_s`]).
+    pub fn with_stamp(mut self, stamp_s: f64) -> Self {
+        self.stamp_s = Some(stamp_s);
+        self
     }
 
     /// Reads and decodes the two image files.
@@ -147,6 +157,7 @@ impl StereoPair {
             right: r,
             names: [left.display().to_string(), right.display().to_string()],
             decode_ms: elapsed_ms(t),
+            stamp_s: None,
         })
     }
 }
@@ -409,7 +420,13 @@ impl Locator {
     {
         let mut stream = Stream::new(self);
         pairs.into_iter().map(move |pair| match pair {
-            Ok(p) => stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]),
+            Ok(p) => {
+                let (images, names) = ([&p.left, &p.right], [&*p.names[0], &*p.names[1]]);
+                match p.stamp_s {
+                    Some(t) => stream.locate_at(images, names, t),
+                    None => stream.locate(images, names),
+                }
+            }
             Err(e) => {
                 stream.skip();
                 Err(e)
@@ -849,9 +866,39 @@ impl<L: Deref<Target = Locator>> Stream<L> {
     }
 
     /// Locates the target in the stream's next pair (`names` label errors and the frame), as
-    /// [`Locator::stream`] does: tracked from the pair before where it can be. An error leaves
-    /// the stream as it was, for the next pair.
+    /// [`Locator::stream`] does: tracked from the pair before where it can be, one frame on
+    /// from it. An error leaves the stream as it was but for the frame that passed.
     pub fn locate(&mut self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
+        self.memory.advance(None);
+        self.locate_next(images, names)
+    }
+
+    /// [`Stream::locate`] for a pair taken at `stamp_s` seconds (a camera's time stamp, on
+    /// any clock that does not go back). Between stamped pairs the track moves by the time
+    /// that passed, so pairs dropped on the way (a locator slower than the camera) cost no
+    /// tracking; where the stamp is not after the last one, the frame is detected in full.
+    /// An error for a stamp that is not finite.
+    pub fn locate_at(
+        &mut self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        stamp_s: f64,
+    ) -> Result<Frame> {
+        if !stamp_s.is_finite() {
+            self.memory.advance(None);
+            self.memory.record(None);
+            return Err(Error::Parameter {
+                name: "stamp",
+                expected: "a finite number of seconds",
+                value: stamp_s.to_string(),
+            });
+        }
+        self.memory.advance(Some(stamp_s));
+        self.locate_next(images, names)
+    }
+
+    /// Locates the pair the memory has advanced to, and takes note of the result.
+    fn locate_next(&mut self, images: [&GrayImage; 2], names: [&str; 2]) -> Result<Frame> {
         let mut frame = self.locator.locate_in_stream(images, names, &self.memory);
         self.memory.record(frame.as_mut().ok());
         frame
@@ -861,6 +908,7 @@ impl<L: Deref<Target = Locator>> Stream<L> {
     /// message that could not be decoded): the stream is left as an error pair leaves it,
     /// and the track's prediction covers the frame that passed.
     pub fn skip(&mut self) {
+        self.memory.advance(None);
         self.memory.record(None);
     }
 }
@@ -890,6 +938,9 @@ struct StreamMemory {
     full_instances: usize,
     /// The first pair located, whose sizes a rig without calibration sizes then holds to.
     first_images: Option<[ImageInfo; 2]>,
+    /// The pair being located: its number in the stream (from 1), and its stamp.
+    frame: u64,
+    stamp: Option<f64>,
 }
 
 impl StreamMemory {
@@ -905,6 +956,22 @@ impl StreamMemory {
             since_full: 0,
             full_instances: 0,
             first_images: None,
+            frame: 0,
+            stamp: None,
+        }
+    }
+
+    /// Moves on to the stream's next pair, taken at `stamp` seconds when known: the track's
+    /// prediction then covers the time since the pair that made it ([`Track::elapsed`]).
+    fn advance(&mut self, stamp: Option<f64>) {
+        self.frame += 1;
+        self.stamp = stamp;
+        if let Some(t) = &mut self.track {
+            t.elapsed = match (t.per_second, stamp, t.stamp) {
+                (true, Some(now), Some(then)) if now > then => now - then,
+                (true, ..) => f64::NAN,
+                (false, ..) => (self.frame - t.frame) as f64,
+            };
         }
     }
 
@@ -961,15 +1028,30 @@ impl StreamMemory {
         ((ids.len() >= self.min_subset).then_some(ids), inliers)
     }
 
-    /// Takes note of a frame's result, giving its instances their track ids. `None`: the
-    /// pair was an error, which changes nothing but the time the track's prediction covers.
-    fn record(&mut self, frame: Option<&mut Frame>) {
-        let Some(frame) = frame else {
-            if let Some(track) = &mut self.track {
-                track.intervals += 1;
-            }
-            return;
+    /// How fast the outline `corners` of the pair being located moved since the track's,
+    /// and whether per second (both pairs stamped, this one later) or per frame; zero without
+    /// a track.
+    fn velocity(&self, corners: &[[Point; 4]; 2]) -> ([[Point; 4]; 2], bool) {
+        let Some(t) = &self.track else {
+            return ([[[0.0; 2]; 4]; 2], false);
         };
+        let (dt, per_second) = match (self.stamp, t.stamp) {
+            (Some(now), Some(then)) if now > then => (now - then, true),
+            _ => ((self.frame - t.frame) as f64, false),
+        };
+        let v = [0, 1].map(|v| {
+            [0, 1, 2, 3].map(|i| {
+                let (a, b) = (corners[v][i], t.corners[v][i]);
+                [(a[0] - b[0]) / dt, (a[1] - b[1]) / dt]
+            })
+        });
+        (v, per_second)
+    }
+
+    /// Takes note of a frame's result, giving its instances their track ids (`None`: the
+    /// pair was an error, which changes nothing; [`StreamMemory::advance`] has counted it).
+    fn record(&mut self, frame: Option<&mut Frame>) {
+        let Some(frame) = frame else { return };
         if self.first_images.is_none() {
             self.first_images = Some(frame.images.clone());
         }
@@ -986,21 +1068,20 @@ impl StreamMemory {
         self.track = match (self.found_last, outlines) {
             (true, (Some(l), Some(r))) => {
                 let corners = [l.corners, r.corners];
-                let velocity = self.track.as_ref().map_or([[[0.0; 2]; 4]; 2], |t| {
-                    let frames = t.intervals as f64;
-                    [0, 1].map(|v| {
-                        [0, 1, 2, 3].map(|i| {
-                            let (a, b) = (corners[v][i], t.corners[v][i]);
-                            [(a[0] - b[0]) / frames, (a[1] - b[1]) / frames]
-                        })
-                    })
-                });
+                let (velocity, per_second) = self.velocity(&corners);
                 let (model_features, reference_inliers) = self.next_model_features(frame);
-                let miss_px = self.track.as_ref().map(|t| t.miss(&corners));
+                let miss_px = self
+                    .track
+                    .as_ref()
+                    .map(|t| t.miss(&corners))
+                    .filter(|m| m.is_finite());
                 Some(Track {
                     corners,
                     velocity,
-                    intervals: 1,
+                    elapsed: 1.0,
+                    per_second,
+                    frame: self.frame,
+                    stamp: self.stamp,
                     model_features,
                     reference_inliers,
                     miss_px,

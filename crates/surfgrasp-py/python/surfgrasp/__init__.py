@@ -186,11 +186,17 @@ class Stream:
     ``result.tracked`` says which. The results are those of ``surfgrasp locate --pairs`` on the
     same images. An error (an array of the wrong size, say) raises and leaves the stream as it
     was. Calls on one stream from several threads take turns.
+
+    ``stamp`` is when the pair was taken, in seconds on a clock that does not go back (the
+    camera's time stamp). With stamps the prediction moves the target by the time that passed,
+    so a loop that drops frames while it works keeps tracking; without, by one frame per call.
     """
 
     def __init__(self, native: Any) -> None:
         self._native = native
 
-    def locate(self, left: np.ndarray, right: np.ndarray) -> LocateResult:
-        """Locates the target in the stream's next pair ``left``, ``right``."""
-        return LocateResult(json.loads(self._native.locate_json(left, right)))
+    def locate(self, left: np.ndarray, right: np.ndarray,
+               stamp: Optional[float] = None) -> LocateResult:
+        """Locates the target in the stream's next pair ``left``, ``right``, taken at
+        ``stamp`` seconds when given (a stamp that is not finite raises ``ValueError``)."""
+        return LocateResult(json.loads(self._native.locate_json(left, right, stamp)))

@@ -22,17 +22,24 @@ const EXPECTED_RADIUS_PX: f64 = 12.0;
 /// the first octave); the factor leaves room for that and for the face's tilt.
 const EXPECTED_SCALE_FACTOR: f32 = 2.0;
 
-/// Where a stream last found the target: each view's outline corners (left, right), how far
-/// they moved per frame since the frame before (zero when that frame did not find it), and
-/// which model features it was found by.
+/// Where a stream last found the target: each view's outline corners (left, right), how fast
+/// they moved since the frame before (zero when that frame did not find it), and which model
+/// features it was found by.
 #[derive(Clone, Debug)]
 pub(super) struct Track {
     pub(super) corners: [[Point; 4]; 2],
     pub(super) velocity: [[Point; 4]; 2],
-    /// Frames from the one that made this track to the next one located: one, and one more
-    /// for each pair between them that could not be located (a file that could not be read,
-    /// say), so that the prediction covers the time that passed.
-    pub(super) intervals: usize,
+    /// The time from the pair that made this track to the one being located, in the
+    /// velocity's unit: frames (one, and one more for each pair between them that could not
+    /// be located), or seconds between stamped pairs; NaN (no prediction) when the velocity
+    /// is per second and the pair has no later stamp.
+    pub(super) elapsed: f64,
+    /// Whether the velocity is per second (both pairs it was measured between had stamps,
+    /// the later one later) rather than per frame.
+    pub(super) per_second: bool,
+    /// The pair that made this track: its number in the stream, and its stamp.
+    pub(super) frame: u64,
+    pub(super) stamp: Option<f64>,
     /// The model features it was found by: those that were inliers in either view
     /// (increasing indices), or `None` for the whole model. Keypoints are described only
     /// where these should appear ([`Track::expected`]); they are matched against these and
@@ -50,9 +57,9 @@ pub(super) struct Track {
 }
 
 impl Track {
-    /// View `v`'s outline predicted at constant velocity, [`Track::intervals`] frames on.
+    /// View `v`'s outline predicted at constant velocity, [`Track::elapsed`] on.
     pub(super) fn predicted(&self, v: usize) -> [Point; 4] {
-        let t = self.intervals as f64;
+        let t = self.elapsed;
         [0, 1, 2, 3].map(|i| {
             let (c, d) = (self.corners[v][i], self.velocity[v][i]);
             [c[0] + t * d[0], c[1] + t * d[1]]
@@ -483,7 +490,10 @@ mod tests {
         let track = |miss_px| Track {
             corners,
             velocity: [[[0.0; 2]; 4]; 2],
-            intervals: 1,
+            elapsed: 1.0,
+            per_second: false,
+            frame: 0,
+            stamp: None,
             model_features: None,
             reference_inliers: 0,
             miss_px,
@@ -515,7 +525,10 @@ mod tests {
         let track = |model_features| Track {
             corners: [[[0.0; 2]; 4]; 2],
             velocity: [[[0.0; 2]; 4]; 2],
-            intervals: 1,
+            elapsed: 1.0,
+            per_second: false,
+            frame: 0,
+            stamp: None,
             model_features,
             reference_inliers: 0,
             miss_px: None,
@@ -579,7 +592,10 @@ mod tests {
         let track = Track {
             corners,
             velocity: [[[2.0, 1.0]; 4]; 2],
-            intervals: 1,
+            elapsed: 1.0,
+            per_second: false,
+            frame: 0,
+            stamp: None,
             model_features: None,
             reference_inliers: 0,
             miss_px: Some(0.0),
@@ -607,7 +623,10 @@ mod tests {
         let track = Track {
             corners: [outline; 2],
             velocity: [[[10.0, -5.0]; 4]; 2],
-            intervals: 1,
+            elapsed: 1.0,
+            per_second: false,
+            frame: 0,
+            stamp: None,
             model_features: None,
             reference_inliers: 0,
             miss_px: None,

@@ -525,6 +525,59 @@ fn a_stream_predicts_across_a_pair_it_could_not_read() {
     }
 }
 
+/// Stamped pairs: the track moves by the time that passed, so pairs that never arrive (a
+/// locator slower than its camera) cost no tracking. The target moves 10 px every 0.1 s and
+/// the pairs of 0.3 to 0.7 s are missing; counted in frames, the pair of 0.8 s would be
+/// predicted 50 px short, outside the window a tracked frame searches. A stamp that is not
+/// finite is an error, and one that goes back gets the full detection.
+#[test]
+fn a_stamped_stream_predicts_by_the_time_between_pairs() {
+    use surfgrasp::{StereoPair, Stream};
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let at = |t: f64| {
+        let dx = (-100.0 * t).round() as isize;
+        (shifted(&s.left, dx), shifted(&s.right, dx))
+    };
+    let stamps = [0.0, 0.1, 0.2, 0.8, 0.9];
+    let pairs = |stamped: bool| {
+        stamps.map(|t| {
+            let (l, r) = at(t);
+            let pair = StereoPair::new(l, r, ["l".into(), "r".into()]);
+            Ok(if stamped { pair.with_stamp(t) } else { pair })
+        })
+    };
+    let tracked = |stamped: bool| -> Vec<bool> {
+        let frames = locator.stream(pairs(stamped));
+        frames.map(|f| f.unwrap().tracked).collect()
+    };
+    assert_eq!(tracked(true), [false, true, true, true, true]);
+    assert_eq!(tracked(false), [false, true, true, false, true]);
+    // Pair by pair: each tracked position is the full detection's on the same pair.
+    let mut stream = Stream::new(&locator);
+    for (t, want_tracked) in [(0.0, false), (0.1, true), (0.2, true), (0.8, true)] {
+        let (l, r) = at(t);
+        let frame = stream.locate_at([&l, &r], ["l", "r"], t).unwrap();
+        assert_eq!(frame.tracked, want_tracked, "at {t} s");
+        let alone = locator.locate(&l, &r).unwrap();
+        let (a, b) = (frame.found().unwrap(), alone.found().unwrap());
+        assert!((a.camera_xyz - b.camera_xyz).norm() < 5e-4, "at {t} s");
+    }
+    let (l, r) = at(0.9);
+    let e = stream
+        .locate_at([&l, &r], ["l", "r"], f64::NAN)
+        .unwrap_err();
+    assert!(e.to_string().contains("stamp"), "{e}");
+    // The stream goes on, 0.2 s on from the last pair it located.
+    let (l, r) = at(1.0);
+    assert!(stream.locate_at([&l, &r], ["l", "r"], 1.0).unwrap().tracked);
+    // Back in time: detected in full, and found.
+    let (l, r) = at(0.95);
+    let back = stream.locate_at([&l, &r], ["l", "r"], 0.95).unwrap();
+    assert!(!back.tracked && back.found().is_some());
+}
+
 /// While one instance is tracked, the whole frame is still searched every
 /// `stream_search_every` frames (another instance may have come into view); with one
 /// instance wanted, never again while tracking holds.
