@@ -351,7 +351,7 @@ impl Stream {
     /// Locates the target in the stream's next pair of arrays, tracked from the pair before
     /// where it can be; the JSON of a `surfgrasp locate --pairs --json` line. `stamp`: when
     /// the pair was taken, in seconds ([`surfgrasp::Stream::locate_at`]). An error leaves the
-    /// stream as it was.
+    /// stream as it was but for the frame that passed (arrays that cannot be read: as it was).
     #[pyo3(signature = (left, right, stamp=None))]
     fn locate_json(
         &self,

@@ -232,7 +232,7 @@ def test_a_stamped_stream_tracks_across_dropped_pairs(sample):
     """The target moves 10 px every 0.1 s and the pairs of 0.3-0.7 s never arrive: with
     stamps the pair of 0.8 s is tracked where the target is; counted in calls it is predicted
     50 px short and detected in full. Either way it is found where the locator alone finds it.
-    A stamp that is not finite raises."""
+    A stamp that is not finite raises, and the stream goes on."""
     truth = json.loads((sample / "truth.json").read_text())
     _, left, right = _images(sample)
     loc = _locator(sample, truth["target_size_m"])
@@ -248,8 +248,12 @@ def test_a_stamped_stream_tracks_across_dropped_pairs(sample):
         assert a.found and b.found
         assert np.linalg.norm(a.camera_xyz_m - alone) < 5e-4
         assert np.linalg.norm(b.camera_xyz_m - alone) < 5e-4
-    with pytest.raises(ValueError, match="stamp"):
-        stamped.locate(*pairs[-1], stamp=float("nan"))
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="stamp"):
+            stamped.locate(*pairs[-1], stamp=bad)
+    # The stream goes on, by the time since the pair it last located.
+    later = stamped.locate(_shifted(left, -90), _shifted(right, -90), stamp=0.9)
+    assert later.tracked and later.found
 
 
 def test_threads_sharing_a_stream_take_turns(sample):

@@ -419,19 +419,7 @@ impl Locator {
         I: IntoIterator<Item = Result<StereoPair>> + 'a,
     {
         let mut stream = Stream::new(self);
-        pairs.into_iter().map(move |pair| match pair {
-            Ok(p) => {
-                let (images, names) = ([&p.left, &p.right], [&*p.names[0], &*p.names[1]]);
-                match p.stamp_s {
-                    Some(t) => stream.locate_at(images, names, t),
-                    None => stream.locate(images, names),
-                }
-            }
-            Err(e) => {
-                stream.skip();
-                Err(e)
-            }
-        })
+        pairs.into_iter().map(move |pair| stream.locate_pair(pair))
     }
 
     /// Locates the target in every pair of a list of image files, lazily, in order, as
@@ -453,13 +441,7 @@ impl Locator {
             };
             next = list.next().map(|paths| paths.map(Decoding::start));
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
-            let frame = match pair {
-                Ok(p) => stream.locate([&p.left, &p.right], [&p.names[0], &p.names[1]]),
-                Err(e) => {
-                    stream.skip();
-                    Err(e)
-                }
-            };
+            let frame = stream.locate_pair(pair);
             Some(Ok(ListedFrame {
                 paths,
                 decode_ms,
@@ -876,8 +858,9 @@ impl<L: Deref<Target = Locator>> Stream<L> {
     /// [`Stream::locate`] for a pair taken at `stamp_s` seconds (a camera's time stamp, on
     /// any clock that does not go back). Between stamped pairs the track moves by the time
     /// that passed, so pairs dropped on the way (a locator slower than the camera) cost no
-    /// tracking; where the stamp is not after the last one, the frame is detected in full.
-    /// An error for a stamp that is not finite.
+    /// tracking. Where the track's velocity is per second (measured between stamped pairs)
+    /// and this stamp is not after its pair's, the frame is detected in full. An error for a
+    /// stamp that is not finite, which counts as a frame that passed.
     pub fn locate_at(
         &mut self,
         images: [&GrayImage; 2],
@@ -885,8 +868,7 @@ impl<L: Deref<Target = Locator>> Stream<L> {
         stamp_s: f64,
     ) -> Result<Frame> {
         if !stamp_s.is_finite() {
-            self.memory.advance(None);
-            self.memory.record(None);
+            self.skip();
             return Err(Error::Parameter {
                 name: "stamp",
                 expected: "a finite number of seconds",
@@ -904,9 +886,27 @@ impl<L: Deref<Target = Locator>> Stream<L> {
         frame
     }
 
-    /// Takes note of a pair that could not be handed over (a file that could not be read, a
-    /// message that could not be decoded): the stream is left as an error pair leaves it,
-    /// and the track's prediction covers the frame that passed.
+    /// The pair located ([`Stream::locate_at`] when it has a stamp, else [`Stream::locate`]),
+    /// or, when it is an error (its files could not be read, say), the error, the stream
+    /// taking note of it as [`Stream::skip`] does.
+    pub fn locate_pair(&mut self, pair: Result<StereoPair>) -> Result<Frame> {
+        let p = match pair {
+            Ok(p) => p,
+            Err(e) => {
+                self.skip();
+                return Err(e);
+            }
+        };
+        let (images, names) = ([&p.left, &p.right], [&*p.names[0], &*p.names[1]]);
+        match p.stamp_s {
+            Some(t) => self.locate_at(images, names, t),
+            None => self.locate(images, names),
+        }
+    }
+
+    /// Takes note of a pair that could not be handed over (a file that could not be read, an
+    /// image that could not be decoded): the stream is left as an error pair leaves it, and
+    /// the track's prediction covers the frame that passed.
     pub fn skip(&mut self) {
         self.memory.advance(None);
         self.memory.record(None);
@@ -966,12 +966,24 @@ impl StreamMemory {
     fn advance(&mut self, stamp: Option<f64>) {
         self.frame += 1;
         self.stamp = stamp;
-        if let Some(t) = &mut self.track {
-            t.elapsed = match (t.per_second, stamp, t.stamp) {
-                (true, Some(now), Some(then)) if now > then => now - then,
-                (true, ..) => f64::NAN,
-                (false, ..) => (self.frame - t.frame) as f64,
+        let interval = self.track.as_ref().map(|t| self.interval(t));
+        if let (Some(t), Some((dt, per_second))) = (&mut self.track, interval) {
+            // A velocity per second needs a later stamp; one per frame takes the frames.
+            t.elapsed = match (t.per_second, per_second) {
+                (true, false) => f64::NAN,
+                (true, true) | (false, false) => dt,
+                (false, true) => (self.frame - t.frame) as f64,
             };
+        }
+    }
+
+    /// The time from the pair that made `track` to the one being located, and whether in
+    /// seconds (both stamped, this one later) rather than frames (at least one: the memory
+    /// counts every pair before it makes a track of it).
+    fn interval(&self, track: &Track) -> (f64, bool) {
+        match (self.stamp, track.stamp) {
+            (Some(now), Some(then)) if now > then => (now - then, true),
+            _ => ((self.frame - track.frame) as f64, false),
         }
     }
 
@@ -1035,10 +1047,7 @@ impl StreamMemory {
         let Some(t) = &self.track else {
             return ([[[0.0; 2]; 4]; 2], false);
         };
-        let (dt, per_second) = match (self.stamp, t.stamp) {
-            (Some(now), Some(then)) if now > then => (now - then, true),
-            _ => ((self.frame - t.frame) as f64, false),
-        };
+        let (dt, per_second) = self.interval(t);
         let v = [0, 1].map(|v| {
             [0, 1, 2, 3].map(|i| {
                 let (a, b) = (corners[v][i], t.corners[v][i]);
@@ -1070,11 +1079,7 @@ impl StreamMemory {
                 let corners = [l.corners, r.corners];
                 let (velocity, per_second) = self.velocity(&corners);
                 let (model_features, reference_inliers) = self.next_model_features(frame);
-                let miss_px = self
-                    .track
-                    .as_ref()
-                    .map(|t| t.miss(&corners))
-                    .filter(|m| m.is_finite());
+                let miss_px = self.track.as_ref().and_then(|t| t.miss(&corners));
                 Some(Track {
                     corners,
                     velocity,

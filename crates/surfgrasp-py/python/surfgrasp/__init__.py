@@ -184,12 +184,14 @@ class Stream:
     pair before predicts it, only in windows there: several times faster while that holds, and
     with every check of a full detection (which runs in the same call when it does not hold).
     ``result.tracked`` says which. The results are those of ``surfgrasp locate --pairs`` on the
-    same images. An error (an array of the wrong size, say) raises and leaves the stream as it
-    was. Calls on one stream from several threads take turns.
+    same images. An error raises; an array that cannot be read leaves the stream as it was,
+    and a pair that cannot be located (one of another size than the stream's, say) counts as
+    a frame that passed. Calls on one stream from several threads take turns.
 
     ``stamp`` is when the pair was taken, in seconds on a clock that does not go back (the
     camera's time stamp). With stamps the prediction moves the target by the time that passed,
     so a loop that drops frames while it works keeps tracking; without, by one frame per call.
+    Once the target moves by the second, a pair without a later stamp is searched in full.
     """
 
     def __init__(self, native: Any) -> None:

@@ -49,7 +49,8 @@ pub(super) struct Track {
     pub(super) reference_inliers: usize,
     /// How far the prediction for the frame that made this track missed its outline: the
     /// largest corner distance in either view, pixels; `None` when that frame had no
-    /// prediction (the frame before it did not find the target).
+    /// prediction (the frame before it did not find the target, or the time between them
+    /// could not be told).
     pub(super) miss_px: Option<f64>,
     /// Whether the frame that made this track found the target on the images upsampled 2x
     /// (the second look, or a window tracked so): its window is then searched upsampled too.
@@ -67,14 +68,17 @@ impl Track {
     }
 
     /// The largest distance between a corner this track predicts and the same corner of
-    /// `corners` (left, right), pixels.
-    pub(super) fn miss(&self, corners: &[[Point; 4]; 2]) -> f64 {
-        (0..2)
+    /// `corners` (left, right), pixels; `None` when it predicts nothing finite (the time that
+    /// passed could not be told).
+    pub(super) fn miss(&self, corners: &[[Point; 4]; 2]) -> Option<f64> {
+        let miss = (0..2)
             .flat_map(|v| {
                 let p = self.predicted(v);
                 (0..4).map(move |i| (p[i][0] - corners[v][i][0]).hypot(p[i][1] - corners[v][i][1]))
             })
-            .fold(0.0, f64::max)
+            // NaN-propagating, where `f64::max` would drop it.
+            .fold(0.0, |a: f64, d| if d.is_nan() || d > a { d } else { a });
+        miss.is_finite().then_some(miss)
     }
 
     /// The window of view `v` (`x0, y0, w, h`) to search in a `width x height` image: the box
@@ -602,11 +606,23 @@ mod tests {
             upsampled: false,
         };
         let mut found = corners.map(|c| c.map(|p| [p[0] + 2.0, p[1] + 1.0]));
-        assert!(track.miss(&found) < 1e-12);
+        assert!(track.miss(&found).unwrap() < 1e-12);
         found[1][2][0] += 3.0;
         found[1][2][1] -= 4.0;
         found[0][0][0] += 1.0;
-        assert!((track.miss(&found) - 5.0).abs() < 1e-12);
+        assert!((track.miss(&found).unwrap() - 5.0).abs() < 1e-12);
+        // Two frames on, the prediction moves twice as far; with no time to go by, nothing.
+        let later = Track {
+            elapsed: 2.0,
+            ..track.clone()
+        };
+        let two = corners.map(|c| c.map(|p| [p[0] + 4.0, p[1] + 2.0]));
+        assert!(later.miss(&two).unwrap() < 1e-12);
+        let unknown = Track {
+            elapsed: f64::NAN,
+            ..track
+        };
+        assert_eq!(unknown.miss(&two), None);
     }
 
     /// The window holds the predicted outline with its margin, its corner at a multiple of
