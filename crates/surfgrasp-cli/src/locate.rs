@@ -48,10 +48,11 @@ pub struct LocateArgs {
     /// Write the built-in sample's files (target, left, right, rig, robot, truth) to DIR
     #[arg(long, value_name = "DIR")]
     pub save_sample: Option<PathBuf>,
-    /// Locate in every pair of a list instead of --left/--right: one `LEFT RIGHT` pair of
-    /// image paths per line (relative to the list's folder; `-` reads the list from standard
-    /// input, paths relative to the working directory, each pair handled as its line
-    /// arrives). Prints one `--json` object per pair and line, with `frame` (from 0); the
+    /// Locate in every pair of a list instead of --left/--right: one `LEFT RIGHT [STAMP]` pair
+    /// of image paths per line (relative to the list's folder; `-` reads the list from
+    /// standard input, paths relative to the working directory, each pair handled as its line
+    /// arrives), optionally with the time it was taken in seconds, by which tracking predicts.
+    /// Prints one `--json` object per pair and line, with `frame` (from 0) and `stamp_s`; the
     /// target, rig and thread pool are loaded once, as in a camera loop
     #[arg(long, value_name = "LIST", conflicts_with_all = ["left", "right", "save_sample", "overlay"])]
     pub pairs: Option<PathBuf>,
@@ -279,12 +280,17 @@ fn run_pairs(list: &Path, locator: &Locator, mut inputs: LocateInputs) -> Result
             Ok(f) => {
                 let mut report = LocateReport::new(f, locator, &inputs);
                 report.frame = Some(frame);
+                report.stamp_s = item.stamp_s;
                 serde_json::to_value(&report)?
             }
             Err(e) => {
                 failed += 1;
                 let paths = [item.paths[0].as_path(), item.paths[1].as_path()];
-                serde_json::to_value(FrameError::new(e.to_string(), paths, frame))?
+                let error = FrameError {
+                    stamp_s: item.stamp_s,
+                    ..FrameError::new(e.to_string(), paths, frame)
+                };
+                serde_json::to_value(error)?
             }
         };
         writeln!(out, "{line}")

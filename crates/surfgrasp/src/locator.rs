@@ -167,10 +167,11 @@ impl StereoPair {
 /// never sends a newline cannot make the reader buffer without end.
 pub const MAX_PAIR_LINE_BYTES: usize = 64 * 1024;
 
-/// A list of stereo pairs, one `LEFT RIGHT` pair of image paths per line (blank lines and
-/// lines starting with `#` are skipped; paths are relative to `base`), read as the lines
-/// arrive: each item is a pair of paths, or the error of a line that cannot be read, is longer
-/// than [`MAX_PAIR_LINE_BYTES`], or is not two paths (which ends the list).
+/// A list of stereo pairs, one `LEFT RIGHT [STAMP]` pair of image paths per line, optionally
+/// with the time the pair was taken in seconds (blank lines and lines starting with `#` are
+/// skipped; paths are relative to `base`), read as the lines arrive: each item is a
+/// [`ListedPair`], or the error of a line that cannot be read, is longer than
+/// [`MAX_PAIR_LINE_BYTES`], or is not two paths and a finite stamp (which ends the list).
 pub struct PairList<R> {
     reader: R,
     base: PathBuf,
@@ -248,8 +249,16 @@ impl<R: BufRead> PairList<R> {
     }
 }
 
+/// One line of a [`PairList`]: the pair's image files, and its stamp when the line gives one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ListedPair {
+    pub paths: [PathBuf; 2],
+    /// Seconds ([`StereoPair::stamp_s`]).
+    pub stamp_s: Option<f64>,
+}
+
 impl<R: BufRead> Iterator for PairList<R> {
-    type Item = Result<[PathBuf; 2]>;
+    type Item = Result<ListedPair>;
 
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed {
@@ -268,19 +277,36 @@ impl<R: BufRead> Iterator for PairList<R> {
                 continue;
             }
             let fields: Vec<&str> = line.split_whitespace().collect();
-            let [l, r] = fields[..] else {
-                self.failed = true;
-                return Some(Err(Error::PairList {
-                    list: self.name.clone(),
-                    line: self.line,
-                    problem: format!(
-                        "expected two image paths, LEFT RIGHT, got {} field(s): {line:?}",
-                        fields.len()
-                    ),
-                }));
+            let (l, r, stamp) = match fields[..] {
+                [l, r] => (l, r, Ok(None)),
+                [l, r, t] => (l, r, stamp_field(t).map(Some)),
+                _ => ("", "", Err(format!("got {} field(s)", fields.len()))),
             };
-            return Some(Ok([self.base.join(l), self.base.join(r)]));
+            let stamp_s = match stamp {
+                Ok(s) => s,
+                Err(why) => {
+                    self.failed = true;
+                    return Some(Err(Error::PairList {
+                        list: self.name.clone(),
+                        line: self.line,
+                        problem: format!(
+                            "expected two image paths and an optional stamp in seconds, \
+                             LEFT RIGHT [STAMP]: {why}: {line:?}"
+                        ),
+                    }));
+                }
+            };
+            let paths = [self.base.join(l), self.base.join(r)];
+            return Some(Ok(ListedPair { paths, stamp_s }));
         }
+    }
+}
+
+/// A pair list's stamp field: a finite number of seconds.
+fn stamp_field(t: &str) -> std::result::Result<f64, String> {
+    match t.parse::<f64>() {
+        Ok(s) if s.is_finite() => Ok(s),
+        _ => Err(format!("the stamp {t:?} is not a finite number of seconds")),
     }
 }
 
@@ -291,6 +317,8 @@ pub struct ListedFrame {
     pub paths: [PathBuf; 2],
     /// Decoding time, milliseconds (0 when the files could not be read).
     pub decode_ms: f64,
+    /// The line's stamp, seconds.
+    pub stamp_s: Option<f64>,
     /// The frame, or why the pair could not be read or located.
     pub frame: Result<Frame>,
 }
@@ -435,7 +463,7 @@ impl Locator {
         let mut stream = Stream::new(self);
         let mut next = list.next().map(|paths| paths.map(Decoding::start));
         std::iter::from_fn(move || {
-            let (paths, pair) = match next.take()? {
+            let (listed, pair) = match next.take()? {
                 Ok(decoding) => decoding.finish(),
                 Err(e) => return Some(Err(e)),
             };
@@ -443,8 +471,9 @@ impl Locator {
             let decode_ms = pair.as_ref().map_or(0.0, |p| p.decode_ms);
             let frame = stream.locate_pair(pair);
             Some(Ok(ListedFrame {
-                paths,
+                paths: listed.paths,
                 decode_ms,
+                stamp_s: listed.stamp_s,
                 frame,
             }))
         })
@@ -1105,32 +1134,37 @@ impl StreamMemory {
 
 /// A pair being decoded on a thread of its own while the caller works on the one before it.
 struct Decoding {
-    paths: [PathBuf; 2],
+    listed: ListedPair,
     result: std::sync::mpsc::Receiver<Result<StereoPair>>,
 }
 
 impl Decoding {
-    fn start(paths: [PathBuf; 2]) -> Self {
+    fn start(listed: ListedPair) -> Self {
         let (send, result) = std::sync::mpsc::sync_channel(1);
-        let [l, r] = paths.clone();
+        let [l, r] = listed.paths.clone();
+        let stamp = listed.stamp_s;
         // A thread of its own, not the pool's: the caller waits for it, and a pool task
         // waited for from inside the pool could wait behind the waiting thread itself.
         std::thread::spawn(move || {
             // The receiver may be gone (the caller stopped reading): nothing to do then.
-            let _ = send.send(StereoPair::load(&l, &r));
+            let pair = StereoPair::load(&l, &r).map(|p| StereoPair {
+                stamp_s: stamp,
+                ..p
+            });
+            let _ = send.send(pair);
         });
-        Decoding { paths, result }
+        Decoding { listed, result }
     }
 
-    fn finish(self) -> ([PathBuf; 2], Result<StereoPair>) {
+    fn finish(self) -> (ListedPair, Result<StereoPair>) {
         let pair = self.result.recv().unwrap_or_else(|_| {
             Err(Error::inconsistent(format!(
                 "decoding {} and {} stopped without a result",
-                self.paths[0].display(),
-                self.paths[1].display()
+                self.listed.paths[0].display(),
+                self.listed.paths[1].display()
             )))
         });
-        (self.paths, pair)
+        (self.listed, pair)
     }
 }
 

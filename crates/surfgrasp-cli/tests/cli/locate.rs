@@ -588,3 +588,63 @@ fn pair_streams_survive_closed_output_and_endless_lines() {
     failure(&out, "<stdin> line 1", "longer than 65536 bytes");
     assert!(out.stdout.is_empty());
 }
+
+/// A pair list's third field is the pair's stamp in seconds, which each line reports: the
+/// stream predicts by it. The sample moved 10 px every 0.1 s with no pairs listed between 0.2
+/// and 0.8 s: with the stamps the pair of 0.8 s is tracked; without, it is predicted one frame
+/// on (50 px short) and searched in full.
+#[test]
+fn a_pair_lists_stamps_carry_the_track_over_pairs_not_listed() {
+    use surfgrasp::image_io::{load_gray, save_gray_png};
+    let tmp = temp_dir();
+    let d = tmp.path();
+    ok(&["locate", "--save-sample", s(d)]);
+    let views = [
+        load_gray(d.join("left.png")),
+        load_gray(d.join("right.png")),
+    ];
+    let stamps: [f64; 4] = [0.0, 0.1, 0.2, 0.8];
+    let (mut stamped, mut counted) = (String::new(), String::new());
+    for (k, &t) in stamps.iter().enumerate() {
+        let dx = (100.0 * t).round() as usize;
+        for (v, name) in views.iter().zip(["l", "r"]) {
+            let img = v.as_ref().unwrap();
+            let (w, h, px) = (img.width(), img.height(), img.to_u8());
+            let mut moved = vec![0u8; w * h];
+            for y in 0..h {
+                moved[y * w..(y + 1) * w - dx].copy_from_slice(&px[y * w + dx..(y + 1) * w]);
+            }
+            save_gray_png(&d.join(format!("{name}{k}.png")), w, h, &moved).unwrap();
+        }
+        stamped += &format!("l{k}.png r{k}.png {t}\n");
+        counted += &format!("l{k}.png r{k}.png\n");
+    }
+    let (target, rig) = (d.join("target.png"), d.join("rig.yaml"));
+    let frames = |list: &str| -> Vec<Value> {
+        let path = d.join(list);
+        let args = [
+            "locate",
+            "--target",
+            s(&target),
+            "--rig",
+            s(&rig),
+            "--pairs",
+            s(&path),
+        ];
+        let out = ok(&[&args[..], &["--json"]].concat());
+        out.lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    std::fs::write(d.join("stamped.txt"), stamped).unwrap();
+    std::fs::write(d.join("counted.txt"), counted).unwrap();
+    let (with, without) = (frames("stamped.txt"), frames("counted.txt"));
+    let tracked = |f: &[Value]| -> Vec<bool> { f.iter().map(|v| v["tracked"] == true).collect() };
+    assert_eq!(tracked(&with), [false, true, true, true]);
+    assert_eq!(tracked(&without), [false, true, true, false]);
+    for (v, t) in with.iter().zip(stamps) {
+        assert_eq!(v["stamp_s"].as_f64(), Some(t));
+        assert_eq!(v["found"], true);
+    }
+    assert!(without.iter().all(|v| v.get("stamp_s").is_none()));
+}

@@ -201,6 +201,9 @@ pub struct LocateReport {
     /// The frame's number in a stream, from 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frame: Option<usize>,
+    /// The pair's stamp in seconds, when its line in a pair list gives one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stamp_s: Option<f64>,
     /// Every instance of every target located, ordered by target and instance (with one
     /// target, its first instance is the one the fields above report, `primary`).
     pub objects: Vec<ObjectReport>,
@@ -270,6 +273,7 @@ impl LocateReport {
             centre_agreement: found
                 .and_then(|f| f.centre.pose_agreement.as_ref().map(CentreAgreement::new)),
             frame: None,
+            stamp_s: None,
             objects: frame
                 .objects
                 .objects
@@ -306,6 +310,8 @@ pub struct FrameError {
     pub left: PathOnly,
     pub right: PathOnly,
     pub frame: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stamp_s: Option<f64>,
 }
 
 /// An image known only by its path.
@@ -331,6 +337,7 @@ impl FrameError {
             left: only(paths[0]),
             right: only(paths[1]),
             frame,
+            stamp_s: None,
         }
     }
 }

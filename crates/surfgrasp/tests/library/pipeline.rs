@@ -285,8 +285,23 @@ fn a_pair_list_line_that_never_ends_is_refused_after_a_bounded_read() {
         .map(|p| p.unwrap())
         .collect();
     assert_eq!(pairs.len(), 2);
-    assert_eq!(pairs[0][1], std::path::Path::new("base/b.png"));
-    assert_eq!(pairs[1][0], std::path::Path::new("base/c.png"));
+    assert_eq!(pairs[0].paths[1], std::path::Path::new("base/b.png"));
+    assert_eq!(pairs[1].paths[0], std::path::Path::new("base/c.png"));
+    assert!(pairs.iter().all(|p| p.stamp_s.is_none()));
+    // A third field is the pair's stamp in seconds; one that is not a finite number ends the
+    // list with an error naming the line.
+    let stamped = std::io::Cursor::new(b"a.png b.png 12.5\nc.png d.png -0.25e1\n".to_vec());
+    let stamps: Vec<_> = surfgrasp::locator::PairList::new(stamped, "".into(), "l".into())
+        .map(|p| p.unwrap().stamp_s)
+        .collect();
+    assert_eq!(stamps, [Some(12.5), Some(-2.5)]);
+    for bad in ["a b nan", "a b inf", "a b 1s", "a b 1 2"] {
+        let list = std::io::Cursor::new(format!("x.png y.png 1\n{bad}\nz.png w.png\n"));
+        let got: Vec<_> = surfgrasp::locator::PairList::new(list, "".into(), "l".into()).collect();
+        assert_eq!(got.len(), 2, "{bad}");
+        let e = got[1].as_ref().unwrap_err().to_string();
+        assert!(e.contains("l line 2") && e.contains("STAMP"), "{bad}: {e}");
+    }
 }
 
 /// In a stream, a frame without the target looks again at 2x only right after a frame that
