@@ -1,7 +1,8 @@
 //! Which instance is which from one frame of a stream to the next.
 //!
-//! Each track remembers an instance's target, its last position and its velocity (per
-//! frame). In a new frame every track predicts where its instance is now (constant velocity),
+//! Each track remembers an instance's target, its last position and its velocity: per second
+//! between stamped frames ([`crate::moment::Moment`]), else per frame. In a new frame every
+//! track predicts where its instance is now (constant velocity, over the time that passed),
 //! and the located instances of a target take over its tracks nearest first: the pair of
 //! instance and track with the smallest distance between position and prediction, then the
 //! next among those left, and so on, within a gate ([`gate_m`]). Two boxes of one kind that
@@ -12,6 +13,7 @@
 
 use nalgebra::Vector3;
 
+use crate::moment::Moment;
 use crate::objects::Object;
 
 /// Frames a track outlives its instance (default **3**: one or two frames where an
@@ -20,10 +22,10 @@ use crate::objects::Object;
 pub const MAX_MISSED_FRAMES: u64 = 3;
 
 /// How far from its track's prediction an instance may be to take the track over: 3 cm plus
-/// the distance the track moved in its last frame (a prediction is off by about its step when
-/// the motion changes).
-pub fn gate_m(velocity: &Vector3<f64>) -> f64 {
-    0.03 + velocity.norm()
+/// the distance the track moves in a step at `velocity` (a prediction is off by about its
+/// step when the motion changes): a frame's, or `step` seconds' for a velocity per second.
+pub fn gate_m(velocity: &Vector3<f64>, step: f64) -> f64 {
+    0.03 + velocity.norm() * step
 }
 
 #[derive(Clone, Debug)]
@@ -31,14 +33,21 @@ struct Track {
     id: u64,
     target: usize,
     position: Vector3<f64>,
-    /// Motion per frame.
+    /// Motion per second when `per_second`, else per frame.
     velocity: Vector3<f64>,
-    last_frame: u64,
+    per_second: bool,
+    /// When the instance was last seen.
+    seen: Moment,
 }
 
 impl Track {
-    fn predicted(&self, frame: u64) -> Vector3<f64> {
-        self.position + self.velocity * (frame - self.last_frame) as f64
+    /// Where the instance is predicted at `now`, and the step the gate allows for
+    /// ([`gate_m`]): in place when a velocity per second has no later stamp to go by.
+    fn predicted(&self, now: &Moment) -> (Vector3<f64>, f64) {
+        let elapsed = now.elapsed_since(&self.seen, self.per_second);
+        let elapsed = if elapsed.is_finite() { elapsed } else { 0.0 };
+        let step = if self.per_second { elapsed } else { 1.0 };
+        (self.position + self.velocity * elapsed, step)
     }
 }
 
@@ -54,11 +63,18 @@ impl Identities {
     /// Gives every located instance of this frame its track id (in `Object::track_id`),
     /// continuing the tracks of the frames before; then moves on to the next frame.
     pub fn assign(&mut self, objects: &mut [Object]) {
+        let now = self.next_frame();
+        self.assign_at(objects, now);
+    }
+
+    /// [`Identities::assign`] for the frame taken at `now` (a later frame number than the
+    /// frame before's; a stamp makes the velocities per second).
+    pub fn assign_at(&mut self, objects: &mut [Object], now: Moment) {
         let seen: Vec<(usize, Option<Vector3<f64>>)> = objects
             .iter()
             .map(|o| (o.target, o.localisation.found().map(|f| f.camera_xyz)))
             .collect();
-        for (o, id) in objects.iter_mut().zip(self.assign_positions(&seen)) {
+        for (o, id) in objects.iter_mut().zip(self.assign_positions_at(&seen, now)) {
             o.track_id = id;
         }
     }
@@ -66,16 +82,34 @@ impl Identities {
     /// [`Identities::assign`] on plain data: each instance's target and position (`None`:
     /// not located, no id), in; each one's id, out.
     pub fn assign_positions(&mut self, seen: &[(usize, Option<Vector3<f64>>)]) -> Vec<Option<u64>> {
-        let frame = self.frame;
-        self.frame += 1;
+        let now = self.next_frame();
+        self.assign_positions_at(seen, now)
+    }
+
+    /// The frame after the last one assigned, unstamped.
+    fn next_frame(&self) -> Moment {
+        Moment {
+            frame: self.frame + 1,
+            stamp: None,
+        }
+    }
+
+    /// [`Identities::assign_positions`] for the frame taken at `now`.
+    pub fn assign_positions_at(
+        &mut self,
+        seen: &[(usize, Option<Vector3<f64>>)],
+        now: Moment,
+    ) -> Vec<Option<u64>> {
+        self.frame = now.frame;
         self.tracks
-            .retain(|t| frame - t.last_frame <= MAX_MISSED_FRAMES + 1);
+            .retain(|t| now.frames_since(&t.seen) <= (MAX_MISSED_FRAMES + 1) as f64);
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
         for (i, &(target, p)) in seen.iter().enumerate() {
             let Some(p) = p else { continue };
             for (j, t) in self.tracks.iter().enumerate() {
-                let d = (p - t.predicted(frame)).norm();
-                if t.target == target && d <= gate_m(&t.velocity) {
+                let (predicted, step) = t.predicted(&now);
+                let d = (p - predicted).norm();
+                if t.target == target && d <= gate_m(&t.velocity, step) {
                     pairs.push((d, i, j));
                 }
             }
@@ -90,9 +124,15 @@ impl Identities {
             taken[j] = true;
             let t = &mut self.tracks[j];
             let p = seen[i].1.expect("paired instances are located");
-            t.velocity = (p - t.position) / (frame - t.last_frame) as f64;
+            let (dt, per_second) = now.interval_since(&t.seen);
+            // No time between the two (the same frame number twice): no velocity.
+            t.velocity = match dt > 0.0 {
+                true => (p - t.position) / dt,
+                false => Vector3::zeros(),
+            };
+            t.per_second = per_second && dt > 0.0;
             t.position = p;
-            t.last_frame = frame;
+            t.seen = now;
             ids[i] = Some(t.id);
         }
         for (i, &(target, p)) in seen.iter().enumerate() {
@@ -105,7 +145,8 @@ impl Identities {
                 target,
                 position: p,
                 velocity: Vector3::zeros(),
-                last_frame: frame,
+                per_second: false,
+                seen: now,
             });
             self.next_id += 1;
         }
@@ -162,5 +203,37 @@ mod tests {
             ids.assign_positions(&[]);
         }
         assert_ne!(ids.assign_positions(&[(1, Some(c))]), [Some(ic)]);
+    }
+
+    /// A box moving 10 cm/s, seen at 0, 0.1 and 0.2 s and then at 1.0 s: with the frames'
+    /// stamps it is predicted where it is and keeps its id; counted in frames it is predicted
+    /// 7 cm short, outside the gate (3 cm plus a frame's 1 cm), and gets a new one.
+    #[test]
+    fn a_stamped_box_keeps_its_id_across_a_gap() {
+        let at = |t: f64| Vector3::new(-0.2 + 0.1 * t, 0.0, 0.5);
+        let stamps = [0.0, 0.1, 0.2, 1.0];
+        let (mut stamped, mut counted) = (Identities::default(), Identities::default());
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for (k, &t) in stamps.iter().enumerate() {
+            let now = Moment {
+                frame: k as u64 + 1,
+                stamp: Some(t),
+            };
+            with.push(stamped.assign_positions_at(&[(0, Some(at(t)))], now)[0]);
+            without.push(counted.assign_positions(&[(0, Some(at(t)))])[0]);
+        }
+        assert!(with.iter().all(|&id| id == with[0]), "{with:?}");
+        assert_eq!(without[..3], [without[0]; 3]);
+        assert_ne!(without[3], without[0]);
+        // A stamp that goes back: predicted in place, within the gate of its last position.
+        let back = Moment {
+            frame: 5,
+            stamp: Some(0.5),
+        };
+        let near = at(1.0) + Vector3::new(0.02, 0.0, 0.0);
+        assert_eq!(
+            stamped.assign_positions_at(&[(0, Some(near))], back),
+            [with[0]]
+        );
     }
 }

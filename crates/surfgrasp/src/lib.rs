@@ -73,6 +73,7 @@ pub mod localisation;
 pub mod locator;
 pub mod matching;
 pub mod model;
+pub mod moment;
 pub mod npy;
 pub mod objects;
 pub mod pose;

@@ -38,6 +38,7 @@ use crate::localisation::{
 };
 use crate::matching::index::TargetIndex;
 use crate::model::TargetModel;
+use crate::moment::Moment;
 use crate::objects::{locate_objects, Object, Objects, Search};
 use crate::stereo::rig::StereoRig;
 
@@ -967,9 +968,8 @@ struct StreamMemory {
     full_instances: usize,
     /// The first pair located, whose sizes a rig without calibration sizes then holds to.
     first_images: Option<[ImageInfo; 2]>,
-    /// The pair being located: its number in the stream (from 1), and its stamp.
-    frame: u64,
-    stamp: Option<f64>,
+    /// The pair being located.
+    now: Moment,
 }
 
 impl StreamMemory {
@@ -985,34 +985,19 @@ impl StreamMemory {
             since_full: 0,
             full_instances: 0,
             first_images: None,
-            frame: 0,
-            stamp: None,
+            now: Moment::default(),
         }
     }
 
     /// Moves on to the stream's next pair, taken at `stamp` seconds when known: the track's
     /// prediction then covers the time since the pair that made it ([`Track::elapsed`]).
     fn advance(&mut self, stamp: Option<f64>) {
-        self.frame += 1;
-        self.stamp = stamp;
-        let interval = self.track.as_ref().map(|t| self.interval(t));
-        if let (Some(t), Some((dt, per_second))) = (&mut self.track, interval) {
-            // A velocity per second needs a later stamp; one per frame takes the frames.
-            t.elapsed = match (t.per_second, per_second) {
-                (true, false) => f64::NAN,
-                (true, true) | (false, false) => dt,
-                (false, true) => (self.frame - t.frame) as f64,
-            };
-        }
-    }
-
-    /// The time from the pair that made `track` to the one being located, and whether in
-    /// seconds (both stamped, this one later) rather than frames (at least one: the memory
-    /// counts every pair before it makes a track of it).
-    fn interval(&self, track: &Track) -> (f64, bool) {
-        match (self.stamp, track.stamp) {
-            (Some(now), Some(then)) if now > then => (now - then, true),
-            _ => ((self.frame - track.frame) as f64, false),
+        self.now = Moment {
+            frame: self.now.frame + 1,
+            stamp,
+        };
+        if let Some(t) = &mut self.track {
+            t.elapsed = self.now.elapsed_since(&t.made, t.per_second);
         }
     }
 
@@ -1076,7 +1061,8 @@ impl StreamMemory {
         let Some(t) = &self.track else {
             return ([[[0.0; 2]; 4]; 2], false);
         };
-        let (dt, per_second) = self.interval(t);
+        // At least a frame: the memory counts every pair before it makes a track of it.
+        let (dt, per_second) = self.now.interval_since(&t.made);
         let v = [0, 1].map(|v| {
             [0, 1, 2, 3].map(|i| {
                 let (a, b) = (corners[v][i], t.corners[v][i]);
@@ -1093,7 +1079,8 @@ impl StreamMemory {
         if self.first_images.is_none() {
             self.first_images = Some(frame.images.clone());
         }
-        self.identities.assign(&mut frame.objects.objects);
+        self.identities
+            .assign_at(&mut frame.objects.objects, self.now);
         if frame.tracked {
             self.since_full += 1;
         } else {
@@ -1114,8 +1101,7 @@ impl StreamMemory {
                     velocity,
                     elapsed: 1.0,
                     per_second,
-                    frame: self.frame,
-                    stamp: self.stamp,
+                    made: self.now,
                     model_features,
                     reference_inliers,
                     miss_px,

@@ -10,6 +10,7 @@ use crate::geometry::polygon::target_corners;
 use crate::geometry::Point;
 use crate::homography::{from_four, Homography};
 use crate::model::TargetModel;
+use crate::moment::Moment;
 
 /// The least radius around an expected model feature within which a tracked window's
 /// keypoint is described (pixels). On the rendered video of `synth --sequence`, the
@@ -37,9 +38,8 @@ pub(super) struct Track {
     /// Whether the velocity is per second (both pairs it was measured between had stamps,
     /// the later one later) rather than per frame.
     pub(super) per_second: bool,
-    /// The pair that made this track: its number in the stream, and its stamp.
-    pub(super) frame: u64,
-    pub(super) stamp: Option<f64>,
+    /// The pair that made this track.
+    pub(super) made: Moment,
     /// The model features it was found by: those that were inliers in either view
     /// (increasing indices), or `None` for the whole model. Keypoints are described only
     /// where these should appear ([`Track::expected`]); they are matched against these and
@@ -496,8 +496,7 @@ mod tests {
             velocity: [[[0.0; 2]; 4]; 2],
             elapsed: 1.0,
             per_second: false,
-            frame: 0,
-            stamp: None,
+            made: Moment::default(),
             model_features: None,
             reference_inliers: 0,
             miss_px,
@@ -531,8 +530,7 @@ mod tests {
             velocity: [[[0.0; 2]; 4]; 2],
             elapsed: 1.0,
             per_second: false,
-            frame: 0,
-            stamp: None,
+            made: Moment::default(),
             model_features,
             reference_inliers: 0,
             miss_px: None,
@@ -598,8 +596,7 @@ mod tests {
             velocity: [[[2.0, 1.0]; 4]; 2],
             elapsed: 1.0,
             per_second: false,
-            frame: 0,
-            stamp: None,
+            made: Moment::default(),
             model_features: None,
             reference_inliers: 0,
             miss_px: Some(0.0),
@@ -641,8 +638,7 @@ mod tests {
             velocity: [[[10.0, -5.0]; 4]; 2],
             elapsed: 1.0,
             per_second: false,
-            frame: 0,
-            stamp: None,
+            made: Moment::default(),
             model_features: None,
             reference_inliers: 0,
             miss_px: None,
