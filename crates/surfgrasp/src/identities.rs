@@ -8,8 +8,8 @@
 //! next among those left, and so on, within a gate ([`gate_m`]). Two boxes of one kind that
 //! pass each other slowly keep their ids, since each stays nearest its own prediction; an
 //! instance no track claims starts a new track with a new id, and a track whose instance has
-//! not been seen for more than [`MAX_MISSED_FRAMES`] frames ends (its instance, back in view,
-//! is a new appearance with a new id).
+//! not been seen for more than [`MAX_MISSED_FRAMES`] frames of the stream ends (its instance,
+//! back in view, is a new appearance with a new id).
 
 use nalgebra::Vector3;
 
@@ -18,8 +18,18 @@ use crate::objects::Object;
 
 /// Frames a track outlives its instance (default **3**: one or two frames where an
 /// instance is not located, a passing occlusion, keep its id; a box taken away and another
-/// put down gets a new one).
+/// put down gets a new one). Every pair of the stream counts, located or not.
 pub const MAX_MISSED_FRAMES: u64 = 3;
+
+/// Longest time a velocity per second is carried forward, seconds (default **1**: a robot
+/// cell's objects keep a motion about that long; beyond, the prediction stays where a second
+/// takes it, so that a long pause cannot carry a slow drift, or noise, metres away).
+pub const MAX_PREDICTED_S: f64 = 1.0;
+
+/// Shortest time between stamped frames that a velocity per second is measured over,
+/// seconds (default **0.001**: a faster camera than any a cell uses; over less, the
+/// positions' noise would give any velocity). Over less, the velocity is zero.
+pub const MIN_VELOCITY_INTERVAL_S: f64 = 1e-3;
 
 /// How far from its track's prediction an instance may be to take the track over: 3 cm plus
 /// the distance the track moves in a step at `velocity` (a prediction is off by about its
@@ -45,7 +55,11 @@ impl Track {
     /// ([`gate_m`]): in place when a velocity per second has no later stamp to go by.
     fn predicted(&self, now: &Moment) -> (Vector3<f64>, f64) {
         let elapsed = now.elapsed_since(&self.seen, self.per_second);
-        let elapsed = if elapsed.is_finite() { elapsed } else { 0.0 };
+        let elapsed = match (elapsed.is_finite(), self.per_second) {
+            (false, _) => 0.0,
+            (true, true) => elapsed.min(MAX_PREDICTED_S),
+            (true, false) => elapsed,
+        };
         let step = if self.per_second { elapsed } else { 1.0 };
         (self.position + self.velocity * elapsed, step)
     }
@@ -68,7 +82,8 @@ impl Identities {
     }
 
     /// [`Identities::assign`] for the frame taken at `now` (a later frame number than the
-    /// frame before's; a stamp makes the velocities per second).
+    /// frame before's): velocities are per second from a frame stamped later than the one an
+    /// instance was last seen in, else per frame.
     pub fn assign_at(&mut self, objects: &mut [Object], now: Moment) {
         let seen: Vec<(usize, Option<Vector3<f64>>)> = objects
             .iter()
@@ -89,7 +104,7 @@ impl Identities {
     /// The frame after the last one assigned, unstamped.
     fn next_frame(&self) -> Moment {
         Moment {
-            frame: self.frame + 1,
+            frame: self.frame.saturating_add(1),
             stamp: None,
         }
     }
@@ -125,12 +140,13 @@ impl Identities {
             let t = &mut self.tracks[j];
             let p = seen[i].1.expect("paired instances are located");
             let (dt, per_second) = now.interval_since(&t.seen);
-            // No time between the two (the same frame number twice): no velocity.
-            t.velocity = match dt > 0.0 {
+            // No time between the two (the same frame number twice), or too little: none.
+            let measurable = dt > 0.0 && (!per_second || dt >= MIN_VELOCITY_INTERVAL_S);
+            t.velocity = match measurable {
                 true => (p - t.position) / dt,
                 false => Vector3::zeros(),
             };
-            t.per_second = per_second && dt > 0.0;
+            t.per_second = per_second && measurable;
             t.position = p;
             t.seen = now;
             ids[i] = Some(t.id);
@@ -225,12 +241,60 @@ mod tests {
         assert!(with.iter().all(|&id| id == with[0]), "{with:?}");
         assert_eq!(without[..3], [without[0]; 3]);
         assert_ne!(without[3], without[0]);
+        // The gate grows with the seconds that passed (3 cm plus the 3 cm the box moves in
+        // 0.3 s): 4 cm off the prediction keeps the id, 8 cm does not.
+        for (off, keeps) in [(0.04, true), (0.08, false)] {
+            let mut ids = Identities::default();
+            let mut got = Vec::new();
+            for (k, &t) in [0.0, 0.1, 0.2, 0.5].iter().enumerate() {
+                let p = at(t) + Vector3::new(if t > 0.3 { off } else { 0.0 }, 0.0, 0.0);
+                let now = Moment {
+                    frame: k as u64 + 1,
+                    stamp: Some(t),
+                };
+                got.push(ids.assign_positions_at(&[(0, Some(p))], now)[0]);
+            }
+            assert_eq!(got[3] == got[0], keeps, "{off} m off: {got:?}");
+        }
+        // A long pause carries the velocity no more than a second: 60 s on, the box 20 cm from
+        // where it was last seen keeps its id (10 cm/s for 1 s, and a gate of 13 cm), and one
+        // of the same kind 6 m away, where the velocity would carry it in 60 s, gets another.
+        let pause = Moment {
+            frame: 5,
+            stamp: Some(61.0),
+        };
+        let there = at(1.0) + Vector3::new(0.2, 0.0, 0.0);
+        let far = at(1.0) + Vector3::new(6.0, 0.0, 0.0);
+        let got = stamped.assign_positions_at(&[(0, Some(far)), (0, Some(there))], pause);
+        assert_eq!(got[1], with[0]);
+        assert_ne!(got[0], with[0]);
+        // Stamps a microsecond apart measure no velocity: 1 mm of noise there would be 1 km/s,
+        // and a box 50 cm away along it would take the id. The box where it was keeps it.
+        let (a, b) = (
+            Moment {
+                frame: 6,
+                stamp: Some(61.0 + 1e-6),
+            },
+            Moment {
+                frame: 7,
+                stamp: Some(61.1),
+            },
+        );
+        let jitter = there + Vector3::new(0.0, 0.001, 0.0);
+        assert_eq!(
+            stamped.assign_positions_at(&[(0, Some(jitter))], a),
+            [with[0]]
+        );
+        let other = there + Vector3::new(0.0, 0.5, 0.0);
+        let got = stamped.assign_positions_at(&[(0, Some(other)), (0, Some(there))], b);
+        assert_eq!(got[1], with[0]);
+        assert_ne!(got[0], with[0]);
         // A stamp that goes back: predicted in place, within the gate of its last position.
         let back = Moment {
-            frame: 5,
+            frame: 8,
             stamp: Some(0.5),
         };
-        let near = at(1.0) + Vector3::new(0.02, 0.0, 0.0);
+        let near = there + Vector3::new(0.02, 0.0, 0.0);
         assert_eq!(
             stamped.assign_positions_at(&[(0, Some(near))], back),
             [with[0]]

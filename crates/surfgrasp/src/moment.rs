@@ -7,7 +7,8 @@
 pub struct Moment {
     /// The pair's number in the stream, from 1 (every pair counted, located or not).
     pub frame: u64,
-    /// Seconds on a clock that does not go back; `None`: not stamped.
+    /// Seconds; `None`: not stamped. Between two pairs whose stamps do not go forward, time
+    /// is counted in frames, as between unstamped ones.
     pub stamp: Option<f64>,
 }
 
