@@ -377,6 +377,12 @@ impl Stream {
             },
         )
     }
+
+    /// Takes note of a pair the caller lost (a frame the camera dropped, an image it could
+    /// not decode) so that the track's prediction covers it ([`surfgrasp::Stream::skip`]).
+    fn skip(&self) {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner()).skip();
+    }
 }
 
 /// Runs `locate` on the arrays `left`, `right` (converted as [`Source`] takes them) outside the

@@ -256,6 +256,31 @@ def test_a_stamped_stream_tracks_across_dropped_pairs(sample):
     assert later.tracked and later.found
 
 
+def test_a_skipped_pair_counts_as_a_frame_that_passed(sample):
+    """The target moves 20 px a frame and the fourth pair is lost: told of it with ``skip()``,
+    the stream predicts the fifth pair two frames on and tracks it where it is; not told, it
+    predicts one frame on, 20 px short (beyond the 12 px an exactly predicted pair before
+    allows), and detects in full. Either way the fifth is found where the locator alone
+    finds it."""
+    truth = json.loads((sample / "truth.json").read_text())
+    _, left, right = _images(sample)
+    loc = _locator(sample, truth["target_size_m"])
+    pairs = [(_shifted(left, -20 * k), _shifted(right, -20 * k)) for k in range(5)]
+    told, untold = loc.stream(), loc.stream()
+    got_told, got_untold = [], []
+    for k, (l, r) in enumerate(pairs):
+        if k == 3:
+            told.skip()
+            continue
+        got_told.append(told.locate(l, r))
+        got_untold.append(untold.locate(l, r))
+    assert [g.tracked for g in got_told] == [False, True, True, True]
+    assert [g.tracked for g in got_untold] == [False, True, True, False]
+    alone = loc.locate(*pairs[4]).camera_xyz_m
+    for g in (got_told[-1], got_untold[-1]):
+        assert g.found and np.linalg.norm(g.camera_xyz_m - alone) < 5e-4
+
+
 def test_threads_sharing_a_stream_take_turns(sample):
     """Four threads on one stream, each with the sample pair: the calls take turns, so the
     first to run is the full detection and the three after it are tracked, whatever the order;

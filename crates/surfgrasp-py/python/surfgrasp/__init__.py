@@ -202,3 +202,9 @@ class Stream:
         """Locates the target in the stream's next pair ``left``, ``right``, taken at
         ``stamp`` seconds when given (a stamp that is not finite raises ``ValueError``)."""
         return LocateResult(json.loads(self._native.locate_json(left, right, stamp)))
+
+    def skip(self) -> None:
+        """Takes note of a pair that never reached ``locate`` (a frame the camera dropped, an
+        image that could not be decoded): without stamps, the next call's prediction then
+        covers two frames, as it would had the pair been located."""
+        self._native.skip()
