@@ -769,7 +769,8 @@ impl Locator {
     /// well inside the window are the whole image's), matched against the model and put
     /// through every check of [`localisation::localise`], with at least `detect.min_inliers`
     /// inliers in each view.
-    /// `None` when it does not find the target so, or the windows would not save work.
+    /// `None` when it does not find the target so, the windows would not save work, or SURF
+    /// cannot take one.
     fn locate_tracked(
         &self,
         images: [&GrayImage; 2],
@@ -791,7 +792,11 @@ impl Locator {
             self.window_features(images[v], names[v], window, expected, track.upsampled)
         };
         let (l, r) = rayon::join(|| features_in(0, wl), || features_in(1, wr));
-        let (lf, rf) = (l?, r?);
+        // A window SURF cannot take (none should: windows are at least 48 px) leaves the
+        // pair to the full detection, which reports the error if the whole image has it too.
+        let (Ok(lf), Ok(rf)) = (l, r) else {
+            return Ok(None);
+        };
         let features_ms = elapsed_ms(t0);
         let t1 = Instant::now();
         // Matched only against the features it was found by and the image's own (when the
