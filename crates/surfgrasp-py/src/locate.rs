@@ -350,8 +350,9 @@ impl Locator {
 impl Stream {
     /// Locates the target in the stream's next pair of arrays, tracked from the pair before
     /// where it can be; the JSON of a `surfgrasp locate --pairs --json` line. `stamp`: when
-    /// the pair was taken, in seconds ([`surfgrasp::Stream::locate_at`]). An error leaves the
-    /// stream as it was but for the frame that passed (arrays that cannot be read: as it was).
+    /// the pair was taken, in seconds ([`surfgrasp::Stream::locate_stamped`]). An error
+    /// leaves the stream as it was but for the frame that passed (arrays that cannot be read:
+    /// as it was).
     #[pyo3(signature = (left, right, stamp=None))]
     fn locate_json(
         &self,
@@ -370,10 +371,7 @@ impl Stream {
                 // Two Python threads on one stream take turns. A lock poisoned by a panic (the
                 // library does not panic on any input) holds the memory of the frame before.
                 let mut stream = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-                match stamp {
-                    Some(t) => stream.locate_at(images, names, t),
-                    None => stream.locate(images, names),
-                }
+                stream.locate_stamped(images, names, stamp)
             },
         )
     }

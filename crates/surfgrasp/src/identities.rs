@@ -221,6 +221,14 @@ mod tests {
         assert_ne!(ids.assign_positions(&[(1, Some(c))]), [Some(ic)]);
     }
 
+    /// Frame `frame` of a stream, stamped `stamp` seconds.
+    fn stamped_frame(frame: u64, stamp: f64) -> Moment {
+        Moment {
+            frame,
+            stamp: Some(stamp),
+        }
+    }
+
     /// A box moving 10 cm/s, seen at 0, 0.1 and 0.2 s and then at 1.0 s: with the frames'
     /// stamps it is predicted where it is and keeps its id; counted in frames it is predicted
     /// 7 cm short, outside the gate (3 cm plus a frame's 1 cm), and gets a new one.
@@ -231,10 +239,7 @@ mod tests {
         let (mut stamped, mut counted) = (Identities::default(), Identities::default());
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for (k, &t) in stamps.iter().enumerate() {
-            let now = Moment {
-                frame: k as u64 + 1,
-                stamp: Some(t),
-            };
+            let now = stamped_frame(k as u64 + 1, t);
             with.push(stamped.assign_positions_at(&[(0, Some(at(t)))], now)[0]);
             without.push(counted.assign_positions(&[(0, Some(at(t)))])[0]);
         }
@@ -248,10 +253,7 @@ mod tests {
             let mut got = Vec::new();
             for (k, &t) in [0.0, 0.1, 0.2, 0.5].iter().enumerate() {
                 let p = at(t) + Vector3::new(if t > 0.3 { off } else { 0.0 }, 0.0, 0.0);
-                let now = Moment {
-                    frame: k as u64 + 1,
-                    stamp: Some(t),
-                };
+                let now = stamped_frame(k as u64 + 1, t);
                 got.push(ids.assign_positions_at(&[(0, Some(p))], now)[0]);
             }
             assert_eq!(got[3] == got[0], keeps, "{off} m off: {got:?}");
@@ -259,10 +261,7 @@ mod tests {
         // A long pause carries the velocity no more than a second: 60 s on, the box 20 cm from
         // where it was last seen keeps its id (10 cm/s for 1 s, and a gate of 13 cm), and one
         // of the same kind 6 m away, where the velocity would carry it in 60 s, gets another.
-        let pause = Moment {
-            frame: 5,
-            stamp: Some(61.0),
-        };
+        let pause = stamped_frame(5, 61.0);
         let there = at(1.0) + Vector3::new(0.2, 0.0, 0.0);
         let far = at(1.0) + Vector3::new(6.0, 0.0, 0.0);
         let got = stamped.assign_positions_at(&[(0, Some(far)), (0, Some(there))], pause);
@@ -270,16 +269,7 @@ mod tests {
         assert_ne!(got[0], with[0]);
         // Stamps a microsecond apart measure no velocity: 1 mm of noise there would be 1 km/s,
         // and a box 50 cm away along it would take the id. The box where it was keeps it.
-        let (a, b) = (
-            Moment {
-                frame: 6,
-                stamp: Some(61.0 + 1e-6),
-            },
-            Moment {
-                frame: 7,
-                stamp: Some(61.1),
-            },
-        );
+        let (a, b) = (stamped_frame(6, 61.0 + 1e-6), stamped_frame(7, 61.1));
         let jitter = there + Vector3::new(0.0, 0.001, 0.0);
         assert_eq!(
             stamped.assign_positions_at(&[(0, Some(jitter))], a),
@@ -290,10 +280,7 @@ mod tests {
         assert_eq!(got[1], with[0]);
         assert_ne!(got[0], with[0]);
         // A stamp that goes back: predicted in place, within the gate of its last position.
-        let back = Moment {
-            frame: 8,
-            stamp: Some(0.5),
-        };
+        let back = stamped_frame(8, 0.5);
         let near = there + Vector3::new(0.02, 0.0, 0.0);
         assert_eq!(
             stamped.assign_positions_at(&[(0, Some(near))], back),

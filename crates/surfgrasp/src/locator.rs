@@ -933,7 +933,17 @@ impl<L: Deref<Target = Locator>> Stream<L> {
             }
         };
         let (images, names) = ([&p.left, &p.right], [&*p.names[0], &*p.names[1]]);
-        match p.stamp_s {
+        self.locate_stamped(images, names, p.stamp_s)
+    }
+
+    /// [`Stream::locate_at`] when `stamp_s` is given, else [`Stream::locate`].
+    pub fn locate_stamped(
+        &mut self,
+        images: [&GrayImage; 2],
+        names: [&str; 2],
+        stamp_s: Option<f64>,
+    ) -> Result<Frame> {
+        match stamp_s {
             Some(t) => self.locate_at(images, names, t),
             None => self.locate(images, names),
         }

@@ -3,7 +3,15 @@
 
 use surfgrasp::localisation::NotFound;
 use surfgrasp::{GrayImage, LocateParams, Locator, Outcome, TargetModel};
-use surfgrasp_synth::stereo_sample::paper_sample;
+use surfgrasp_synth::stereo_sample::{paper_sample, StereoSample};
+
+/// The built-in sample, and a locator of its target and rig with the default settings.
+fn sample_locator() -> (StereoSample, Locator) {
+    let s = paper_sample().unwrap();
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    (s, locator)
+}
 
 #[test]
 fn the_second_look_runs_only_when_wanted_and_allowed() {
@@ -64,9 +72,7 @@ fn the_second_look_runs_only_when_wanted_and_allowed() {
 fn pairs_handed_over_one_at_a_time_are_the_streams_frames() {
     use std::sync::Arc;
     use surfgrasp::{StereoPair, Stream};
-    let s = paper_sample().unwrap();
-    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
-    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let (s, locator) = sample_locator();
     let (empty_l, empty_r) = (s.left.mirrored(), s.right.mirrored());
     let images = |f: bool| match f {
         true => (&s.left, &s.right),
@@ -204,9 +210,7 @@ fn the_locator_is_shared_between_threads() {
     shareable::<Locator>();
     shareable::<surfgrasp::Frame>();
     shareable::<surfgrasp::Error>();
-    let s = paper_sample().unwrap();
-    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
-    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let (s, locator) = sample_locator();
     let (w, h) = (s.left.width(), s.left.height());
     let dimmer = |g: &GrayImage| {
         let px = g
@@ -501,9 +505,7 @@ fn shifted(img: &GrayImage, dx: isize) -> GrayImage {
 #[test]
 fn a_stream_predicts_across_a_pair_it_could_not_read() {
     use surfgrasp::{Error, StereoPair};
-    let s = paper_sample().unwrap();
-    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
-    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let (s, locator) = sample_locator();
     // Frames 0-5, the target 20 px further left each; frame 3 unreadable.
     let pair = |k: isize| {
         let (l, r) = (shifted(&s.left, -20 * k), shifted(&s.right, -20 * k));
@@ -548,9 +550,7 @@ fn a_stream_predicts_across_a_pair_it_could_not_read() {
 #[test]
 fn a_stamped_stream_predicts_by_the_time_between_pairs() {
     use surfgrasp::{StereoPair, Stream};
-    let s = paper_sample().unwrap();
-    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
-    let locator = Locator::new(model, s.rig.clone(), LocateParams::default()).unwrap();
+    let (s, locator) = sample_locator();
     let at = |t: f64| {
         let dx = (-100.0 * t).round() as isize;
         (shifted(&s.left, dx), shifted(&s.right, dx))
