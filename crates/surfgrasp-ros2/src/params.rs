@@ -16,7 +16,7 @@
 use std::path::Path;
 
 use anyhow::{bail, Result};
-use yaml_rust2::{Yaml, YamlLoader};
+use yaml_rust2::Yaml;
 
 /// The flags the file gives the node `node_name`.
 pub fn flags(path: &Path, node_name: &str) -> Result<Vec<String>> {
@@ -33,10 +33,13 @@ fn scalar(key: &str, v: &Yaml) -> Result<String> {
     })
 }
 
-/// The flags of a parameters file's text.
+/// The flags of a parameters file's text. Parsed by the library's YAML reader, so the file
+/// has the same limits on nodes and nesting as a rig file: an alias bomb or a deep nesting is
+/// refused before it is expanded.
 pub fn flags_of(text: &str, node_name: &str) -> Result<Vec<String>> {
-    let docs = YamlLoader::load_from_str(text).map_err(|e| anyhow::anyhow!("not YAML: {e}"))?;
-    let Some(Yaml::Hash(root)) = docs.first() else {
+    let doc = surfgrasp::calib_io::yaml::parse(text, Path::new("the parameters file"))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let Yaml::Hash(root) = &doc else {
         bail!("expected `{node_name}: ros__parameters: ...` at the top");
     };
     let mut out = Vec::new();
@@ -130,9 +133,34 @@ mod tests {
                 "surfgrasp:\n  ros__parameters:\n    params_file: x\n",
                 "cannot name another",
             ),
-            ("[1, 2", "not YAML"),
+            ("[1, 2", "not valid YAML"),
+            ("- 1\n", "expected a YAML mapping"),
         ] {
             let e = flags_of(text, "surfgrasp").unwrap_err().to_string();
+            assert!(e.contains(why), "{e} should say {why}");
+        }
+    }
+
+    /// A few hundred bytes of nested aliases (which the loader would copy into some 10^9
+    /// nodes) and a nesting far deeper than any parameters file are refused, not loaded.
+    #[test]
+    fn costly_files_are_refused_before_they_are_loaded() {
+        let mut bomb = String::from("a0: &a0 [x, x, x, x, x, x, x, x, x]\n");
+        for i in 1..9 {
+            let p = i - 1;
+            bomb += &format!(
+                "a{i}: &a{i} [*a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}]\n"
+            );
+        }
+        bomb += "surfgrasp:\n  ros__parameters:\n    target: *a8\n";
+        let deep = format!("{}x\n", "- ".repeat(200_000));
+        let flow = format!("surfgrasp: {}{}\n", "[".repeat(10_000), "]".repeat(10_000));
+        for (text, why) in [
+            (bomb, "nodes"),
+            (deep, "nests deeper"),
+            (flow, "recursion limit"),
+        ] {
+            let e = flags_of(&text, "surfgrasp").unwrap_err().to_string();
             assert!(e.contains(why), "{e} should say {why}");
         }
     }
