@@ -215,9 +215,20 @@ impl TargetModel {
         let m: TargetModel =
             serde_json::from_slice(&bytes[nl + 1..]).map_err(|e| bad(e.to_string()))?;
         let f = &m.features;
-        if m.width == 0 || m.height == 0 {
-            return Err(bad(format!("image size {}x{}", m.width, m.height)));
+        // The target image was decoded under the image limit, so a larger size is not one a
+        // model can have (an overlay or a coverage grid is sized by it).
+        if m.width == 0
+            || m.height == 0
+            || (m.width as u64).saturating_mul(m.height as u64) > limits::max_pixels()
+        {
+            return Err(bad(format!(
+                "image size {}x{} (at most {} pixels, the image limit)",
+                m.width,
+                m.height,
+                limits::max_pixels()
+            )));
         }
+        check_keypoint_cap(&m.params).map_err(bad)?;
         if f.descriptor_len != m.params.descriptor_len()
             || f.descriptors.len() != f.keypoints.len() * f.descriptor_len
         {
@@ -259,8 +270,10 @@ impl TargetModel {
         Ok(m)
     }
 
-    /// Saves the model.
+    /// Saves the model; refused when its settings would be refused on loading
+    /// ([`check_keypoint_cap`]).
     pub fn save(&self, path: &Path) -> Result<()> {
+        check_keypoint_cap(&self.params).map_err(|why| Error::file(path.display(), why))?;
         std::fs::write(path, self.to_bytes()).map_err(|err| Error::Io {
             path: path.to_path_buf(),
             err,
@@ -296,6 +309,21 @@ impl TargetModel {
             let model = Self::build(&img, params, &path.display().to_string())?;
             Ok((model, Some(img)))
         }
+    }
+}
+
+/// A model's SURF settings are also the scene's, so a model file may not lift the keypoint cap
+/// that bounds what one scene image costs: its `max_keypoints` must be set, and at most
+/// [`surfgrasp_surf::DEFAULT_MAX_KEYPOINTS`]. (A file with `null` there would have every
+/// keypoint of a 64 Mpx noise image described: gigabytes.)
+fn check_keypoint_cap(params: &SurfParams) -> std::result::Result<(), String> {
+    let most = surfgrasp_surf::DEFAULT_MAX_KEYPOINTS;
+    match params.max_keypoints {
+        Some(n) if n <= most => Ok(()),
+        n => Err(format!(
+            "max_keypoints {n:?}: a model's settings are the scene's, and may keep at most \
+             {most} keypoints per image"
+        )),
     }
 }
 
@@ -383,6 +411,39 @@ mod tests {
             1,
         );
         assert!(err(text.as_bytes()).contains("descriptor"));
+        let cap = format!(
+            "\"max_keypoints\":{}",
+            surfgrasp_surf::DEFAULT_MAX_KEYPOINTS
+        );
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(text.contains(&cap), "the default cap is saved");
+        for lifted in ["\"max_keypoints\":null", "\"max_keypoints\":500001"] {
+            let e = err(text.replacen(&cap, lifted, 1).as_bytes());
+            assert!(e.contains("max_keypoints") && e.contains("500000"), "{e}");
+        }
+        for (size, fits) in [
+            ("\"width\":8000,\"height\":8000", true),
+            ("\"width\":8001,\"height\":8000", false),
+            ("\"width\":4294967295,\"height\":4294967295", false),
+        ] {
+            let sized = text.replacen(&format!("\"width\":{w},\"height\":{h}"), size, 1);
+            assert_ne!(sized, text);
+            let got = TargetModel::from_bytes(sized.as_bytes(), p);
+            assert_eq!(
+                got.is_ok(),
+                fits,
+                "{size}: {:?}",
+                got.err().map(|e| e.to_string())
+            );
+        }
+        let mut lifted = m.clone();
+        lifted.params.max_keypoints = None;
+        let dir = tempfile::tempdir().unwrap();
+        let e = lifted
+            .save(&dir.path().join("x.model"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.model") && e.contains("max_keypoints"), "{e}");
         let flat = GrayImage::from_u8(w, h, vec![90; w * h]).unwrap();
         assert!(
             TargetModel::build(&flat, &SurfParams::default(), "blank.png")
