@@ -85,12 +85,10 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    /// Reads a manifest; the error names the file.
+    /// Reads a manifest, held to the text files' limit (`--max-rig-mb`); the error names the
+    /// file.
     pub fn load(path: &Path) -> Result<Manifest> {
-        let text = std::fs::read_to_string(path).map_err(|err| Error::Io {
-            path: path.to_path_buf(),
-            err,
-        })?;
+        let text = surfgrasp::limits::read_text(path, surfgrasp::limits::FileKind::Text)?;
         serde_json::from_str(&text)
             .map_err(|e| Error::file(path.display(), format!("not a synth manifest: {e}")))
     }

@@ -9,7 +9,7 @@
 //! | image, declared size | [`DEFAULT_MAX_PIXELS`] (64 Mpx) | `--max-image-mpx` |
 //! | image file | 16 bytes per allowed pixel + 64 MiB | `--max-image-mpx` |
 //! | model file | [`DEFAULT_MAX_MODEL_BYTES`] (256 MiB) | `--max-model-mb` |
-//! | rig, robot and calibration-pair files | [`DEFAULT_MAX_TEXT_BYTES`] (16 MiB) | `--max-rig-mb` |
+//! | rig, robot, calibration-pair and synth manifest files | [`DEFAULT_MAX_TEXT_BYTES`] (16 MiB) | `--max-rig-mb` |
 //!
 //! Others are fixed: a line of a `--pairs` list
 //! ([`locator::MAX_PAIR_LINE_BYTES`](crate::locator::MAX_PAIR_LINE_BYTES)), the nodes and
@@ -87,7 +87,7 @@ pub enum FileKind {
     /// A saved target model (an argument that may be a model or an image is held to the
     /// limit of what its content is: [`read_file_of_kinds`]).
     Model,
-    /// A rig, robot or calibration-pair file.
+    /// A rig, robot, calibration-pair or synth manifest file.
     Text,
 }
 

@@ -8,7 +8,7 @@ use surfgrasp::geometry::camera::Camera;
 use surfgrasp::geometry::rotation::{rot_x, rot_y};
 use surfgrasp_synth::render::{render, BoxObject, Texture, World};
 
-use crate::common::{dist, ok, run, s, temp_dir, xyz};
+use crate::common::{dist, failure, ok, run, s, temp_dir, xyz};
 
 fn flat(v: f32) -> Texture {
     Texture {
@@ -748,4 +748,27 @@ fn bench_stream_times_a_video_with_and_without_tracking() {
     crate::common::failure(&out, "still.json", "not a video");
     let out = run(&["bench", "--stream", s(&d.join("none.json")), "--runs", "1"]);
     crate::common::failure(&out, "none.json", "");
+}
+
+/// A manifest is held to the text files' limit: an endless file (`/dev/zero`) or one over
+/// `--max-rig-mb` is refused naming the file and the flag, by `eval` and `bench --stream`
+/// alike, instead of being read into memory.
+#[test]
+fn oversized_manifests_are_refused_naming_the_flag() {
+    let dir = temp_dir();
+    let big = dir.path().join("manifest.json");
+    std::fs::write(&big, format!("{{\"pad\": \"{}\"}}", "x".repeat(1_100_000))).unwrap();
+    let big = big.to_str().unwrap();
+    for args in [
+        vec!["--max-rig-mb", "1", "eval", big],
+        vec!["--max-rig-mb", "1", "bench", "--stream", big],
+        vec!["eval", "/dev/zero"],
+    ] {
+        let out = run(&args);
+        failure(&out, args[args.len() - 1], "limit");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("--max-rig-mb"),
+            "{args:?}"
+        );
+    }
 }
