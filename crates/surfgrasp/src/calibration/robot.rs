@@ -42,6 +42,11 @@ pub struct RobotFit {
 /// One pair: camera-frame point, robot-frame point.
 pub type Pair = (Vector3<f64>, Vector3<f64>);
 
+/// Most pairs a `pairs.csv` may hold (**10,000**). Points touched with a gripper number tens,
+/// a robot moving a target through its workspace hundreds; the fit costs about 4,000
+/// residuals per pair (its RANSAC trials), so this bounds a file's cost to seconds.
+pub const MAX_PAIRS: usize = 10_000;
+
 /// Reads `pairs.csv`: a header row, then `cam_x,cam_y,cam_z,robot_x,robot_y,robot_z` in
 /// metres. Returns the pairs and their line numbers; errors name the file, the line (1 = the
 /// header) and the column. A UTF-8 byte-order mark (spreadsheets write one) is skipped.
@@ -79,6 +84,13 @@ pub fn parse_pairs(text: &str, path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
         .collect::<Result<_>>()?;
     let (mut out, mut rows) = (Vec::new(), Vec::new());
     for (n, line) in lines {
+        if out.len() == MAX_PAIRS {
+            return Err(Error::Line {
+                file: f.to_string(),
+                line: n + 1,
+                problem: format!("more than {MAX_PAIRS} pairs: refused"),
+            });
+        }
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let mut v = [0.0; 6];
         for (k, &i) in idx.iter().enumerate() {
@@ -104,6 +116,16 @@ pub fn parse_pairs(text: &str, path: &Path) -> Result<(Vec<Pair>, Vec<usize>)> {
         rows.push(n + 1);
     }
     Ok((out, rows))
+}
+
+/// The indices below `n` that are not in `chosen`, in order (one pass over a mask: the
+/// pairs may number thousands).
+fn others(chosen: &[usize], n: usize) -> Vec<usize> {
+    let mut taken = vec![false; n];
+    for &i in chosen {
+        taken[i] = true;
+    }
+    (0..n).filter(|&i| !taken[i]).collect()
 }
 
 /// RMS residual of the best orthogonal map (rotation or reflection) `b ~ Q a + t`.
@@ -210,7 +232,7 @@ pub fn fit(pairs: &[(Vector3<f64>, Vector3<f64>)], threshold_m: f64) -> Result<R
     Ok(RobotFit {
         coplanar,
         unusable,
-        outliers: (0..n).filter(|i| !inliers.contains(i)).collect(),
+        outliers: others(&inliers, n),
         max_m: inl_res.iter().copied().fold(0.0, f64::max),
         transform,
         inliers,
@@ -307,5 +329,42 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("collinear"));
+    }
+
+    /// A file of more than [`MAX_PAIRS`] pairs is refused at the first pair over, naming the
+    /// file and line; one of exactly that many is read, and its outliers are the pairs
+    /// outside the fit (the three mistyped ones).
+    #[test]
+    fn a_pairs_file_is_held_to_its_most_pairs() {
+        let t = truth();
+        let mut text = String::from("cam_x,cam_y,cam_z,robot_x,robot_y,robot_z\n");
+        for i in 0..MAX_PAIRS {
+            let c = Vector3::new(
+                (i % 7) as f64 * 0.05,
+                (i % 11) as f64 * 0.03,
+                0.4 + (i % 5) as f64 * 0.02,
+            );
+            let mut r = t.apply(&c);
+            if i % 4000 == 17 {
+                r.x += 0.05;
+            }
+            text += &format!("{},{},{},{},{},{}\n", c.x, c.y, c.z, r.x, r.y, r.z);
+        }
+        let path = Path::new("pairs.csv");
+        let (pairs, rows) = parse_pairs(&text, path).unwrap();
+        assert_eq!(
+            (pairs.len(), rows[MAX_PAIRS - 1]),
+            (MAX_PAIRS, MAX_PAIRS + 1)
+        );
+        let f = fit(&pairs, 0.005).unwrap();
+        assert_eq!(f.outliers, [17, 4017, 8017]);
+        assert_eq!(f.inliers.len(), MAX_PAIRS - 3);
+        text += "0,0,0.5,0,0,0\n";
+        let e = parse_pairs(&text, path).unwrap_err().to_string();
+        let line = format!("{}", MAX_PAIRS + 2);
+        assert!(
+            e.contains("pairs.csv") && e.contains(&line) && e.contains("more than"),
+            "{e}"
+        );
     }
 }
