@@ -991,7 +991,7 @@ impl StreamMemory {
     fn new(params: &LocateParams) -> Self {
         StreamMemory {
             every: params.stream_second_look_every.max(1),
-            min_subset: 3 * params.detect.min_inliers,
+            min_subset: params.detect.min_inliers.saturating_mul(3),
             found_last: false,
             // The stream's first frame may look again.
             since_second_look: usize::MAX / 2,

@@ -112,6 +112,24 @@ fn pairs_handed_over_one_at_a_time_are_the_streams_frames() {
     );
 }
 
+/// An inlier count at the end of its type (as a Python caller may pass) makes a stream report
+/// not found, not overflow: the sample's target cannot have usize::MAX inliers.
+#[test]
+fn an_inlier_count_at_the_end_of_its_type_gives_not_found_in_a_stream() {
+    let (s, locator) = sample_locator();
+    let mut params = locator.params().clone();
+    params.detect.min_inliers = usize::MAX;
+    let model = TargetModel::build(&s.target, &Default::default(), "t").unwrap();
+    let strict = Locator::new(model, s.rig.clone(), params).unwrap();
+    let mut stream = surfgrasp::Stream::new(&strict);
+    for _ in 0..2 {
+        let frame = stream.locate([&s.left, &s.right], ["l", "r"]).unwrap();
+        assert!(frame.found().is_none());
+    }
+    // The same pair with the default settings is found: the limits are what failed it.
+    assert!(locator.locate(&s.left, &s.right).unwrap().found().is_some());
+}
+
 #[test]
 fn a_stream_holds_a_rig_without_calibration_sizes_to_its_first_pair() {
     use surfgrasp::StereoPair;
