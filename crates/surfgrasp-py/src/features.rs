@@ -5,8 +5,7 @@
 //! `cv2.KeyPoint`s. The GIL is released while features are computed.
 
 use std::borrow::Cow;
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -27,30 +26,37 @@ pub const KEYPOINT_COLUMNS: [&str; 7] = [
     "octave",
 ];
 
+/// How many thread-pool sizes are kept started at once (**4**): a program uses one or two, and
+/// one that asks for every size in turn must not keep every pool's threads alive.
+const POOLS_KEPT: usize = 4;
+
 /// The rayon pool of `threads` workers (`None`: rayon's global pool, one worker per core).
-/// Pools are made once per size and kept: building one starts its threads.
+/// Pools are made once per size and kept, the [`POOLS_KEPT`] sizes used last: building one
+/// starts its threads, and a pool left out ends them once no call is using it.
 pub fn pool(threads: Option<usize>) -> PyResult<Option<Arc<rayon::ThreadPool>>> {
-    static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let Some(n) = threads else { return Ok(None) };
     if n == 0 || n > 1024 {
         return Err(PyValueError::new_err(format!(
             "threads must be between 1 and 1024, got {n}"
         )));
     }
-    let mut pools = POOLS
-        .get_or_init(Default::default)
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
-    if let Some(p) = pools.get(&n) {
-        return Ok(Some(p.clone()));
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    // The most recently used last.
+    if let Some(at) = pools.iter().position(|(size, _)| *size == n) {
+        let kept = pools.remove(at);
+        pools.push(kept);
+    } else {
+        let p = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| PyValueError::new_err(format!("cannot start {n} threads: {e}")))?;
+        if pools.len() == POOLS_KEPT {
+            pools.remove(0);
+        }
+        pools.push((n, Arc::new(p)));
     }
-    let p = rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build()
-        .map_err(|e| PyValueError::new_err(format!("cannot start {n} threads: {e}")))?;
-    let p = Arc::new(p);
-    pools.insert(n, p.clone());
-    Ok(Some(p))
+    Ok(pools.last().map(|(_, p)| Arc::clone(p)))
 }
 
 /// Runs `f` in `pool` (or the global pool).

@@ -1,7 +1,9 @@
 """The native API: keypoints as a structured array, arrays as OpenCV hands them over, the
 thread pool and the GIL."""
 
+import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -34,6 +36,30 @@ def test_same_output_at_any_thread_count(scene):
         kps, desc = surfgrasp.detect(scene, threshold=400, threads=n)
         np.testing.assert_array_equal(kps, ref[0])
         np.testing.assert_array_equal(desc, ref[1])
+
+
+def _threads_now():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("Threads:"))
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="counts threads in /proc")
+def test_asking_for_every_thread_count_in_turn_keeps_few_threads_alive():
+    """Each thread count starts a pool of its own; only the sizes used last are kept, so a
+    program trying every count from 1 to 40 (820 worker threads in all) ends with at most the
+    last four pools' threads (154), and gets the same keypoints at every count."""
+    img = np.random.default_rng(3).integers(0, 255, (64, 64), dtype=np.uint8)
+    ref = surfgrasp.detect(img, threshold=100, threads=1)
+    before = _threads_now()
+    for n in range(1, 41):
+        kps, _ = surfgrasp.detect(img, threshold=100, threads=n)
+        np.testing.assert_array_equal(kps, ref[0])
+    # Rayon's workers leave shortly after their pool is dropped.
+    for _ in range(100):
+        if _threads_now() - before <= 37 + 38 + 39 + 40:
+            break
+        time.sleep(0.05)
+    assert _threads_now() - before <= 37 + 38 + 39 + 40
 
 
 def test_strided_views_give_the_output_of_their_contiguous_copies(scene):
