@@ -107,8 +107,9 @@ impl Scene {
         ((rss / pts.len().max(1) as f64).sqrt(), cover)
     }
 
-    /// A grid of crops of side `size` at stride `stride`, inside the image.
+    /// A grid of crops of side `size` at stride `stride` (0 is taken as 1), inside the image.
     pub fn grid(&self, size: usize, stride: usize) -> Vec<Crop> {
+        let stride = stride.max(1);
         let mut v = Vec::new();
         let (w, h) = (self.left.width(), self.left.height());
         let mut y0 = stride / 2;

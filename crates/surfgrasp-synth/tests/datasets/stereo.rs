@@ -61,6 +61,9 @@ fn middlebury_depth_within_one_percent_on_planar_crops_and_beside_opencv() {
     let peers = [opencv("sift"), opencv("surf")];
     for name in ["Adirondack", "Motorcycle", "Playtable"] {
         let scene = Scene::load(&root.join(name)).unwrap();
+        // A stride of 0 is a stride of 1 (every crop position), not an endless grid.
+        let (w, h) = (scene.left.width(), scene.left.height());
+        assert_eq!(scene.grid(SIZE, 0).len(), (w - SIZE + 1) * (h - SIZE + 1));
         let rows = grid(&scene);
         // The same crops as the peers ran on.
         let peer_crops: Vec<(usize, usize)> = peers[0]["crops"]
