@@ -30,7 +30,8 @@ struct Cli {
     /// Largest model file read, in MB (default 268, i.e. 256 MiB).
     #[arg(long, global = true, value_name = "MB")]
     max_model_mb: Option<f64>,
-    /// Largest rig, robot or calibration-pair file read, in MB (default 16.8, i.e. 16 MiB).
+    /// Largest rig, robot, calibration-pair or synth manifest file read, in MB (default 16.8,
+    /// i.e. 16 MiB).
     #[arg(long, global = true, value_name = "MB")]
     max_rig_mb: Option<f64>,
     #[command(subcommand)]
