@@ -270,8 +270,8 @@ impl TargetModel {
         Ok(m)
     }
 
-    /// Saves the model; refused when its settings would be refused on loading
-    /// ([`check_keypoint_cap`]).
+    /// Saves the model; refused when its settings would be refused on loading (a
+    /// `max_keypoints` that is `None` or above [`surfgrasp_surf::DEFAULT_MAX_KEYPOINTS`]).
     pub fn save(&self, path: &Path) -> Result<()> {
         check_keypoint_cap(&self.params).map_err(|why| Error::file(path.display(), why))?;
         std::fs::write(path, self.to_bytes()).map_err(|err| Error::Io {
