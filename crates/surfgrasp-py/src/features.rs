@@ -32,7 +32,8 @@ const POOLS_KEPT: usize = 4;
 
 /// The rayon pool of `threads` workers (`None`: rayon's global pool, one worker per core).
 /// Pools are made once per size and kept, the [`POOLS_KEPT`] sizes used last: building one
-/// starts its threads, and a pool left out ends them once no call is using it.
+/// starts its threads, and a pool left out ends them once nothing holds it (a `Locator`
+/// keeps its own, so a size asked for again after it left may run beside the Locator's).
 pub fn pool(threads: Option<usize>) -> PyResult<Option<Arc<rayon::ThreadPool>>> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let Some(n) = threads else { return Ok(None) };

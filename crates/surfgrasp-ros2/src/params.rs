@@ -37,8 +37,11 @@ fn scalar(key: &str, v: &Yaml) -> Result<String> {
 /// has the same limits on nodes and nesting as a rig file: an alias bomb or a deep nesting is
 /// refused before it is expanded.
 pub fn flags_of(text: &str, node_name: &str) -> Result<Vec<String>> {
-    let doc = surfgrasp::calib_io::yaml::parse(text, Path::new("the parameters file"))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The caller names the file; the reader's error says what is wrong with it.
+    let doc = surfgrasp::calib_io::yaml::parse(text, Path::new("")).map_err(|e| match e {
+        surfgrasp::Error::File { problem, .. } => anyhow::anyhow!("{problem}"),
+        e => anyhow::anyhow!("{e}"),
+    })?;
     let Yaml::Hash(root) = &doc else {
         bail!("expected `{node_name}: ros__parameters: ...` at the top");
     };
@@ -141,8 +144,8 @@ mod tests {
         }
     }
 
-    /// A few hundred bytes of nested aliases (which the loader would copy into some 10^9
-    /// nodes) and a nesting far deeper than any parameters file are refused, not loaded.
+    /// A few hundred bytes of nested aliases (which the loader would copy into 9^9, some
+    /// 4 x 10^8 nodes) and a nesting far deeper than any parameters file are refused, not loaded.
     #[test]
     fn costly_files_are_refused_before_they_are_loaded() {
         let mut bomb = String::from("a0: &a0 [x, x, x, x, x, x, x, x, x]\n");

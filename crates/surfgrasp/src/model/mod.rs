@@ -212,23 +212,29 @@ impl TargetModel {
                 "format version {version}, this tool reads {VERSION}"
             )));
         }
-        let m: TargetModel =
+        let mut m: TargetModel =
             serde_json::from_slice(&bytes[nl + 1..]).map_err(|e| bad(e.to_string()))?;
+        hold_to_keypoint_cap(&mut m.params);
         let f = &m.features;
-        // The target image was decoded under the image limit, so a larger size is not one a
-        // model can have (an overlay or a coverage grid is sized by it).
-        if m.width == 0
-            || m.height == 0
-            || (m.width as u64).saturating_mul(m.height as u64) > limits::max_pixels()
-        {
-            return Err(bad(format!(
-                "image size {}x{} (at most {} pixels, the image limit)",
-                m.width,
-                m.height,
-                limits::max_pixels()
-            )));
+        if m.width == 0 || m.height == 0 {
+            return Err(bad(format!("image size {}x{}", m.width, m.height)));
         }
-        check_keypoint_cap(&m.params).map_err(bad)?;
+        // The target image is held to the image limit as any image is (an overlay or a
+        // coverage grid is sized by it).
+        let (pixels, most) = (
+            (m.width as u64).saturating_mul(m.height as u64),
+            limits::max_pixels(),
+        );
+        if pixels > most {
+            return Err(Error::file(
+                path.display(),
+                format!(
+                    "the model's image is {}x{}, more than the {most} pixels an image may have \
+                     (raise it with --max-image-mpx)",
+                    m.width, m.height
+                ),
+            ));
+        }
         if f.descriptor_len != m.params.descriptor_len()
             || f.descriptors.len() != f.keypoints.len() * f.descriptor_len
         {
@@ -270,10 +276,8 @@ impl TargetModel {
         Ok(m)
     }
 
-    /// Saves the model; refused when its settings would be refused on loading (a
-    /// `max_keypoints` that is `None` or above [`surfgrasp_surf::DEFAULT_MAX_KEYPOINTS`]).
+    /// Saves the model.
     pub fn save(&self, path: &Path) -> Result<()> {
-        check_keypoint_cap(&self.params).map_err(|why| Error::file(path.display(), why))?;
         std::fs::write(path, self.to_bytes()).map_err(|err| Error::Io {
             path: path.to_path_buf(),
             err,
@@ -313,18 +317,14 @@ impl TargetModel {
 }
 
 /// A model's SURF settings are also the scene's, so a model file may not lift the keypoint cap
-/// that bounds what one scene image costs: its `max_keypoints` must be set, and at most
-/// [`surfgrasp_surf::DEFAULT_MAX_KEYPOINTS`]. (A file with `null` there would have every
-/// keypoint of a 64 Mpx noise image described: gigabytes.)
-fn check_keypoint_cap(params: &SurfParams) -> std::result::Result<(), String> {
+/// that bounds what one scene image costs: a `max_keypoints` above
+/// [`surfgrasp_surf::DEFAULT_MAX_KEYPOINTS`], or `null` (files written before the cap existed
+/// hold it; it would have every keypoint of a 64 Mpx noise image described, gigabytes), is
+/// read as that cap. The model's own features were extracted when it was built and stay as
+/// they are.
+fn hold_to_keypoint_cap(params: &mut SurfParams) {
     let most = surfgrasp_surf::DEFAULT_MAX_KEYPOINTS;
-    match params.max_keypoints {
-        Some(n) if n <= most => Ok(()),
-        n => Err(format!(
-            "max_keypoints {n:?}: a model's settings are the scene's, and may keep at most \
-             {most} keypoints per image"
-        )),
-    }
+    params.max_keypoints = Some(params.max_keypoints.map_or(most, |n| n.min(most)));
 }
 
 #[cfg(test)]
@@ -417,33 +417,34 @@ mod tests {
         );
         let text = String::from_utf8(bytes.clone()).unwrap();
         assert!(text.contains(&cap), "the default cap is saved");
-        for lifted in ["\"max_keypoints\":null", "\"max_keypoints\":500001"] {
-            let e = err(text.replacen(&cap, lifted, 1).as_bytes());
-            assert!(e.contains("max_keypoints") && e.contains("500000"), "{e}");
+        // A file with no cap (as written before the cap existed) or a larger one is read with
+        // the cap; a smaller one is kept.
+        for (written, read) in [("null", 500_000), ("500001", 500_000), ("1234", 1234)] {
+            let other = text.replacen(&cap, &format!("\"max_keypoints\":{written}"), 1);
+            assert_ne!(other, text);
+            let got = TargetModel::from_bytes(other.as_bytes(), p).unwrap();
+            assert_eq!(got.params.max_keypoints, Some(read), "{written}");
+            assert_eq!(got.features, m.features);
         }
-        for (size, fits) in [
+        let sizes = [
             ("\"width\":8000,\"height\":8000", true),
             ("\"width\":8001,\"height\":8000", false),
             ("\"width\":4294967295,\"height\":4294967295", false),
-        ] {
+        ];
+        for (size, fits) in sizes {
             let sized = text.replacen(&format!("\"width\":{w},\"height\":{h}"), size, 1);
             assert_ne!(sized, text);
-            let got = TargetModel::from_bytes(sized.as_bytes(), p);
-            assert_eq!(
-                got.is_ok(),
-                fits,
-                "{size}: {:?}",
-                got.err().map(|e| e.to_string())
-            );
+            match TargetModel::from_bytes(sized.as_bytes(), p) {
+                Ok(_) => assert!(fits, "{size} accepted"),
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(
+                        !fits && e.contains("t.model") && e.contains("--max-image-mpx"),
+                        "{e}"
+                    );
+                }
+            }
         }
-        let mut lifted = m.clone();
-        lifted.params.max_keypoints = None;
-        let dir = tempfile::tempdir().unwrap();
-        let e = lifted
-            .save(&dir.path().join("x.model"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("x.model") && e.contains("max_keypoints"), "{e}");
         let flat = GrayImage::from_u8(w, h, vec![90; w * h]).unwrap();
         assert!(
             TargetModel::build(&flat, &SurfParams::default(), "blank.png")
