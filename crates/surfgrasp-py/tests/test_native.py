@@ -54,12 +54,13 @@ def test_asking_for_every_thread_count_in_turn_keeps_few_threads_alive():
     for n in range(1, 41):
         kps, _ = surfgrasp.detect(img, threshold=100, threads=n)
         np.testing.assert_array_equal(kps, ref[0])
+    last_four = 37 + 38 + 39 + 40
     # Rayon's workers leave shortly after their pool is dropped.
     for _ in range(100):
-        if _threads_now() - before <= 37 + 38 + 39 + 40:
+        if _threads_now() - before <= last_four:
             break
         time.sleep(0.05)
-    assert _threads_now() - before <= 37 + 38 + 39 + 40
+    assert _threads_now() - before <= last_four
 
 
 def test_strided_views_give_the_output_of_their_contiguous_copies(scene):

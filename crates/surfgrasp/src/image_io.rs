@@ -308,14 +308,8 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
     let (w, h) = ImageReader::with_format(Cursor::new(bytes), format)
         .into_dimensions()
         .map_err(|e| fail(format!("cannot read the image's header: {e}")))?;
+    crate::limits::check_declared_pixels("the image declares", w.into(), h.into()).map_err(fail)?;
     let max = max_pixels();
-    if u64::from(w) * u64::from(h) > max {
-        return Err(fail(format!(
-            "the image declares {w}x{h} pixels ({:.1} Mpx), more than the limit of {} Mpx (raise it with --max-image-mpx)",
-            f64::from(w) * f64::from(h) / 1e6,
-            max as f64 / 1e6
-        )));
-    }
     // The decoder's own allocations bounded too: the pixels at 16 bytes each (four 32-bit
     // float channels, the widest the decoders produce) and 64 MB of slack.
     let mut limits = image::Limits::default();

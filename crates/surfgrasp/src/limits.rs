@@ -73,6 +73,21 @@ pub fn max_text_bytes() -> u64 {
     MAX_TEXT_BYTES.load(Ordering::Relaxed)
 }
 
+/// Refuses a declared size of `w` x `h` pixels above [`max_pixels`], before anything of that
+/// size is allocated: the message every reader of a declared size gives, `what` first ("the
+/// image declares"), then the size, the limit and the flag that raises it.
+pub fn check_declared_pixels(what: &str, w: u64, h: u64) -> std::result::Result<(), String> {
+    let max = max_pixels();
+    if w.saturating_mul(h) <= max {
+        return Ok(());
+    }
+    Err(format!(
+        "{what} {w}x{h} pixels ({:.1} Mpx), more than the limit of {} Mpx (raise it with --max-image-mpx)",
+        w as f64 * h as f64 / 1e6,
+        max as f64 / 1e6
+    ))
+}
+
 /// The largest image file, in bytes: 16 bytes per allowed pixel (four 32-bit float channels,
 /// the widest uncompressed layout the decoders read) and 64 MiB of headers and slack.
 pub fn max_image_file_bytes() -> u64 {

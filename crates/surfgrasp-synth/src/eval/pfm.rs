@@ -73,14 +73,11 @@ pub fn parse_pfm(bytes: &[u8], path: &Path) -> Result<FloatImage> {
             "corrupt PFM header (the scale must be a non-zero number)",
         ));
     }
-    let pixels = w
-        .checked_mul(h)
-        .filter(|&n| n as u64 <= limits::max_pixels());
-    let Some(pixels) = pixels else {
-        return Err(bad(&format!(
-            "the PFM declares {w}x{h} pixels, more than the limit of {} Mpx (raise it with --max-image-mpx)",
-            limits::max_pixels() as f64 / 1e6
-        )));
+    limits::check_declared_pixels("the PFM declares", w as u64, h as u64).map_err(|e| bad(&e))?;
+    // Within the limit, so within memory's reach; checked all the same for a limit raised
+    // beyond what a usize holds.
+    let Some(pixels) = w.checked_mul(h) else {
+        return Err(bad("the PFM's size does not fit in memory"));
     };
     let body = &bytes[pos..];
     if pixels == 0 || body.len() / 4 < pixels {

@@ -221,20 +221,8 @@ impl TargetModel {
         }
         // The target image is held to the image limit as any image is (an overlay or a
         // coverage grid is sized by it).
-        let (pixels, most) = (
-            (m.width as u64).saturating_mul(m.height as u64),
-            limits::max_pixels(),
-        );
-        if pixels > most {
-            return Err(Error::file(
-                path.display(),
-                format!(
-                    "the model's image is {}x{}, more than the {most} pixels an image may have \
-                     (raise it with --max-image-mpx)",
-                    m.width, m.height
-                ),
-            ));
-        }
+        limits::check_declared_pixels("the model's image is", m.width as u64, m.height as u64)
+            .map_err(|why| Error::file(path.display(), why))?;
         if f.descriptor_len != m.params.descriptor_len()
             || f.descriptors.len() != f.keypoints.len() * f.descriptor_len
         {
